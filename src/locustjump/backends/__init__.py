@@ -1,0 +1,106 @@
+"""Evaluation backends: run an experiment over a population.
+
+Every backend has rollout(policy, n, steps) -> Trajectory and therefore
+evaluate(experiment, genomes) -> (fitness, trajectory); the GA never knows
+which one ran. The control loop itself lives here once, in run_loop(), over a
+small physics adapter, so that backends differ only in how they step MuJoCo.
+"""
+
+from __future__ import annotations
+
+import mujoco as _mj
+import numpy as np
+
+from locustjump import controllers as ctl
+from locustjump.creature import CONTROL_DT, Creature, observe, up_row
+from locustjump.metrics import Trajectory
+
+# Warnings after which a simulation's state cannot be trusted.
+UNSTABLE_WARNINGS = np.array(
+    [
+        _mj.mjtWarning.mjWARN_CONTACTFULL,
+        _mj.mjtWarning.mjWARN_CNSTRFULL,
+        _mj.mjtWarning.mjWARN_BADQPOS,
+        _mj.mjtWarning.mjWARN_BADQVEL,
+        _mj.mjtWarning.mjWARN_BADQACC,
+    ],
+    dtype=int,
+)
+
+
+class Backend:
+    name = "base"
+
+    def __init__(self, creature: Creature, max_delta_deg):
+        self.creature = creature
+        self.max_delta = np.deg2rad(np.asarray(max_delta_deg, dtype=float))
+
+    def rollout(self, policy, n: int, steps: int) -> Trajectory:
+        raise NotImplementedError
+
+    def evaluate(self, experiment, genomes: np.ndarray):
+        genomes = np.asarray(genomes, dtype=float)
+        policy = experiment.policy(genomes)
+        traj = self.rollout(policy, genomes.shape[0], experiment.steps)
+        return experiment.fitness(traj), traj
+
+    def close(self) -> None:
+        pass
+
+
+def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, rows=slice(None)) -> None:
+    """Store sample k of the state arrays (rows of the trajectory)."""
+    traj.pos[rows, k] = qpos[:, 0:3]
+    traj.vel[rows, k] = qvel[:, 0:3]
+    traj.up[rows, k] = up_row(qpos[:, 3:7])[:, 2]
+    traj.angles[rows, k] = qpos[:, cr.qpos_joint].mean(axis=2)
+    traj.contacts[rows, k] = sens[:, cr.ground_adr]
+
+
+def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarray) -> Trajectory:
+    """The closed loop: observe, choose, act, step; every array is (n, ...).
+
+    phys has live arrays qpos, qvel, ctrl, sensordata (n rows), step(ids) which
+    advances the simulations ids (None: all) by one control step, and
+    unstable() -> (n,) bool, True for a simulation that must stop.
+    """
+    traj = Trajectory.empty(n, steps, CONTROL_DT)
+    qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
+    record(traj, 0, cr, qpos, qvel, sens)
+    cmd = np.zeros((n, ctl.N_JOINTS))  # zero is the crouch: every joint starts at 0
+    choice = np.zeros(n, dtype=np.int8)
+    obs = np.empty((n, 12))
+    alive = np.ones(n, dtype=bool)
+    ids = None
+    left, right = cr.ctrl_joint[:, 0], cr.ctrl_joint[:, 1]
+    for k in range(steps):
+        touch = sens[:, cr.touch_adr].sum(axis=2)
+        observe(traj.angles[:, k], qpos[:, 2], qpos[:, 3:7], touch, cr.body_length, out=obs)
+        choice = policy.choose(k, obs, choice)
+        traj.choice[:, k] = choice
+        y = ctl.policy_output(policy, choice, obs)
+        ctl.advance_command(cmd, ctl.to_delta(y, max_delta), cr.joint_low, cr.joint_high)
+        ctrl[:, left] = cmd
+        ctrl[:, right] = cmd
+        failed = phys.step(ids)
+        bad = (failed | phys.unstable()) & alive
+        if bad.any():
+            alive &= ~bad
+            traj.failed |= bad
+            ids = np.flatnonzero(alive)
+        record(traj, k + 1, cr, qpos, qvel, sens)
+    return traj
+
+
+def make(cfg, creature: Creature) -> Backend:
+    """The backend the config names (eval.backend)."""
+    kind = cfg.eval.backend
+    if kind == "batch":
+        from locustjump.backends.batch import BatchBackend
+
+        return BatchBackend(creature, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
+    if kind == "reference":
+        from locustjump.backends.reference import ReferenceBackend
+
+        return ReferenceBackend(creature, cfg.controller.max_delta_deg)
+    raise ValueError(f"eval.backend '{kind}' is not available (known: batch, reference)")

@@ -1,0 +1,55 @@
+"""The reference backend: one MjData, one individual at a time, plain mj_step.
+
+Slow and simple on purpose: it is what the fast backends are checked against,
+and the "naive loop" of the benchmark.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from locustjump.backends import UNSTABLE_WARNINGS, Backend, run_loop
+from locustjump.creature import Creature
+from locustjump.metrics import Trajectory
+
+
+class SinglePhysics:
+    def __init__(self, creature: Creature):
+        self.model = creature.model
+        self.data = d = mujoco.MjData(creature.model)
+        self.substeps = creature.substeps
+        # (1, ...) views, so the shared control loop sees a batch of one
+        self.qpos, self.qvel, self.ctrl = d.qpos[None], d.qvel[None], d.ctrl[None]
+        self.sensordata = d.sensordata[None]
+        self._failed = np.zeros(1, dtype=bool)
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, ids) -> np.ndarray:
+        if ids is not None and len(ids) == 0:
+            return self._failed
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.model, self.data)
+        return self._failed
+
+    def unstable(self) -> np.ndarray:
+        warned = any(self.data.warning[w].number > 0 for w in UNSTABLE_WARNINGS)
+        return np.array([warned or not np.isfinite(self.data.qpos).all()])
+
+
+class ReferenceBackend(Backend):
+    name = "reference"
+
+    def rollout(self, policy, n: int, steps: int) -> Trajectory:
+        phys = SinglePhysics(self.creature)
+        parts = []
+        for i in range(n):
+            phys.reset()
+            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, self.max_delta))
+        return Trajectory(
+            *(np.concatenate([getattr(p, f) for p in parts]) for f in ("pos", "vel", "up", "angles", "contacts", "choice", "failed")),
+            dt=parts[0].dt,
+        )

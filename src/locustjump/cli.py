@@ -1,0 +1,184 @@
+"""The command line: a thin layer over train, evaluate and the model table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from locustjump import __version__
+from locustjump.config import PRESETS, STAGES, ConfigError
+
+EXIT_USAGE = 2
+
+
+def _config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="named preset (default: paper)")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file merged over the preset")
+    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="dotted override, e.g. ga.generations=20")
+    p.add_argument("--seed", type=int, help="shorthand for --set seed=N")
+    p.add_argument("--backend", choices=("batch", "reference", "ray"), help="shorthand for --set eval.backend=NAME")
+    p.add_argument("--out", metavar="DIR", help="run folder (default: runs/<kind>-s<seed>-<time>)")
+    p.add_argument("--force", action="store_true", help="move an existing run folder aside instead of refusing")
+    p.add_argument("--quiet", action="store_true", help="no per-generation progress")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="locustjump", description="Evolve a simulated locust that jumps, lands and jumps again.")
+    parser.add_argument("--version", action="version", version=f"locustjump {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("train", help="run one stage (landing and compose take earlier runs)")
+    p.add_argument("stage", choices=STAGES)
+    p.add_argument("--takeoff", metavar="RUN", help="run with a finished take-off stage (landing, compose)")
+    p.add_argument("--landing", metavar="RUN", help="run with a finished landing stage (compose)")
+    _config_args(p)
+
+    p = sub.add_parser("reproduce", help="run take-off, landing and compose in order into one run folder")
+    _config_args(p)
+
+    p = sub.add_parser("resume", help="continue an interrupted train or reproduce run from its checkpoints")
+    p.add_argument("run", metavar="RUN")
+    p.add_argument("--quiet", action="store_true")
+
+    p = sub.add_parser("evaluate", help="replay a saved controller and print its jump metrics")
+    p.add_argument("run", metavar="RUN", nargs="?")
+    p.add_argument("--stage", choices=STAGES, help="which stage to replay (default: the last one the run has)")
+    p.add_argument("--pretrained", choices=STAGES, metavar="NAME", help="replay a shipped controller: takeoff, landing or compose")
+    p.add_argument("--steps", type=int, help="trial length in control steps (default: the stage's)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    p = sub.add_parser("model-table", help="print the creature's parts, sizes and masses (Markdown)")
+    p.add_argument("--timestep", type=float, default=None, help=argparse.SUPPRESS)
+
+    p = sub.add_parser("config", help="print the resolved config as TOML")
+    _config_args(p)
+    return parser
+
+
+def _load_config(args):
+    from locustjump import config
+
+    sets = list(args.set)
+    if args.seed is not None:
+        sets.append(f"seed={args.seed}")
+    if args.backend is not None:
+        sets.append(f'eval.backend="{args.backend}"')
+    return config.load(args.preset or "paper", args.config, sets)
+
+
+def cmd_train(args, argv) -> int:
+    from locustjump import runs, train
+
+    cfg = _load_config(args)
+    sources = {"takeoff": args.takeoff, "landing": args.landing}
+    extra = [s for s, v in sources.items() if v and s not in train.experiments.NEEDS[args.stage]]
+    if extra:
+        raise ConfigError(f"train {args.stage} takes no --{extra[0]} run")
+    # check every input before anything is written
+    for need in train.experiments.NEEDS[args.stage]:
+        if sources.get(need) is None:
+            raise runs.RunError(f"train {args.stage} needs --{need} RUN (a run with a finished {need} stage)")
+        src = Path(sources[need])
+        train.check_compatible(runs.read_config(src), cfg, src)
+        runs.stage_genome(src, need, train.experiments.make(cfg, "takeoff").layout.size)
+    run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)
+    runs.prepare_run_dir(run, args.force)
+    inputs = train.import_frozen(run, args.stage, sources, cfg)
+    runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": [args.stage], "inputs": inputs}))
+    print(f"run folder: {run}", file=sys.stderr)
+    result = train.run_stages(cfg, run, [args.stage], log=None if args.quiet else sys.stderr)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def cmd_reproduce(args, argv) -> int:
+    from locustjump import runs, train
+
+    cfg = _load_config(args)
+    run = Path(args.out) if args.out else runs.default_run_dir(f"reproduce-{args.preset or 'paper'}", cfg)
+    runs.prepare_run_dir(run, args.force)
+    runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": list(STAGES)}))
+    print(f"run folder: {run}", file=sys.stderr)
+    result = train.run_stages(cfg, run, list(STAGES), log=None if args.quiet else sys.stderr)
+    print(json.dumps(result, indent=2))
+    print(f"evaluate it: locustjump evaluate {run}", file=sys.stderr)
+    return 0
+
+
+def cmd_resume(args, argv) -> int:
+    from locustjump import runs, train
+
+    run = Path(args.run)
+    cfg = runs.read_config(run)
+    stages = runs.read_info(run).get("stages", list(STAGES))
+    result = train.run_stages(cfg, run, stages, log=None if args.quiet else sys.stderr)
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+def cmd_evaluate(args, argv) -> int:
+    from locustjump import evaluate
+
+    if (args.run is None) == (args.pretrained is None):
+        raise ConfigError("evaluate needs either a RUN folder or --pretrained NAME, not both")
+    if args.steps is not None and args.steps < 1:
+        raise ConfigError(f"--steps must be at least 1, got {args.steps}")
+    if args.pretrained:
+        cfg, genomes, provenance = evaluate.load_pretrained()
+        stage = args.pretrained
+    else:
+        cfg, genomes = evaluate.load_run(Path(args.run))
+        stage = args.stage or next((s for s in reversed(STAGES) if s in genomes), None)
+        if stage is None:
+            raise evaluate.runs.RunError(f"{args.run}: has no finished stage to evaluate")
+    metrics, _ = evaluate.replay(cfg, stage, genomes, args.steps)
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print("\n".join(evaluate.summary_lines(metrics)))
+    return 0
+
+
+def cmd_model_table(args, argv) -> int:
+    from locustjump.creature import table
+
+    print(table.markdown())
+    return 0
+
+
+def cmd_config(args, argv) -> int:
+    from locustjump import config
+
+    print(config.dumps_toml(_load_config(args)), end="")
+    return 0
+
+
+COMMANDS = {
+    "train": cmd_train,
+    "reproduce": cmd_reproduce,
+    "resume": cmd_resume,
+    "evaluate": cmd_evaluate,
+    "model-table": cmd_model_table,
+    "config": cmd_config,
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    from locustjump.runs import RunError
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args, argv)
+    except (ConfigError, RunError) as err:
+        print(f"locustjump: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("locustjump: interrupted; the last complete generation is checkpointed: locustjump resume RUN", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,347 @@
+"""Validated run configuration: dataclasses, TOML, named presets, dotted overrides.
+
+One source of truth for every tunable number. Defaults are the paper's
+protocol; presets are overrides on top of them, merged into fresh copies.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from dataclasses import dataclass, field
+
+FITNESS_KINDS = ("paper", "robust")
+BACKENDS = ("batch", "reference", "ray")
+STAGES = ("takeoff", "landing", "compose")
+
+
+class ConfigError(ValueError):
+    """A config value, key or file is wrong; the message names it."""
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    timestep: float = 1.0 / 480.0
+    """Physics step in seconds; must divide the 1/120 s control step."""
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    hidden: int = 15
+    """Hidden units of every ANN (the paper's 15)."""
+    max_delta_deg: tuple[float, ...] = (2.0, 2.0, 2.0, 10.0, 10.0)
+    """Largest angle change per control step, degrees: theta1..3, phi1..2."""
+    weight_bound: float = 5.0
+    """Genes of weights and biases are kept inside [-weight_bound, weight_bound]."""
+    init_bound: float = 1.0
+    """Generation 0 draws weights uniformly from [-init_bound, init_bound]."""
+    temperature_bounds: tuple[float, float] = (0.2, 5.0)
+    """Range of the evolved sigmoid temperature."""
+
+
+@dataclass(frozen=True)
+class GAConfig:
+    population: int = 50
+    generations: int = 1000
+    """Generations per stage, unless a stage sets its own."""
+    elite_frac: float = 0.10
+    crossover_frac: float = 0.30
+    blx_frac: float = 0.30
+    mutation_rate: float = 0.001
+    """Per-gene mutation probability for every non-elite."""
+    blx_alpha: float = 0.5
+    tournament_size: int = 3
+    mutation_sigma: float = 0.1
+    """Gaussian mutation step, as a fraction of the gene's range."""
+
+
+@dataclass(frozen=True)
+class TakeoffConfig:
+    steps: int = 100
+    fitness: str = "paper"
+    generations: int | None = None
+
+
+@dataclass(frozen=True)
+class LandingConfig:
+    steps: int = 300
+    """Trial length in control steps; the take-off ANN drives steps [0, takeoff.steps)."""
+    fitness: str = "paper"
+    rest_window: int = 30
+    """Robust fitness: control steps at the end over which rest is averaged."""
+    generations: int | None = None
+
+
+@dataclass(frozen=True)
+class ComposeConfig:
+    steps: int = 3000
+    switch_every: int = 10
+    fitness: str = "paper"
+    segments: int = 5
+    """Robust fitness: the trial is cut into this many segments; the worst counts."""
+    generations: int | None = None
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    backend: str = "batch"
+    nthread: int = 0
+    """Physics threads for the batch backend; 0 means every core."""
+    ray_address: str = ""
+
+
+@dataclass(frozen=True)
+class Config:
+    seed: int = 0
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    ga: GAConfig = field(default_factory=GAConfig)
+    takeoff: TakeoffConfig = field(default_factory=TakeoffConfig)
+    landing: LandingConfig = field(default_factory=LandingConfig)
+    compose: ComposeConfig = field(default_factory=ComposeConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+    def generations(self, stage: str) -> int:
+        own = getattr(self, stage).generations
+        return self.ga.generations if own is None else own
+
+
+PRESETS: dict[str, dict] = {
+    # The paper's protocol and formulas, as written.
+    "paper": {},
+    # The paper's protocol with the loophole-closing fitness variants.
+    "robust": {"takeoff": {"fitness": "robust"}, "landing": {"fitness": "robust"}, "compose": {"fitness": "robust"}},
+    # A few minutes on 2 cores; the README's default main job.
+    "quick": {
+        "ga": {"population": 32},
+        "takeoff": {"fitness": "robust", "generations": 40},
+        "landing": {"fitness": "robust", "generations": 25},
+        "compose": {"fitness": "robust", "generations": 8},
+    },
+    # Seconds; for tests and smoke checks only.
+    "tiny": {
+        "ga": {"population": 8, "generations": 2},
+        "landing": {"steps": 160},
+        "compose": {"steps": 240},
+    },
+}
+
+
+# ----- building, merging and validating -------------------------------------------------
+
+
+def _section_types(cls) -> dict[str, typing.Any]:
+    return typing.get_type_hints(cls)
+
+
+def _coerce(value, hint, key: str):
+    """Check a TOML value against a field's type; return it as that type."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin is typing.Union or origin is getattr(__import__("types"), "UnionType", None):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)][0]
+        return _coerce(value, inner, key)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{key}: expected a list, got {type(value).__name__} {value!r}")
+        n = len(args) if args and args[-1] is not Ellipsis else None
+        if n is not None and len(value) != n:
+            raise ConfigError(f"{key}: expected {n} values, got {len(value)}")
+        elem = args[0]
+        return tuple(_coerce(v, elem, f"{key}[{i}]") for i, v in enumerate(value))
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {type(value).__name__} {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: must be finite, got {value!r}")
+        return float(value)
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{key}: expected an integer, got {type(value).__name__} {value!r}")
+        return value
+    if hint is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{key}: expected a string, got {type(value).__name__} {value!r}")
+        return value
+    raise ConfigError(f"{key}: unsupported type {hint}")
+
+
+def from_dict(data: dict) -> Config:
+    """Build and validate a Config from nested plain data (as TOML gives)."""
+    if not isinstance(data, dict):
+        raise ConfigError("config: expected a table")
+    top = _section_types(Config)
+    kwargs = {}
+    for key, value in data.items():
+        if key not in top:
+            raise ConfigError(f"unknown config key '{key}' (known: {', '.join(top)})")
+        hint = top[key]
+        if dataclasses.is_dataclass(hint):
+            if not isinstance(value, dict):
+                raise ConfigError(f"{key}: expected a table, got {type(value).__name__}")
+            fields = _section_types(hint)
+            sub = {}
+            for k, v in value.items():
+                if k not in fields:
+                    raise ConfigError(f"unknown config key '{key}.{k}' (known: {', '.join(fields)})")
+                sub[k] = _coerce(v, fields[k], f"{key}.{k}")
+            kwargs[key] = hint(**sub)
+        else:
+            kwargs[key] = _coerce(value, hint, key)
+    cfg = Config(**kwargs)
+    validate(cfg)
+    return cfg
+
+
+def to_dict(cfg: Config) -> dict:
+    out = dataclasses.asdict(cfg)
+    for section in out.values():  # TOML has no null: leave unset options out
+        if isinstance(section, dict):
+            for k in [k for k, v in section.items() if v is None]:
+                del section[k]
+    return out
+
+
+def merge(base: dict, over: dict) -> dict:
+    """Deep-merge over into a fresh copy of base."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def parse_override(text: str) -> dict:
+    """'ga.generations=20' -> {'ga': {'generations': 20}}; the value is TOML."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected KEY=VALUE, e.g. ga.generations=20")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # a bare word is a string: --set takeoff.fitness=robust
+    parts = key.split(".")
+    if not all(parts):
+        raise ConfigError(f"--set {text!r}: bad key {key!r}")
+    out: dict = value
+    for p in reversed(parts):
+        out = {p: out}
+    return out
+
+
+def load(preset: str = "paper", path: str | None = None, overrides: typing.Sequence[str] = ()) -> Config:
+    """Preset, then the TOML file, then each --set override, in that order."""
+    if preset not in PRESETS:
+        raise ConfigError(f"unknown preset '{preset}' (known: {', '.join(PRESETS)})")
+    data = merge({}, PRESETS[preset])
+    if path is not None:
+        try:
+            with open(path, "rb") as f:
+                data = merge(data, tomllib.load(f))
+        except FileNotFoundError:
+            raise ConfigError(f"{path}: config file not found") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{path}: not valid TOML: {err}") from None
+    for text in overrides:
+        data = merge(data, parse_override(text))
+    return from_dict(data)
+
+
+def validate(cfg: Config) -> None:
+    """Raise ConfigError naming the first key that breaks its rule."""
+    from locustjump.creature import substeps_for  # the rule lives with the creature
+
+    try:
+        substeps_for(cfg.physics.timestep)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    g = cfg.ga
+    if g.population < 4:
+        raise ConfigError(f"ga.population must be at least 4, got {g.population}")
+    if g.generations < 1:
+        raise ConfigError(f"ga.generations must be at least 1, got {g.generations}")
+    for name in ("elite_frac", "crossover_frac", "blx_frac", "mutation_rate"):
+        v = getattr(g, name)
+        if not 0.0 <= v <= 1.0:
+            raise ConfigError(f"ga.{name} must lie in [0, 1], got {v}")
+    total = g.elite_frac + g.crossover_frac + g.blx_frac
+    if total > 1.0 + 1e-12:
+        raise ConfigError(f"ga.elite_frac + ga.crossover_frac + ga.blx_frac must not exceed 1, got {total:g}")
+    if round(g.population * g.elite_frac) < 1:
+        raise ConfigError(f"ga.elite_frac={g.elite_frac} keeps no elite at population {g.population}")
+    if g.blx_alpha < 0:
+        raise ConfigError(f"ga.blx_alpha must be >= 0, got {g.blx_alpha}")
+    if not 1 <= g.tournament_size <= g.population:
+        raise ConfigError(f"ga.tournament_size must lie in [1, ga.population], got {g.tournament_size}")
+    if g.mutation_sigma <= 0:
+        raise ConfigError(f"ga.mutation_sigma must be > 0, got {g.mutation_sigma}")
+    c = cfg.controller
+    if c.hidden < 1:
+        raise ConfigError(f"controller.hidden must be at least 1, got {c.hidden}")
+    if len(c.max_delta_deg) != 5 or any(v <= 0 for v in c.max_delta_deg):
+        raise ConfigError(f"controller.max_delta_deg must be 5 positive values, got {list(c.max_delta_deg)}")
+    if not 0 < c.init_bound <= c.weight_bound:
+        raise ConfigError(f"controller.init_bound must lie in (0, controller.weight_bound], got {c.init_bound}")
+    lo, hi = c.temperature_bounds
+    if not 0 < lo < hi:
+        raise ConfigError(f"controller.temperature_bounds must satisfy 0 < low < high, got {[lo, hi]}")
+    for stage in STAGES:
+        s = getattr(cfg, stage)
+        if s.fitness not in FITNESS_KINDS:
+            raise ConfigError(f"{stage}.fitness must be one of {', '.join(FITNESS_KINDS)}, got '{s.fitness}'")
+        if s.generations is not None and s.generations < 1:
+            raise ConfigError(f"{stage}.generations must be at least 1, got {s.generations}")
+        if s.steps < 1:
+            raise ConfigError(f"{stage}.steps must be at least 1, got {s.steps}")
+    if cfg.landing.steps <= cfg.takeoff.steps:
+        raise ConfigError(
+            f"landing.steps ({cfg.landing.steps}) must exceed takeoff.steps ({cfg.takeoff.steps}): "
+            "the landing ANN acts after the take-off"
+        )
+    if not 1 <= cfg.landing.rest_window <= cfg.landing.steps - cfg.takeoff.steps:
+        raise ConfigError(f"landing.rest_window must lie in [1, landing.steps - takeoff.steps], got {cfg.landing.rest_window}")
+    if cfg.compose.switch_every < 1:
+        raise ConfigError(f"compose.switch_every must be at least 1, got {cfg.compose.switch_every}")
+    if not 1 <= cfg.compose.segments <= cfg.compose.steps:
+        raise ConfigError(f"compose.segments must lie in [1, compose.steps], got {cfg.compose.segments}")
+    if cfg.eval.backend not in BACKENDS:
+        raise ConfigError(f"eval.backend must be one of {', '.join(BACKENDS)}, got '{cfg.eval.backend}'")
+    if cfg.eval.nthread < 0:
+        raise ConfigError(f"eval.nthread must be >= 0, got {cfg.eval.nthread}")
+    if cfg.seed < 0:
+        raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
+
+
+def dumps_toml(cfg: Config) -> str:
+    """The resolved config as TOML (flat tables, scalars and lists only)."""
+
+    def fmt(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float):
+            return repr(v)
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        raise TypeError(v)
+
+    data = to_dict(cfg)
+    lines = [f"{k} = {fmt(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            lines += ["", f"[{k}]"] + [f"{kk} = {fmt(vv)}" for kk, vv in v.items()]
+    return "\n".join(lines) + "\n"
+
+
+def loads_toml(text: str) -> Config:
+    return from_dict(tomllib.loads(text))

@@ -1,0 +1,172 @@
+"""The controllers: genome layout, the batched sigmoid ANN, and the composed selector.
+
+A genome is a flat vector: W1 (inputs x hidden, the bias input's row included),
+W2 (hidden x outputs), output biases, and the sigmoid temperature T. Every unit
+computes sigmoid(a / T). The forward pass is batched over the population, and
+sums in a fixed order so that a slice of one individual gives bit-identical
+results to the whole batch.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from locustjump.creature import N_OBS
+
+N_JOINTS = 5
+N_SELECT = 2  # the upper ANN's outputs: take-off, landing
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    n_in: int
+    n_hidden: int
+    n_out: int
+
+    @property
+    def size(self) -> int:
+        return self.n_in * self.n_hidden + self.n_hidden * self.n_out + self.n_out + 1
+
+    def bounds(self, weight_bound: float, temperature_bounds) -> tuple[np.ndarray, np.ndarray]:
+        low = np.full(self.size, -weight_bound)
+        high = np.full(self.size, weight_bound)
+        low[-1], high[-1] = temperature_bounds
+        return low, high
+
+    def init_bounds(self, init_bound: float, temperature_bounds) -> tuple[np.ndarray, np.ndarray]:
+        low = np.full(self.size, -init_bound)
+        high = np.full(self.size, init_bound)
+        t_lo, t_hi = temperature_bounds
+        # start near T = 1, inside the allowed range
+        low[-1], high[-1] = max(t_lo, 0.5), min(t_hi, 2.0)
+        return low, high
+
+    def check(self, genomes: np.ndarray, what: str = "genome") -> np.ndarray:
+        g = np.asarray(genomes, dtype=float)
+        if g.ndim == 1:
+            g = g[None]
+        if g.ndim != 2 or g.shape[1] != self.size:
+            raise ValueError(
+                f"{what}: expected shape (N, {self.size}) for a {self.n_in}-{self.n_hidden}-{self.n_out} ANN, "
+                f"got {tuple(np.shape(genomes))}"
+            )
+        if not np.all(np.isfinite(g)):
+            raise ValueError(f"{what}: contains non-finite values")
+        return g
+
+
+def lower_layout(hidden: int = 15) -> Layout:
+    return Layout(N_OBS, hidden, N_JOINTS)
+
+
+def upper_layout(hidden: int = 15) -> Layout:
+    return Layout(N_OBS, hidden, N_SELECT)
+
+
+@dataclasses.dataclass(frozen=True)
+class MLP:
+    """Batched parameters of N networks."""
+
+    w1: np.ndarray  # (N, n_in, hidden)
+    w2: np.ndarray  # (N, hidden, n_out)
+    b2: np.ndarray  # (N, n_out)
+    inv_t: np.ndarray  # (N, 1), 1 / temperature
+
+    @classmethod
+    def from_genomes(cls, genomes: np.ndarray, layout: Layout) -> "MLP":
+        g = layout.check(genomes)
+        n, i, h, o = g.shape[0], layout.n_in, layout.n_hidden, layout.n_out
+        a = i * h
+        b = a + h * o
+        return cls(
+            w1=np.ascontiguousarray(g[:, :a].reshape(n, i, h)),
+            w2=np.ascontiguousarray(g[:, a:b].reshape(n, h, o)),
+            b2=np.ascontiguousarray(g[:, b : b + o]),
+            inv_t=1.0 / g[:, -1:],
+        )
+
+    def __len__(self) -> int:
+        return self.w1.shape[0]
+
+    def take(self, idx) -> "MLP":
+        return MLP(self.w1[idx], self.w2[idx], self.b2[idx], self.inv_t[idx])
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """x (N, n_in) -> sigmoid outputs in (0, 1), (N, n_out)."""
+        h = sigmoid((x[:, :, None] * self.w1).sum(axis=1) * self.inv_t)
+        return sigmoid(((h[:, :, None] * self.w2).sum(axis=1) + self.b2) * self.inv_t)
+
+
+def sigmoid(a: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * a))  # the logistic function, without overflow
+
+
+def to_delta(y: np.ndarray, max_delta: np.ndarray) -> np.ndarray:
+    """Map sigmoid outputs (0, 1) to angle changes in [-max_delta, max_delta]."""
+    return (2.0 * y - 1.0) * max_delta
+
+
+def advance_command(cmd: np.ndarray, delta: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The commanded angle is the running sum of changes, held inside the joint range."""
+    np.add(cmd, delta, out=cmd)
+    np.clip(cmd, low, high, out=cmd)
+    return cmd
+
+
+# ----- policies: what drives the joints at each control step --------------------------------
+
+
+class Single:
+    """One lower ANN for the whole trial."""
+
+    def __init__(self, net: MLP):
+        self.nets = (net,)
+
+    def choose(self, step: int, obs: np.ndarray, prev: np.ndarray) -> np.ndarray:
+        return np.zeros(obs.shape[0], dtype=np.int8)
+
+    def take(self, idx):
+        return Single(self.nets[0].take(idx))
+
+
+class Sequence:
+    """Take-off ANN before switch_step, landing ANN from it on."""
+
+    def __init__(self, takeoff: MLP, landing: MLP, switch_step: int):
+        self.nets = (takeoff, landing)
+        self.switch_step = switch_step
+
+    def choose(self, step, obs, prev):
+        return np.full(obs.shape[0], 0 if step < self.switch_step else 1, dtype=np.int8)
+
+    def take(self, idx):
+        return Sequence(self.nets[0].take(idx), self.nets[1].take(idx), self.switch_step)
+
+
+class Composed:
+    """Behavior Composed: every `every` steps the upper ANN's larger output picks
+    take-off (0) or landing (1) for the next `every` steps."""
+
+    def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, every: int):
+        self.nets = (takeoff, landing)
+        self.upper = upper
+        self.every = every
+
+    def choose(self, step, obs, prev):
+        if step % self.every:
+            return prev
+        out = self.upper(obs)
+        return (out[:, 1] > out[:, 0]).astype(np.int8)  # a tie picks take-off
+
+    def take(self, idx):
+        return Composed(self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.every)
+
+
+def policy_output(policy, choice: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """Sigmoid outputs (N, 5) of the lower ANN each individual's choice selects."""
+    first = int(choice[0])
+    if len(policy.nets) == 1 or np.all(choice == first):
+        return policy.nets[first](obs)
+    return np.where((choice == 0)[:, None], policy.nets[0](obs), policy.nets[1](obs))

@@ -1,0 +1,104 @@
+"""Replay a saved controller and measure its jumps."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from locustjump import backends as backends_mod
+from locustjump import config as config_mod
+from locustjump import experiments, runs
+from locustjump.config import STAGES, Config
+from locustjump.controllers import lower_layout, upper_layout
+from locustjump.metrics import jump_metrics
+from locustjump.train import make_creature
+
+PRETRAINED_FILE = "pretrained.npz"
+
+
+def genome_sizes(cfg: Config) -> dict:
+    h = cfg.controller.hidden
+    return {"takeoff": lower_layout(h).size, "landing": lower_layout(h).size, "compose": upper_layout(h).size}
+
+
+def load_run(run: Path) -> tuple[Config, dict]:
+    """The config and every stage genome a run has (its own or frozen inputs)."""
+    run = Path(run)
+    if not run.is_dir():
+        raise runs.RunError(f"{run}: run folder not found")
+    cfg = runs.read_config(run)
+    genomes = {}
+    for stage, size in genome_sizes(cfg).items():
+        try:
+            genomes[stage] = runs.stage_genome(run, stage, size)
+        except runs.RunError:
+            pass
+    return cfg, genomes
+
+
+def pretrained_path() -> Path:
+    return Path(str(resources.files("locustjump").joinpath("data", PRETRAINED_FILE)))
+
+
+def load_pretrained() -> tuple[Config, dict, dict]:
+    path = pretrained_path()
+    if not path.exists():
+        raise runs.RunError(f"{path}: no pretrained controllers are installed")
+    with np.load(path, allow_pickle=False) as z:
+        cfg = config_mod.loads_toml(str(z["config"]))
+        provenance = json.loads(str(z["provenance"]))
+        genomes = {s: z[s] for s in STAGES}
+    for stage, size in genome_sizes(cfg).items():
+        if genomes[stage].shape != (size,):
+            raise runs.RunError(f"{path}: {stage} genome has shape {genomes[stage].shape}, expected ({size},)")
+    return cfg, genomes, provenance
+
+
+def save_pretrained(path: Path, cfg: Config, genomes: dict, provenance: dict) -> None:
+    import io
+
+    buf = io.BytesIO()
+    np.savez(
+        buf,
+        config=np.array(config_mod.dumps_toml(cfg)),
+        provenance=np.array(json.dumps(provenance, sort_keys=True)),
+        **{s: np.asarray(genomes[s], dtype=float) for s in STAGES},
+    )
+    runs.atomic_write(Path(path), buf.getvalue())
+
+
+def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None):
+    """Run one trial of `stage` with the given genomes; (metrics, trajectory)."""
+    if stage not in genomes:
+        raise runs.RunError(f"no {stage} genome to replay (have: {', '.join(genomes) or 'none'})")
+    frozen = {s: genomes[s] for s in experiments.NEEDS[stage] if s in genomes}
+    exp = experiments.make(cfg, stage, frozen)
+    if steps is not None:
+        exp = experiments.Experiment(exp.stage, steps, exp.layout, exp.fitness, exp.frozen, exp.hidden, exp.switch)
+    creature = make_creature(cfg)
+    backend = backends_mod.make(config_mod.from_dict(config_mod.merge(config_mod.to_dict(cfg), {"eval": {"backend": "batch", "nthread": 1}})), creature)
+    fitness, traj = backend.evaluate(exp, genomes[stage][None])
+    out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}
+    out.update(jump_metrics(traj, creature.body_length))
+    out["switches_to_takeoff"] = int(((traj.choice[0, 1:] == 0) & (traj.choice[0, :-1] == 1)).sum())
+    return out, traj
+
+
+def summary_lines(m: dict) -> list[str]:
+    bl = m["body_length_m"]
+    lines = [
+        f"stage {m['stage']}: {m['steps']} steps ({m['duration_s']:.2f} s), fitness {m['fitness']:.5g} ({m['fitness_kind']})",
+        f"jumps: {m['n_jumps']}   total distance {m['distance_m']:.3f} m = {m['distance_bl']:.2f} body lengths (body {bl * 1000:.1f} mm)",
+        f"min S_y {m['min_up']:.3f}   final S_y {m['final_up']:.3f}   overturned: {'yes' if m['overturned'] else 'no'}",
+    ]
+    for k, j in enumerate(m["jumps"]):
+        lines.append(
+            f"  jump {k + 1:2d} at {j['takeoff_s']:6.2f} s: {j['distance_m'] * 100:6.1f} cm ({j['distance_bl']:.2f} BL), "
+            f"apex {j['apex_m'] * 100:5.1f} cm, flight {j['flight_s'] * 1000:4.0f} ms"
+        )
+    if m.get("last3_over_first3") is not None:
+        lines.append(f"last three jumps / first three: {m['last3_over_first3']:.2f}")
+    return lines

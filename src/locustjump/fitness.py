@@ -1,0 +1,109 @@
+"""Fitness functions: pure functions of a recorded trajectory, vectorised over N.
+
+"paper" functions implement the paper's formulas as written, with our reading
+of what it leaves open (docs/method.md). "robust" variants close the loopholes
+that the paper's formulas leave (same file, same section).
+
+Frames: the paper is y-up (PhysX); here z is up, so the paper's v_y is our v_z
+and S_y is the z component of the torso's up axis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from locustjump.metrics import Trajectory, flights, min_flight_steps
+
+_TINY = 1e-9
+
+
+def _finish(e: np.ndarray, traj: Trajectory) -> np.ndarray:
+    e = np.where(traj.failed, np.nan, e)  # the GA ranks NaN worst
+    return e
+
+
+# ----- take-off --------------------------------------------------------------------------
+
+
+def takeoff_paper(traj: Trajectory) -> np.ndarray:
+    """E = D * H * S_y. D: horizontal distance from the start at the last step;
+    H: highest torso height over the trial; S_y at the last step."""
+    d = np.linalg.norm(traj.pos[:, -1, :2] - traj.pos[:, 0, :2], axis=1)
+    h = traj.pos[:, :, 2].max(axis=1)
+    return _finish(d * h * traj.up[:, -1], traj)
+
+
+def takeoff_robust(traj: Trajectory) -> np.ndarray:
+    """Credit only the first real jump, forward, landed upright.
+
+    D: forward (x) distance of the first flight; H: its apex above the start
+    height; times max(S_y, 0) at the last step. Without a flight, forward
+    displacement and height gain at the last step count a tenth, so that
+    generation 0 still has a gradient.
+    """
+    n = traj.pos.shape[0]
+    e = np.zeros(n)
+    k = min_flight_steps(traj.dt)
+    z0 = traj.pos[:, 0, 2]
+    for i in range(n):
+        fl = flights(traj.contacts[i] == 0, k)
+        if fl:
+            s, t = fl[0]
+            d = traj.pos[i, t, 0] - traj.pos[i, s - 1, 0]
+            h = traj.pos[i, s:t, 2].max() - z0[i]
+            e[i] = max(d, 0.0) * max(h, 0.0)
+        else:
+            d = traj.pos[i, -1, 0] - traj.pos[i, 0, 0]
+            h = traj.pos[i, :, 2].max() - z0[i]
+            e[i] = 0.1 * max(d, 0.0) * max(h, 0.0)
+    return _finish(e * np.maximum(traj.up[:, -1], 0.0), traj)
+
+
+# ----- landing ---------------------------------------------------------------------------
+
+
+def _rest_cost(traj: Trajectory, sl) -> np.ndarray:
+    """(|v_x| + |v_z|) + sum_j |angle_j - initial angle_j| at the samples sl."""
+    v = np.abs(traj.vel[:, sl, 0]) + np.abs(traj.vel[:, sl, 2])
+    posture = np.abs(traj.angles[:, sl, :] - traj.angles[:, :1, :]).sum(axis=-1)
+    return v + posture
+
+
+def landing_paper(traj: Trajectory) -> np.ndarray:
+    """E = -((|v_x| + |v_z|) + sum |angle - initial|) / |S_y|, read at the last step."""
+    cost = _rest_cost(traj, slice(-1, None))[:, 0]
+    return _finish(-cost / np.maximum(np.abs(traj.up[:, -1]), _TINY), traj)
+
+
+def landing_robust(traj: Trajectory, rest_window: int) -> np.ndarray:
+    """As the paper, but averaged over the last rest_window steps, and divided by
+    max(S_y, 0.05) rather than |S_y|: resting upside down costs 20x more."""
+    sl = slice(-rest_window, None)
+    cost = _rest_cost(traj, sl) / np.maximum(traj.up[:, sl], 0.05)
+    return _finish(-cost.mean(axis=1), traj)
+
+
+# ----- continuous jumping ----------------------------------------------------------------
+
+
+def compose_paper(traj: Trajectory) -> np.ndarray:
+    """E = |v_x| |v_z| |S_y|, averaged over every control step of the trial."""
+    v = traj.vel[:, 1:, :]
+    e = np.abs(v[..., 0]) * np.abs(v[..., 2]) * np.abs(traj.up[:, 1:])
+    return _finish(e.mean(axis=1), traj)
+
+
+def compose_robust(traj: Trajectory, segments: int) -> np.ndarray:
+    """Forward, airborne, upright speed, sustained over the whole trial.
+
+    Per step: max(v_x, 0) * |v_z| * max(S_y, 0), counted only while airborne.
+    The trial is cut into `segments` equal parts; E is the mean of the overall
+    average and the worst segment's average, so fading late costs as much as
+    failing early.
+    """
+    v = traj.vel[:, 1:, :]
+    air = traj.contacts[:, 1:] == 0
+    r = np.maximum(v[..., 0], 0.0) * np.abs(v[..., 2]) * np.maximum(traj.up[:, 1:], 0.0) * air
+    parts = np.array_split(r, segments, axis=1)
+    worst = np.min(np.stack([p.mean(axis=1) for p in parts], axis=1), axis=1)
+    return _finish(0.5 * r.mean(axis=1) + 0.5 * worst, traj)

@@ -1,0 +1,103 @@
+"""Trajectories and the jump metrics computed from them (no physics here).
+
+A trajectory samples the state at every control step, index 0 being the
+initial state. A jump is a flight phase: no part of the creature touches the
+ground (the contact sensor counts belly and knee contacts too) for at least
+MIN_FLIGHT_S, ending in an observed touchdown.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+MIN_FLIGHT_S = 0.050
+
+
+@dataclasses.dataclass
+class Trajectory:
+    pos: np.ndarray  # (N, T+1, 3) torso position, m
+    vel: np.ndarray  # (N, T+1, 3) torso linear velocity, m/s
+    up: np.ndarray  # (N, T+1) S_y: vertical component of the torso's up axis
+    angles: np.ndarray  # (N, T+1, 5) joint angles (mean of left and right), rad
+    contacts: np.ndarray  # (N, T+1) number of creature-floor contacts
+    choice: np.ndarray  # (N, T) lower ANN in charge at each step (0 take-off, 1 landing)
+    failed: np.ndarray  # (N,) simulation went non-finite or unstable
+    dt: float  # control step, s
+
+    @classmethod
+    def empty(cls, n: int, steps: int, dt: float) -> "Trajectory":
+        return cls(
+            pos=np.zeros((n, steps + 1, 3)),
+            vel=np.zeros((n, steps + 1, 3)),
+            up=np.zeros((n, steps + 1)),
+            angles=np.zeros((n, steps + 1, 5)),
+            contacts=np.zeros((n, steps + 1), dtype=np.int32),
+            choice=np.zeros((n, steps), dtype=np.int8),
+            failed=np.zeros(n, dtype=bool),
+            dt=dt,
+        )
+
+    @property
+    def steps(self) -> int:
+        return self.choice.shape[1]
+
+    def take(self, i: int) -> "Trajectory":
+        s = slice(i, i + 1)
+        return Trajectory(
+            self.pos[s], self.vel[s], self.up[s], self.angles[s], self.contacts[s], self.choice[s], self.failed[s], self.dt
+        )
+
+
+def flights(airborne: np.ndarray, min_steps: int) -> list[tuple[int, int]]:
+    """(start, end) index pairs of airborne runs of at least min_steps samples that
+    began after a contact and ended in one: airborne[start:end] is all True."""
+    a = np.asarray(airborne, dtype=bool)
+    edges = np.diff(np.concatenate([[0], a.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [(s, e) for s, e in zip(starts, ends) if s > 0 and e < a.size and e - s >= min_steps]
+
+
+def min_flight_steps(dt: float) -> int:
+    return int(np.ceil(MIN_FLIGHT_S / dt - 1e-9))
+
+
+def jump_metrics(traj: Trajectory, body_length: float, i: int = 0) -> dict:
+    """Jump metrics of individual i, in metres and body lengths."""
+    pos, up = traj.pos[i], traj.up[i]
+    airborne = traj.contacts[i] == 0
+    jumps = []
+    for s, e in flights(airborne, min_flight_steps(traj.dt)):
+        d = float(np.linalg.norm(pos[e, :2] - pos[s - 1, :2]))
+        apex = float(pos[s:e, 2].max())
+        jumps.append(
+            {
+                "takeoff_s": round((s - 1) * traj.dt, 6),
+                "distance_m": d,
+                "distance_bl": d / body_length,
+                "apex_m": apex,
+                "apex_bl": apex / body_length,
+                "flight_s": (e - s) * traj.dt,
+            }
+        )
+    total = float(np.linalg.norm(pos[-1, :2] - pos[0, :2]))
+    dists = [j["distance_m"] for j in jumps]
+    fade = None
+    if len(dists) >= 6:
+        fade = float(np.mean(dists[-3:]) / max(np.mean(dists[:3]), 1e-12))
+    return {
+        "steps": traj.steps,
+        "duration_s": traj.steps * traj.dt,
+        "failed": bool(traj.failed[i]),
+        "n_jumps": len(jumps),
+        "jumps": jumps,
+        "distance_m": total,
+        "distance_bl": total / body_length,
+        "forward_m": float(pos[-1, 0] - pos[0, 0]),
+        "body_length_m": body_length,
+        "min_up": float(up.min()),
+        "final_up": float(up[-1]),
+        "overturned": bool(up.min() < 0.0),
+        "last3_over_first3": fade,
+    }

@@ -1,0 +1,145 @@
+"""A real-coded genetic algorithm (RCGA), shaped as init / ask / tell.
+
+It knows nothing of physics: fitness arrives as numbers. The state holds
+everything that changes, the RNG's state included, so a checkpoint of it
+resumes the run exactly. Operators are module-level functions that take the
+random generator as an argument.
+
+Each new generation (SPEC section 3, our reading):
+  elites       elite_frac      best individuals, copied unchanged
+  crossover    crossover_frac  uniform crossover of two tournament winners
+  BLX-alpha    blx_frac        blend crossover of two tournament winners
+  survivors    the rest        tournament winners, copied
+then every gene of every non-elite mutates with probability mutation_rate
+(Gaussian step, mutation_sigma of the gene's range, clipped to the bounds).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class GAParams:
+    population: int
+    elite_frac: float
+    crossover_frac: float
+    blx_frac: float
+    mutation_rate: float
+    blx_alpha: float
+    tournament_size: int
+    mutation_sigma: float
+
+    def counts(self) -> tuple[int, int, int, int]:
+        """(elites, crossover children, BLX children, survivors); they sum to population."""
+        p = self.population
+        n_elite = max(1, round(p * self.elite_frac))
+        n_cross = round(p * self.crossover_frac)
+        n_blx = round(p * self.blx_frac)
+        n_cross = min(n_cross, p - n_elite)
+        n_blx = min(n_blx, p - n_elite - n_cross)
+        return n_elite, n_cross, n_blx, p - n_elite - n_cross - n_blx
+
+
+@dataclasses.dataclass(frozen=True)
+class GAState:
+    population: np.ndarray  # (P, G), the generation to evaluate next
+    generation: int  # how many generations have been told
+    rng_state: dict  # numpy bit-generator state
+    best_genome: np.ndarray  # (G,), best ever seen
+    best_fitness: float
+
+
+def make_rng(seed_or_state) -> np.random.Generator:
+    rng = np.random.Generator(np.random.PCG64())
+    if isinstance(seed_or_state, dict):
+        rng.bit_generator.state = seed_or_state
+    else:
+        rng = np.random.Generator(np.random.PCG64(seed_or_state))
+    return rng
+
+
+def init(params: GAParams, rng: np.random.Generator, init_low: np.ndarray, init_high: np.ndarray) -> GAState:
+    pop = rng.uniform(init_low, init_high, size=(params.population, init_low.size))
+    return GAState(pop, 0, rng.bit_generator.state, pop[0].copy(), -np.inf)
+
+
+def ask(state: GAState) -> np.ndarray:
+    return state.population
+
+
+def tell(state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray, high: np.ndarray) -> GAState:
+    """Rank the evaluated population and breed the next one."""
+    fit = clean_fitness(fitness)
+    order = rank(fit)
+    best_genome, best_fitness = state.best_genome, state.best_fitness
+    if fit[order[0]] > best_fitness:
+        best_genome, best_fitness = state.population[order[0]].copy(), float(fit[order[0]])
+    rng = make_rng(state.rng_state)
+    new = next_generation(rng, state.population, fit, order, params, low, high)
+    return GAState(new, state.generation + 1, rng.bit_generator.state, best_genome, best_fitness)
+
+
+# ----- operators ------------------------------------------------------------------------
+
+
+def clean_fitness(fitness: np.ndarray) -> np.ndarray:
+    """NaN (a failed individual) ranks below every real value."""
+    fit = np.asarray(fitness, dtype=float).copy()
+    fit[np.isnan(fit)] = -np.inf
+    return fit
+
+
+def rank(fitness: np.ndarray) -> np.ndarray:
+    """Indices from best to worst; ties keep index order, so ranking is deterministic."""
+    return np.argsort(-fitness, kind="stable")
+
+
+def tournament(rng: np.random.Generator, fitness: np.ndarray, k: int, n: int) -> np.ndarray:
+    """n winners of k-way tournaments drawn with replacement."""
+    entrants = rng.integers(0, fitness.size, size=(n, k))
+    # lowest index wins a tie, matching rank()
+    scores = fitness[entrants]
+    best = np.argmax(scores, axis=1)
+    return entrants[np.arange(n), best]
+
+
+def uniform_crossover(rng: np.random.Generator, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    mask = rng.random(a.shape) < 0.5
+    return np.where(mask, a, b)
+
+
+def blx_alpha(rng: np.random.Generator, a: np.ndarray, b: np.ndarray, alpha: float, low, high) -> np.ndarray:
+    """Each gene uniform in [min - alpha*d, max + alpha*d], d = |a - b|, then clipped to bounds."""
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    d = hi - lo
+    child = rng.uniform(lo - alpha * d, hi + alpha * d)
+    return np.clip(child, low, high)
+
+
+def mutate(rng: np.random.Generator, pop: np.ndarray, rate: float, sigma: float, low, high) -> np.ndarray:
+    mask = rng.random(pop.shape) < rate
+    step = rng.normal(0.0, 1.0, size=pop.shape) * (sigma * (high - low))
+    return np.clip(np.where(mask, pop + step, pop), low, high)
+
+
+def next_generation(rng, pop, fitness, order, params: GAParams, low, high) -> np.ndarray:
+    n_elite, n_cross, n_blx, n_surv = params.counts()
+    k = params.tournament_size
+    elites = pop[order[:n_elite]]
+    pa = pop[tournament(rng, fitness, k, n_cross)]
+    pb = pop[tournament(rng, fitness, k, n_cross)]
+    cross = uniform_crossover(rng, pa, pb)
+    qa = pop[tournament(rng, fitness, k, n_blx)]
+    qb = pop[tournament(rng, fitness, k, n_blx)]
+    blx = blx_alpha(rng, qa, qb, params.blx_alpha, low, high)
+    surv = pop[tournament(rng, fitness, k, n_surv)]
+    rest = mutate(rng, np.concatenate([cross, blx, surv]), params.mutation_rate, params.mutation_sigma, low, high)
+    return np.concatenate([elites, rest])
+
+
+def diversity(pop: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """Mean per-gene standard deviation, as a fraction of each gene's range."""
+    return float(np.mean(pop.std(axis=0) / (high - low)))

@@ -1,0 +1,202 @@
+"""Run folders: resolved config, per-generation metrics, genomes, atomic checkpoints.
+
+  RUN/config.toml            the resolved config
+  RUN/run.json               command, version, where frozen genomes came from
+  RUN/inputs/<stage>.npy     frozen genomes copied from earlier runs
+  RUN/<stage>/metrics.csv    per generation: best, mean, worst, diversity, failures
+  RUN/<stage>/timing.csv     per generation: evaluation and wall seconds (kept
+                             apart so that metrics.csv is reproducible byte for byte)
+  RUN/<stage>/checkpoint.ckpt  GA state after the last complete generation
+  RUN/<stage>/best_genome.npy  best genome of the stage, once it has finished
+  RUN/<stage>/result.json    summary, written last: its presence means "done"
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from locustjump import config as config_mod
+from locustjump.rcga import GAState
+
+CHECKPOINT_FORMAT = 1
+METRICS_HEADER = "generation,best,mean,worst,best_ever,diversity,n_failed\n"
+TIMING_HEADER = "generation,eval_s,wall_s\n"
+
+
+class RunError(ValueError):
+    """A run folder or file is missing, mismatched or corrupt; the message names it."""
+
+
+# ----- atomic files ----------------------------------------------------------------------
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write to a temporary file, fsync it, rename it over path, fsync the folder."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def save_npy(path: Path, array: np.ndarray) -> None:
+    buf = io.BytesIO()
+    np.save(buf, np.asarray(array), allow_pickle=False)
+    atomic_write(path, buf.getvalue())
+
+
+def load_genome(path: Path, expected_size: int | None = None) -> np.ndarray:
+    try:
+        g = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise RunError(f"{path}: genome file not found") from None
+    except (ValueError, OSError, EOFError) as err:
+        raise RunError(f"{path}: not a readable .npy genome ({err})") from None
+    if g.dtype.kind != "f" or g.ndim != 1 or (expected_size is not None and g.size != expected_size):
+        raise RunError(f"{path}: expected a float genome of shape ({expected_size},), got {g.dtype} {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise RunError(f"{path}: genome holds non-finite values")
+    return g
+
+
+# ----- checkpoints -----------------------------------------------------------------------
+
+
+def save_checkpoint(path: Path, state: GAState) -> None:
+    buf = io.BytesIO()
+    np.savez(buf, population=state.population, best_genome=state.best_genome)
+    payload = buf.getvalue()
+    meta = {
+        "format": CHECKPOINT_FORMAT,
+        "generation": state.generation,
+        "best_fitness": state.best_fitness,
+        "rng_state": state.rng_state,
+        "sha256": hashlib.sha256(payload).hexdigest(),
+        "payload_bytes": len(payload),
+    }
+    header = json.dumps(meta, sort_keys=True).encode() + b"\n"
+    atomic_write(path, header + payload)
+
+
+def load_checkpoint(path: Path) -> GAState:
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise RunError(f"{path}: checkpoint not found") from None
+    head, sep, payload = raw.partition(b"\n")
+    try:
+        meta = json.loads(head)
+        ok = sep and meta.get("format") == CHECKPOINT_FORMAT
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+        ok = False
+    if not ok:
+        raise RunError(f"{path}: not a locustjump checkpoint of format {CHECKPOINT_FORMAT}")
+    if len(payload) != meta["payload_bytes"] or hashlib.sha256(payload).hexdigest() != meta["sha256"]:
+        raise RunError(f"{path}: checkpoint is truncated or corrupted (checksum mismatch)")
+    arrays = np.load(io.BytesIO(payload), allow_pickle=False)
+    best = meta["best_fitness"]
+    return GAState(arrays["population"], int(meta["generation"]), meta["rng_state"], arrays["best_genome"], float(best))
+
+
+# ----- metrics ---------------------------------------------------------------------------
+
+
+def fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def append_line(path: Path, header: str, line: str) -> None:
+    new = not path.exists()
+    with open(path, "a") as f:
+        if new:
+            f.write(header)
+        f.write(line)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def truncate_rows(path: Path, rows: int) -> None:
+    """Keep the header and the first `rows` data lines (resume after a crash)."""
+    if not path.exists():
+        return
+    lines = path.read_text().splitlines(keepends=True)
+    atomic_write(path, "".join(lines[: 1 + rows]).encode())
+
+
+def read_metrics(path: Path) -> list[dict]:
+    import csv
+
+    with open(path) as f:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+# ----- run folders -----------------------------------------------------------------------
+
+
+def default_run_dir(kind: str, cfg, root: str = "runs") -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path(root) / f"{kind}-s{cfg.seed}-{stamp}"
+
+
+def prepare_run_dir(path: Path, force: bool) -> Path:
+    """Create an empty run folder. An existing non-empty one is never overwritten:
+    without force it is an error; with force it is moved aside, not deleted."""
+    path = Path(path)
+    if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        if not force:
+            raise RunError(f"{path}: run folder exists; pass --force to move it aside, or resume it")
+        aside = path.with_name(f"{path.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}")
+        path.rename(aside)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def write_run(path: Path, cfg, info: dict) -> None:
+    atomic_write(path / "config.toml", config_mod.dumps_toml(cfg).encode())
+    atomic_write(path / "run.json", (json.dumps(info, indent=2, sort_keys=True) + "\n").encode())
+
+
+def read_config(run: Path):
+    p = Path(run) / "config.toml"
+    if not p.exists():
+        raise RunError(f"{run}: not a run folder (no config.toml)")
+    try:
+        return config_mod.loads_toml(p.read_text())
+    except config_mod.ConfigError as err:
+        raise RunError(f"{p}: {err}") from None
+
+
+def read_info(run: Path) -> dict:
+    p = Path(run) / "run.json"
+    return json.loads(p.read_text()) if p.exists() else {}
+
+
+def stage_done(run: Path, stage: str) -> bool:
+    return (Path(run) / stage / "result.json").exists()
+
+
+def stage_genome(run: Path, stage: str, size: int) -> np.ndarray:
+    """A stage's best genome from a run: its own result, or a frozen input copy."""
+    run = Path(run)
+    own = run / stage / "best_genome.npy"
+    if stage_done(run, stage):
+        return load_genome(own, size)
+    copy = run / "inputs" / f"{stage}.npy"
+    if copy.exists():
+        return load_genome(copy, size)
+    raise RunError(f"{run}: has no finished {stage} stage")

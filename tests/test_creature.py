@@ -1,0 +1,204 @@
+"""The creature and its physics, checked against known figures."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import scripted_extension
+from locustjump.creature import CONTROL_DT, JOINTS, Creature, load_model, model_path, observe, substeps_for, up_row
+from locustjump.creature.table import DENSITY, creature_geoms, geom_volume
+from locustjump.metrics import jump_metrics
+
+
+def test_every_element_is_named(creature):
+    m = creature.model
+    kinds = {
+        "body": m.nbody,
+        "joint": m.njnt,
+        "geom": m.ngeom,
+        "site": m.nsite,
+        "actuator": m.nu,
+        "sensor": m.nsensor,
+        "camera": m.ncam,
+        "light": m.nlight,
+    }
+    for kind, n in kinds.items():
+        for i in range(n):
+            if kind == "body" and i == 0:
+                continue  # the world body
+            assert getattr(m, kind)(i).name, f"unnamed {kind} {i}"
+
+
+def test_mass_is_density_times_volume(creature):
+    m = creature.model
+    geoms = creature_geoms(m)
+    volume = sum(geom_volume(int(m.geom_type[g]), m.geom_size[g]) for g in geoms)
+    total = m.body_subtreemass[m.body("torso").id]
+    assert total == pytest.approx(DENSITY * volume, rel=1e-9)
+    for g in geoms:  # and every body is the sum of its geoms at 300 kg/m^3
+        b = m.geom_bodyid[g]
+        own = [h for h in geoms if m.geom_bodyid[h] == b]
+        assert m.body_mass[b] == pytest.approx(DENSITY * sum(geom_volume(int(m.geom_type[h]), m.geom_size[h]) for h in own), rel=1e-9)
+
+
+def test_locust_like_proportions(creature):
+    m = creature.model
+    mass = m.body_subtreemass[m.body("torso").id]
+    assert 0.02 < mass < 0.04  # a 3x-scale locust: 27 x (1.5 g .. 2 g) is 20 g .. 40 g... of density 300
+    assert creature.body_length == pytest.approx(0.1524, abs=1e-4)
+    femur = 2 * m.geom("hind_femur_left").size[1] + 2 * m.geom("hind_femur_left").size[0]
+    tibia = 2 * m.geom("hind_tibia_left").size[1]
+    assert 3 * 0.045 <= femur + tibia <= 3 * 0.052  # adults: 45-50 mm, at 3x scale
+
+
+def test_joints_are_limited_and_mirrored(creature):
+    m = creature.model
+    for j in range(m.njnt):
+        if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE:
+            assert m.jnt_limited[j], m.joint(j).name
+            lo, hi = m.jnt_range[j]
+            assert lo <= 0.0 <= hi  # zero is the crouch, inside every range
+    assert creature.qpos_joint.shape == (5, 2)
+    for a in range(m.nu):
+        assert m.actuator_forcelimited[a] and m.actuator_forcerange[a, 1] > 0
+
+
+def test_sensors_and_camera(creature):
+    m = creature.model
+    assert [m.sensor(i).name for i in range(4)] == ["touch_front_left", "touch_front_right", "touch_hind_left", "touch_hind_right"]
+    assert m.camera("track").mode == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
+
+
+def test_free_fall_matches_g():
+    m = load_model(CONTROL_DT / 4)
+    d = mujoco.MjData(m)
+    d.qpos[2] = 1.0  # one metre up, nothing touching
+    mujoco.mj_forward(m, d)
+    z0 = d.qpos[2]
+    t = 0.25
+    for _ in range(round(t / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    assert d.ncon == 0
+    assert d.qvel[2] == pytest.approx(-9.81 * t, rel=1e-6)
+    # semi-implicit Euler: z = z0 - g dt^2 n(n+1)/2
+    n = round(t / m.opt.timestep)
+    assert d.qpos[2] == pytest.approx(z0 - 9.81 * m.opt.timestep**2 * n * (n + 1) / 2, rel=1e-9)
+    assert z0 - d.qpos[2] == pytest.approx(0.5 * 9.81 * t * t, rel=0.01)
+
+
+def test_feet_sink_less_than_1mm_at_rest(creature):
+    m = creature.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    for _ in range(round(2.0 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    assert np.abs(d.qvel).max() < 1e-3  # at rest
+    feet = [m.geom(f"{leg}_foot_{side}").id for leg in ("front", "hind") for side in ("left", "right")]
+    for f in feet:
+        bottom = d.geom_xpos[f][2] - m.geom_size[f][0]
+        assert -1e-3 < bottom < 1e-3  # touching, not sinking 1 mm
+    assert min(c.dist for c in d.contact[: d.ncon]) > -1e-3
+
+
+@pytest.mark.parametrize("bad", [1 / 100, 0.003, 1 / 119, -1.0, 0.0])
+def test_timestep_must_divide_control_step(bad):
+    with pytest.raises(ValueError, match="timestep"):
+        load_model(bad)
+
+
+def test_timestep_divisors_are_accepted():
+    for k in (1, 2, 4, 8, 16):
+        assert substeps_for(CONTROL_DT / k) == k
+
+
+def test_bad_model_file_names_the_file(tmp_path):
+    p = tmp_path / "broken.xml"
+    p.write_text("<mujoco><worldbody><geom type='nonsense'/></worldbody></mujoco>")
+    with pytest.raises(ValueError, match="broken.xml"):
+        load_model(CONTROL_DT / 4, str(p))
+
+
+def test_scripted_hind_leg_extension_jumps():
+    traj, cr = scripted_extension(4, 10, 150)
+    m = jump_metrics(traj, cr.body_length)
+    assert m["n_jumps"] >= 1
+    j = m["jumps"][0]
+    assert j["flight_s"] >= 0.08
+    assert j["apex_m"] > 2 * traj.pos[0, 0, 2]
+    assert j["distance_bl"] > 0.4
+    assert not m["overturned"]
+
+
+def test_timestep_convergence():
+    """The jump distance of a fixed controller at our timestep (1/480 s) is within 5%
+    of the same at a 4x smaller one. See docs/model.md: other scripted gaits are
+    less well conditioned."""
+    d = {}
+    for sub in (4, 16):
+        traj, cr = scripted_extension(sub, 10, 150)
+        d[sub] = jump_metrics(traj, cr.body_length)["jumps"][0]["distance_m"]
+    assert d[4] == pytest.approx(d[16], rel=0.05)
+
+
+def _obs_in_pose(creature, pos, quat, angles=None):
+    m = creature.model
+    d = mujoco.MjData(m)
+    d.qpos[0:3] = pos
+    d.qpos[3:7] = quat
+    if angles is not None:
+        d.qpos[creature.qpos_joint] = np.asarray(angles)[:, None]
+    mujoco.mj_forward(m, d)
+    touch = d.sensordata[creature.touch_adr].sum(axis=1)[None]
+    angles = d.qpos[creature.qpos_joint].mean(axis=1)[None]
+    return observe(angles, d.qpos[2:3], d.qpos[None, 3:7], touch, creature.body_length)[0], d
+
+
+def test_observation_upright_on_the_ground(creature):
+    m = creature.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    for _ in range(400):
+        mujoco.mj_step(m, d)
+    angles = np.deg2rad([5, -10, 20, 0, 0])
+    obs, _ = _obs_in_pose(creature, d.qpos[0:3].copy(), d.qpos[3:7].copy(), angles)
+    h = d.qpos[2]
+    np.testing.assert_allclose(obs[0:5], angles, atol=1e-15)
+    assert obs[5] == pytest.approx(1 / (h / creature.body_length + 1))
+    np.testing.assert_allclose(obs[6:9], [0, 0, 1], atol=0.02)
+    assert obs[9] == 1 and obs[10] == 1  # both pairs of feet on the ground
+    assert obs[11] == 1
+
+
+def test_observation_feet_in_the_air(creature):
+    obs, _ = _obs_in_pose(creature, [0, 0, 0.3], [1, 0, 0, 0])
+    assert obs[9] == 0 and obs[10] == 0
+    assert obs[5] == pytest.approx(1 / (0.3 / creature.body_length + 1))
+    np.testing.assert_allclose(obs[6:9], [0, 0, 1], atol=1e-12)
+
+
+def test_observation_tilted_90_degrees_nose_down(creature):
+    q = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(q, [0, 1, 0], np.pi / 2)  # forward axis -> down
+    obs, _ = _obs_in_pose(creature, [0, 0, 0.3], q)
+    np.testing.assert_allclose(obs[6:9], [-1, 0, 0], atol=1e-12)
+
+
+def test_observation_rolled_90_degrees(creature):
+    q = np.zeros(4)
+    mujoco.mju_axisAngle2Quat(q, [1, 0, 0], np.pi / 2)  # left axis -> up
+    obs, _ = _obs_in_pose(creature, [0, 0, 0.3], q)
+    np.testing.assert_allclose(obs[6:9], [0, 1, 0], atol=1e-12)
+
+
+def test_observation_upside_down(creature):
+    obs, _ = _obs_in_pose(creature, [0, 0, 0.3], [0, 1, 0, 0])
+    np.testing.assert_allclose(obs[6:9], [0, 0, -1], atol=1e-12)
+
+
+def test_up_row_matches_mujoco_rotation(rng):
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        mat = np.zeros(9)
+        mujoco.mju_quat2Mat(mat, q)
+        np.testing.assert_allclose(up_row(q), mat.reshape(3, 3)[2], atol=1e-12)
