@@ -76,10 +76,12 @@ def landing_paper(traj: Trajectory) -> np.ndarray:
 
 
 def landing_robust(traj: Trajectory, rest_window: int) -> np.ndarray:
-    """As the paper, but averaged over the last rest_window steps, and divided by
-    max(S_y, 0.05) rather than |S_y|: resting upside down costs 20x more."""
+    """As the paper, but averaged over the last rest_window steps, with a tilt term
+    (1 - S_y) added to the cost, and divided by max(S_y, 0.05) rather than |S_y|:
+    resting upside down, even perfectly still, costs 2 / 0.05 = 40."""
     sl = slice(-rest_window, None)
-    cost = _rest_cost(traj, sl) / np.maximum(traj.up[:, sl], 0.05)
+    up = traj.up[:, sl]
+    cost = (_rest_cost(traj, sl) + (1.0 - up)) / np.maximum(up, 0.05)
     return _finish(-cost.mean(axis=1), traj)
 
 

@@ -100,7 +100,7 @@ def rank(fitness: np.ndarray) -> np.ndarray:
 def tournament(rng: np.random.Generator, fitness: np.ndarray, k: int, n: int) -> np.ndarray:
     """n winners of k-way tournaments drawn with replacement."""
     entrants = rng.integers(0, fitness.size, size=(n, k))
-    # lowest index wins a tie, matching rank()
+    # on a tie the entrant drawn first wins: deterministic, and unbiased
     scores = fitness[entrants]
     best = np.argmax(scores, axis=1)
     return entrants[np.arange(n), best]

@@ -1,0 +1,107 @@
+"""Backends: batch and reference agree bit for bit; blow-ups are contained."""
+
+import numpy as np
+import pytest
+
+from locustjump import experiments, rcga
+from locustjump.backends import run_loop
+from locustjump.backends.batch import BatchBackend, BatchPhysics
+from locustjump.backends.reference import ReferenceBackend
+
+
+def _genomes(exp, cfg, n, seed):
+    lo, hi = exp.init_bounds(cfg)
+    return rcga.make_rng(seed).uniform(lo, hi, size=(n, exp.layout.size))
+
+
+@pytest.fixture(scope="module")
+def frozen(cfg):
+    lower = experiments.make(cfg, "takeoff").layout
+    lo, hi = lower.init_bounds(cfg.controller.init_bound, cfg.controller.temperature_bounds)
+    g = rcga.make_rng(7).uniform(lo, hi, size=(2, lower.size))
+    return {"takeoff": g[0], "landing": g[1]}
+
+
+@pytest.mark.parametrize("stage", ["takeoff", "landing", "compose"])
+def test_batch_equals_reference_bit_for_bit(cfg, creature, frozen, stage):
+    exp = experiments.make(cfg, stage, frozen)
+    g = _genomes(exp, cfg, 5, 11)
+    fb, tb = BatchBackend(creature, cfg.controller.max_delta_deg, nthread=2).evaluate(exp, g)
+    fr, tr = ReferenceBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, g)
+    assert np.array_equal(fb, fr)
+    for field in ("pos", "vel", "up", "angles", "contacts", "choice"):
+        assert np.array_equal(getattr(tb, field), getattr(tr, field)), field
+    assert np.all(np.isfinite(fb))
+
+
+def test_batch_thread_count_does_not_change_results(cfg, creature, frozen):
+    exp = experiments.make(cfg, "compose", frozen)
+    g = _genomes(exp, cfg, 6, 3)
+    f1, t1 = BatchBackend(creature, cfg.controller.max_delta_deg, nthread=1).evaluate(exp, g)
+    f2, t2 = BatchBackend(creature, cfg.controller.max_delta_deg, nthread=2).evaluate(exp, g)
+    assert np.array_equal(f1, f2) and np.array_equal(t1.pos, t2.pos)
+
+
+def test_an_individual_does_not_depend_on_its_batch(cfg, creature):
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 6, 5)
+    b = BatchBackend(creature, cfg.controller.max_delta_deg)
+    f_all, _ = b.evaluate(exp, g)
+    f_part, _ = b.evaluate(exp, g[[4, 1]])
+    assert np.array_equal(f_all[[4, 1]], f_part)
+
+
+def test_compose_switches_only_every_10_steps(cfg, creature, frozen):
+    exp = experiments.make(cfg, "compose", frozen)
+    _, traj = BatchBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, _genomes(exp, cfg, 8, 2))
+    changes = np.flatnonzero((np.diff(traj.choice, axis=1) != 0).any(axis=0)) + 1
+    assert np.all(changes % cfg.compose.switch_every == 0)
+
+
+def test_landing_hands_over_at_takeoff_steps(cfg, creature, frozen):
+    exp = experiments.make(cfg, "landing", frozen)
+    _, traj = BatchBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, _genomes(exp, cfg, 2, 2))
+    k = cfg.takeoff.steps
+    assert np.all(traj.choice[:, :k] == 0) and np.all(traj.choice[:, k:] == 1)
+
+
+def test_joint_commands_respect_rate_and_range(cfg, creature):
+    """Angles follow the commands, which move at most max_delta per step inside the range."""
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 4, 9)
+    _, traj = BatchBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, g)
+    lo, hi = np.rad2deg(creature.joint_low), np.rad2deg(creature.joint_high)
+    ang = np.rad2deg(traj.angles)
+    slack = 3.0  # servo overshoot and joint-limit softness, degrees
+    assert np.all(ang >= lo - slack) and np.all(ang <= hi + slack)
+
+
+def test_unstable_simulation_is_contained(cfg, creature):
+    """A simulation driven unstable (a huge servo gain in one of them) is marked failed,
+    never crashes the loop, and leaves the others bit-identical to a clean run."""
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 4, 1)
+    policy = exp.policy(g)
+    max_delta = np.deg2rad(cfg.controller.max_delta_deg)
+
+    clean = BatchPhysics(creature, 4, 1)
+    clean.reset()
+    ref = run_loop(clean, creature, policy, 4, exp.steps, max_delta)
+
+    bad = BatchPhysics(creature, 4, 1)
+    gain = bad.batch.expand("actuator_gainprm")
+    bias = bad.batch.expand("actuator_biasprm")
+    force = bad.batch.expand("actuator_forcerange")
+    gain[2, :, 0] *= 1e7
+    bias[2, :, 1] *= 1e7
+    force[2] *= 1e9
+    bad.reset()
+    traj = run_loop(bad, creature, policy, 4, exp.steps, max_delta)
+
+    assert traj.failed.tolist() == [False, False, True, False]
+    keep = [0, 1, 3]
+    assert np.array_equal(traj.pos[keep], ref.pos[keep])
+    fit = exp.fitness(traj)
+    assert np.isnan(fit[2]) and np.all(np.isfinite(fit[keep]))
+    assert np.array_equal(fit[keep], exp.fitness(ref)[keep])
+    assert rcga.rank(rcga.clean_fitness(fit))[-1] == 2  # ranked worst

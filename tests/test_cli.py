@@ -1,0 +1,150 @@
+"""The real CLI in a subprocess, on tiny budgets."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def cli(*args, cwd=None):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.run(
+        [sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd, env=env, timeout=600
+    )
+
+
+def assert_clean_error(res, *words):
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert "Traceback" not in res.stderr
+    assert lines[0].startswith("locustjump: error:")
+    for w in words:
+        assert w in lines[0], lines[0]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "tiny"
+    res = cli("reproduce", "--preset", "tiny", "--seed", "3", "--out", out, "--quiet")
+    assert res.returncode == 0, res.stderr
+    return out
+
+
+def test_every_command_has_help():
+    for cmd in ([], ["train"], ["reproduce"], ["resume"], ["evaluate"], ["model-table"], ["config"]):
+        res = cli(*cmd, "--help")
+        assert res.returncode == 0 and "usage:" in res.stdout
+
+
+def test_reproduce_writes_a_complete_run_folder(tiny_run):
+    assert (tiny_run / "config.toml").exists() and (tiny_run / "run.json").exists()
+    for stage in ("takeoff", "landing", "compose"):
+        d = tiny_run / stage
+        for f in ("metrics.csv", "timing.csv", "best_genome.npy", "checkpoint.ckpt", "result.json"):
+            assert (d / f).exists(), d / f
+        rows = (d / "metrics.csv").read_text().splitlines()
+        assert rows[0].startswith("generation,best,mean,worst") and len(rows) == 1 + 2
+    info = json.loads((tiny_run / "run.json").read_text())
+    assert info["command"][:2] == ["locustjump", "reproduce"]
+
+
+def test_evaluate_json_has_the_jump_metrics(tiny_run):
+    res = cli("evaluate", tiny_run, "--json")
+    assert res.returncode == 0, res.stderr
+    m = json.loads(res.stdout)
+    for key in ("n_jumps", "jumps", "distance_m", "body_length_m", "min_up", "overturned"):
+        assert key in m
+    assert m["stage"] == "compose" and m["steps"] == 240
+    res = cli("evaluate", tiny_run, "--stage", "takeoff")
+    assert res.returncode == 0 and "stage takeoff" in res.stdout
+
+
+def test_evaluate_replays_the_training_fitness(tiny_run):
+    best = json.loads((tiny_run / "takeoff" / "result.json").read_text())["best_fitness"]
+    m = json.loads(cli("evaluate", tiny_run, "--stage", "takeoff", "--json").stdout)
+    assert m["fitness"] == best
+
+
+def test_run_folder_is_never_overwritten(tiny_run):
+    before = (tiny_run / "compose" / "metrics.csv").read_bytes()
+    res = cli("reproduce", "--preset", "tiny", "--out", tiny_run, "--quiet")
+    assert_clean_error(res, str(tiny_run), "--force")
+    assert (tiny_run / "compose" / "metrics.csv").read_bytes() == before
+
+
+def test_force_moves_the_old_run_aside(tmp_path):
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "mine.txt").write_text("keep me")
+    res = cli("train", "takeoff", "--preset", "tiny", "--out", out, "--force", "--quiet")
+    assert res.returncode == 0, res.stderr
+    aside = [p for p in tmp_path.iterdir() if p.name.startswith("r.replaced-")]
+    assert len(aside) == 1 and (aside[0] / "mine.txt").read_text() == "keep me"
+
+
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["--set", "ga.population=-5"], ["ga.population"]),
+        (["--set", "ga.crossover_frac=0.7"], ["ga.elite_frac + ga.crossover_frac + ga.blx_frac"]),
+        (["--set", "physics.timestep=0.003"], ["physics.timestep"]),
+        (["--set", "ga.bogus=1"], ["ga.bogus"]),
+        (["--set", "ga.population=\"fifty\""], ["ga.population", "integer"]),
+        (["--preset", "nope"], []),
+        (["--config", "missing.toml"], ["missing.toml"]),
+    ],
+)
+def test_bad_config_is_one_line_and_creates_nothing(tmp_path, args, words):
+    out = tmp_path / "never"
+    res = cli("reproduce", "--out", out, *args)
+    if args[0] == "--preset":  # argparse rejects it: still exit 2, no traceback
+        assert res.returncode == 2 and "Traceback" not in res.stderr
+    else:
+        assert_clean_error(res, *words)
+    assert not out.exists()
+
+
+def test_stages_chain_across_runs(tmp_path, tiny_run):
+    a = tmp_path / "landing"
+    res = cli("train", "landing", "--preset", "tiny", "--takeoff", tiny_run, "--out", a, "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert np.array_equal(np.load(a / "inputs" / "takeoff.npy"), np.load(tiny_run / "takeoff" / "best_genome.npy"))
+    b = tmp_path / "compose"
+    res = cli("train", "compose", "--preset", "tiny", "--takeoff", tiny_run, "--landing", a, "--out", b, "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(cli("evaluate", b, "--json").stdout)["stage"] == "compose"
+
+
+def test_missing_or_mismatched_earlier_stage(tmp_path, tiny_run):
+    out = tmp_path / "x"
+    assert_clean_error(cli("train", "landing", "--preset", "tiny", "--out", out), "--takeoff")
+    assert_clean_error(cli("train", "landing", "--preset", "tiny", "--takeoff", tmp_path / "nowhere", "--out", out), "nowhere")
+    res = cli("train", "landing", "--preset", "tiny", "--set", "controller.hidden=8", "--takeoff", tiny_run, "--out", out)
+    assert_clean_error(res, "[controller]")
+    assert not out.exists()
+
+
+def test_config_command_prints_the_resolved_toml():
+    res = cli("config", "--preset", "paper")
+    assert res.returncode == 0
+    assert "population = 50" in res.stdout and "generations = 1000" in res.stdout
+
+
+def test_model_table_in_docs_is_current():
+    res = cli("model-table")
+    assert res.returncode == 0
+    assert res.stdout.strip() in (REPO / "docs" / "model.md").read_text()
+
+
+def test_pretrained_compose_evaluates():
+    res = cli("evaluate", "--pretrained", "compose", "--json")
+    assert res.returncode == 0, res.stderr
+    m = json.loads(res.stdout)
+    assert m["steps"] == 3000 and m["stage"] == "compose"

@@ -1,0 +1,277 @@
+"""The run configuration: presets, TOML round trips, overrides and the errors that name their key."""
+
+import copy
+import dataclasses
+
+import pytest
+
+from locustjump import config
+from locustjump.config import PRESETS, ConfigError
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_preset_loads_and_validates(name):
+    cfg = config.load(name)
+    assert isinstance(cfg, config.Config)
+    config.validate(cfg)
+    for stage in config.STAGES:
+        assert cfg.generations(stage) >= 1
+    assert cfg.ga.population >= 4
+
+
+def test_presets_include_the_documented_ones():
+    assert {"paper", "robust", "quick", "tiny"} <= set(PRESETS)
+
+
+def test_paper_preset_is_the_spec():
+    cfg = config.load("paper")
+    assert cfg == config.Config()  # the defaults are the paper's protocol
+    g = cfg.ga
+    assert g.population == 50
+    for stage in ("takeoff", "landing", "compose"):
+        assert cfg.generations(stage) == 1000
+        assert getattr(cfg, stage).fitness == "paper"
+    assert g.elite_frac == 0.1
+    assert g.crossover_frac == 0.3
+    assert g.blx_frac == 0.3
+    assert g.mutation_rate == 0.001
+    assert cfg.takeoff.steps == 100
+    assert cfg.compose.steps == 3000
+    assert cfg.compose.switch_every == 10
+    assert cfg.controller.hidden == 15
+    assert cfg.controller.max_delta_deg == (2.0, 2.0, 2.0, 10.0, 10.0)
+    assert cfg.physics.timestep == 1.0 / 480.0
+
+
+def test_robust_and_quick_presets():
+    r = config.load("robust")
+    assert (r.takeoff.fitness, r.landing.fitness, r.compose.fitness) == ("robust",) * 3
+    assert r.ga == config.GAConfig()
+    q = config.load("quick")
+    assert q.ga.population == 32
+    assert [q.generations(s) for s in config.STAGES] == [40, 25, 8]
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_toml_round_trip(name):
+    cfg = config.load(name)
+    text = config.dumps_toml(cfg)
+    back = config.loads_toml(text)
+    assert back == cfg
+    assert config.dumps_toml(back) == text
+    assert type(back.controller.max_delta_deg) is tuple
+    assert type(back.physics.timestep) is float
+
+
+def test_toml_round_trip_of_overridden_values(tmp_path):
+    cfg = config.load(
+        "tiny",
+        overrides=["physics.timestep=0.001388888888888889", 'eval.ray_address="a \\"quoted\\" \\\\ path"', "seed=7"],
+    )
+    assert cfg.eval.ray_address == 'a "quoted" \\ path'
+    back = config.loads_toml(config.dumps_toml(cfg))
+    assert back == cfg
+    path = tmp_path / "run.toml"
+    path.write_text(config.dumps_toml(cfg))
+    assert config.load("paper", path=str(path)) == cfg
+
+
+# ----- overrides ---------------------------------------------------------------------------
+
+
+def test_overrides():
+    cfg = config.load(overrides=["ga.generations=20", "takeoff.fitness=robust"])
+    assert cfg.ga.generations == 20
+    assert cfg.takeoff.fitness == "robust"
+    assert cfg.landing.fitness == "paper"
+    assert [cfg.generations(s) for s in config.STAGES] == [20, 20, 20]
+    cfg = config.load(overrides=['compose.fitness="robust"', "controller.max_delta_deg=[1, 1, 1, 5, 5.5]"])
+    assert cfg.compose.fitness == "robust"
+    assert cfg.controller.max_delta_deg == (1.0, 1.0, 1.0, 5.0, 5.5)
+    assert all(type(v) is float for v in cfg.controller.max_delta_deg)
+
+
+def test_overrides_apply_in_order_and_after_the_file(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text("[ga]\npopulation = 12\ngenerations = 3\n")
+    cfg = config.load("quick", path=str(path), overrides=["ga.generations=5", "ga.generations=6"])
+    assert cfg.ga.population == 12  # the file beats the preset
+    assert cfg.ga.generations == 6  # the last override wins
+    assert cfg.takeoff.generations == 40  # what neither touched stays the preset's
+
+
+def test_parse_override():
+    assert config.parse_override("ga.generations=20") == {"ga": {"generations": 20}}
+    assert config.parse_override("takeoff.fitness=robust") == {"takeoff": {"fitness": "robust"}}
+    assert config.parse_override(" seed = 3 ") == {"seed": 3}
+    assert config.parse_override("ga.elite_frac=0.2") == {"ga": {"elite_frac": 0.2}}
+    with pytest.raises(ConfigError, match="KEY=VALUE"):
+        config.parse_override("ga.generations")
+    with pytest.raises(ConfigError, match="bad key"):
+        config.parse_override("ga..generations=3")
+
+
+def test_loading_does_not_change_the_presets():
+    before = copy.deepcopy(PRESETS)
+    config.load("quick", overrides=["ga.population=40", "takeoff.generations=3", "landing.fitness=paper"])
+    config.load("tiny", overrides=["landing.steps=200"])
+    assert PRESETS == before
+
+
+def test_merge_is_deep_and_copies():
+    base = {"ga": {"population": 8, "generations": 2}, "seed": 1}
+    out = config.merge(base, {"ga": {"generations": 5}})
+    assert out == {"ga": {"population": 8, "generations": 5}, "seed": 1}
+    assert base == {"ga": {"population": 8, "generations": 2}, "seed": 1}
+
+
+def test_generations_uses_the_stage_override():
+    cfg = config.load(overrides=["ga.generations=20", "landing.generations=7"])
+    assert cfg.generations("takeoff") == 20
+    assert cfg.generations("landing") == 7
+    assert cfg.generations("compose") == 20
+    tiny = config.load("tiny")
+    assert [tiny.generations(s) for s in config.STAGES] == [2, 2, 2]
+
+
+# ----- errors ------------------------------------------------------------------------------
+
+
+def err(data):
+    with pytest.raises(ConfigError) as e:
+        config.from_dict(data)
+    return str(e.value)
+
+
+def test_unknown_top_level_key():
+    assert "'bogus'" in err({"bogus": 1})
+    with pytest.raises(ConfigError, match="popsize"):
+        config.load(overrides=["popsize=3"])
+
+
+def test_unknown_nested_key():
+    assert "'ga.popsize'" in err({"ga": {"popsize": 3}})
+    with pytest.raises(ConfigError, match="takeoff.step"):
+        config.load(overrides=["takeoff.step=3"])
+
+
+@pytest.mark.parametrize(
+    "data, key",
+    [
+        ({"ga": {"population": "50"}}, "ga.population"),  # a string for an int
+        ({"ga": {"population": True}}, "ga.population"),  # a bool for an int
+        ({"ga": {"population": 50.0}}, "ga.population"),  # a float for an int
+        ({"seed": 1.5}, "seed"),
+        ({"ga": {"elite_frac": "0.1"}}, "ga.elite_frac"),
+        ({"ga": {"elite_frac": False}}, "ga.elite_frac"),
+        ({"ga": {"elite_frac": float("nan")}}, "ga.elite_frac"),
+        ({"takeoff": {"fitness": 1}}, "takeoff.fitness"),
+        ({"controller": {"max_delta_deg": 2.0}}, "controller.max_delta_deg"),
+        ({"controller": {"max_delta_deg": [2.0, "x", 2.0, 10.0, 10.0]}}, "controller.max_delta_deg[1]"),
+        ({"controller": {"temperature_bounds": [0.2, 1.0, 5.0]}}, "controller.temperature_bounds"),
+        ({"ga": 5}, "ga"),
+    ],
+)
+def test_wrong_types_name_the_key(data, key):
+    msg = err(data)
+    assert msg.startswith(key + ":"), msg
+
+
+def test_wrong_type_through_an_override():
+    with pytest.raises(ConfigError, match="ga.population"):
+        config.load(overrides=["ga.population=50.0"])
+    with pytest.raises(ConfigError, match="ga.population"):
+        config.load(overrides=["ga.population=true"])
+    with pytest.raises(ConfigError, match="ga.population"):
+        config.load(overrides=["ga.population=fifty"])  # a bare word is a string
+
+
+@pytest.mark.parametrize(
+    "data, key",
+    [
+        ({"ga": {"population": -5}}, "ga.population"),
+        ({"ga": {"population": 0}}, "ga.population"),
+        ({"ga": {"generations": 0}}, "ga.generations"),
+        ({"ga": {"mutation_rate": 1.5}}, "ga.mutation_rate"),
+        ({"ga": {"elite_frac": -0.1}}, "ga.elite_frac"),
+        ({"ga": {"elite_frac": 0.01}}, "ga.elite_frac"),  # keeps no elite at 50
+        ({"ga": {"tournament_size": 51}}, "ga.tournament_size"),
+        ({"ga": {"mutation_sigma": 0.0}}, "ga.mutation_sigma"),
+        ({"ga": {"blx_alpha": -0.5}}, "ga.blx_alpha"),
+        ({"controller": {"hidden": 0}}, "controller.hidden"),
+        ({"controller": {"max_delta_deg": [2.0, 2.0, 2.0, 10.0]}}, "controller.max_delta_deg"),
+        ({"controller": {"max_delta_deg": [2.0, 2.0, 0.0, 10.0, 10.0]}}, "controller.max_delta_deg"),
+        ({"controller": {"temperature_bounds": [5.0, 0.2]}}, "controller.temperature_bounds"),
+        ({"controller": {"init_bound": 6.0}}, "controller.init_bound"),
+        ({"landing": {"steps": 100}}, "landing.steps"),
+        ({"landing": {"rest_window": 0}}, "landing.rest_window"),
+        ({"compose": {"switch_every": 0}}, "compose.switch_every"),
+        ({"compose": {"segments": 0}}, "compose.segments"),
+        ({"takeoff": {"generations": 0}}, "takeoff.generations"),
+        ({"eval": {"backend": "gpu"}}, "eval.backend"),
+        ({"eval": {"nthread": -1}}, "eval.nthread"),
+        ({"seed": -1}, "seed"),
+    ],
+)
+def test_bad_values_name_the_key(data, key):
+    assert key in err(data)
+
+
+def test_rates_summing_above_one():
+    msg = err({"ga": {"elite_frac": 0.5, "crossover_frac": 0.4, "blx_frac": 0.3}})
+    assert "ga.elite_frac" in msg and "ga.crossover_frac" in msg and "ga.blx_frac" in msg
+    assert "1.2" in msg
+    config.from_dict({"ga": {"elite_frac": 0.2, "crossover_frac": 0.4, "blx_frac": 0.4}})  # exactly 1 is fine
+
+
+@pytest.mark.parametrize("dt", [0.003, 0.01, 1.0 / 500.0, 0.0, -1.0 / 480.0])
+def test_physics_timestep_must_divide_the_control_step(dt):
+    assert "physics.timestep" in err({"physics": {"timestep": dt}})
+
+
+@pytest.mark.parametrize("dt", [1.0 / 120.0, 1.0 / 240.0, 1.0 / 480.0, 1.0 / 1200.0])
+def test_physics_timesteps_that_divide(dt):
+    assert config.from_dict({"physics": {"timestep": dt}}).physics.timestep == dt
+
+
+@pytest.mark.parametrize("stage", ["takeoff", "landing", "compose"])
+def test_unknown_fitness_kind(stage):
+    msg = err({stage: {"fitness": "best"}})
+    assert f"{stage}.fitness" in msg and "best" in msg
+    with pytest.raises(ConfigError, match=f"{stage}.fitness"):
+        config.load(overrides=[f"{stage}.fitness=awesome"])
+
+
+def test_unknown_preset():
+    with pytest.raises(ConfigError, match="'nope'") as e:
+        config.load("nope")
+    assert "paper" in str(e.value)  # lists the known ones
+
+
+def test_missing_config_file(tmp_path):
+    path = tmp_path / "absent.toml"
+    with pytest.raises(ConfigError) as e:
+        config.load(path=str(path))
+    assert str(path) in str(e.value) and "not found" in str(e.value)
+
+
+def test_invalid_toml(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[ga\npopulation = = 3\n")
+    with pytest.raises(ConfigError) as e:
+        config.load(path=str(path))
+    assert str(path) in str(e.value) and "TOML" in str(e.value)
+    with pytest.raises(ConfigError, match="'ga.popsize'"):
+        bad = tmp_path / "unknown.toml"
+        bad.write_text("[ga]\npopsize = 3\n")
+        config.load(path=str(bad))
+
+
+def test_config_error_is_a_value_error():
+    assert issubclass(ConfigError, ValueError)
+
+
+def test_config_is_frozen():
+    cfg = config.load("tiny")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.ga.population = 3

@@ -1,0 +1,355 @@
+"""Fitness functions and jump metrics on hand-made trajectories with hand-computed answers."""
+
+import numpy as np
+import pytest
+
+from locustjump import fitness
+from locustjump.metrics import MIN_FLIGHT_S, Trajectory, flights, jump_metrics, min_flight_steps
+
+DT = 1.0 / 120.0
+EXACT = dict(rel=1e-12, abs=1e-15)
+
+
+def grounded(n, steps, dt=DT):
+    """A trajectory at rest on the ground (contacts everywhere), upright."""
+    tr = Trajectory.empty(n, steps, dt)
+    tr.contacts[:] = 4
+    tr.up[:] = 1.0
+    return tr
+
+
+# ----- metrics.flights ---------------------------------------------------------------------
+
+
+def b(s):
+    return np.array([c == "1" for c in s])
+
+
+@pytest.mark.parametrize(
+    "seq, k, expected",
+    [
+        ("001110", 3, [(2, 5)]),
+        ("001110", 4, []),  # shorter than the minimum
+        ("0011110011100", 4, [(2, 6)]),  # the 3-run is ignored
+        ("0011110011100", 3, [(2, 6), (8, 11)]),
+        ("111000", 1, []),  # at the very start: no take-off was seen
+        ("000111", 1, []),  # not ended by a touchdown
+        ("1110011100111", 2, [(5, 8)]),  # only the middle one counts
+        ("0101010", 1, [(1, 2), (3, 4), (5, 6)]),
+        ("000000", 1, []),
+        ("111111", 1, []),
+        ("", 1, []),
+    ],
+)
+def test_flights(seq, k, expected):
+    got = flights(b(seq), k)
+    assert [(int(s), int(e)) for s, e in got] == expected
+    a = b(seq)
+    for s, e in got:  # the documented property
+        assert a[s:e].all() and not a[s - 1] and not a[e]
+
+
+def test_min_flight_steps():
+    assert MIN_FLIGHT_S == 0.050
+    assert min_flight_steps(1.0 / 120.0) == 6
+    assert min_flight_steps(1.0 / 100.0) == 5
+    assert min_flight_steps(1.0 / 240.0) == 12
+    assert min_flight_steps(0.03) == 2  # rounds up
+
+
+# ----- metrics.jump_metrics --------------------------------------------------------------------
+
+
+def one_jump_trajectory():
+    """Contact on samples 0..9, airborne 10..19, touchdown at 20, at rest to 30."""
+    tr = grounded(2, 30)
+    tr.contacts[0, 10:20] = 0
+    tr.pos[0, :, 2] = 0.02
+    tr.pos[0, :, :2] = [0.01, -0.02]  # the start, and the take-off point (sample 9)
+    tr.pos[0, 10:20, 0] = np.linspace(0.01, 0.07, 10)
+    tr.pos[0, 10:20, 2] = [0.05, 0.1, 0.2, 0.25, 0.3, 0.28, 0.2, 0.15, 0.1, 0.05]
+    tr.pos[0, 20:, :2] = [0.07, 0.06]  # lands 0.06 forward and 0.08 sideways: 0.1 away
+    tr.up[0, 15] = -0.2
+    tr.up[0, 25:] = 0.9
+    return tr
+
+
+def test_jump_metrics_one_jump():
+    tr = one_jump_trajectory()
+    m = jump_metrics(tr, body_length=0.05)
+    assert m["n_jumps"] == 1
+    (j,) = m["jumps"]
+    assert j["takeoff_s"] == round(9 / 120, 6)
+    assert j["distance_m"] == pytest.approx(0.1, **EXACT)
+    assert j["distance_bl"] == pytest.approx(2.0, **EXACT)
+    assert j["apex_m"] == 0.3
+    assert j["apex_bl"] == pytest.approx(6.0, **EXACT)
+    assert j["flight_s"] == pytest.approx(10 / 120, **EXACT)
+    assert m["distance_m"] == pytest.approx(0.1, **EXACT)
+    assert m["forward_m"] == pytest.approx(0.06, **EXACT)
+    assert m["steps"] == 30
+    assert m["duration_s"] == pytest.approx(0.25, **EXACT)
+    assert m["failed"] is False
+    assert m["min_up"] == -0.2
+    assert m["final_up"] == 0.9
+    assert m["overturned"] is True
+    assert m["last3_over_first3"] is None  # fewer than six jumps
+    assert m["body_length_m"] == 0.05
+
+
+def test_jump_metrics_of_the_other_individual():
+    tr = one_jump_trajectory()
+    tr.failed[1] = True
+    m = jump_metrics(tr, body_length=0.05, i=1)
+    assert m["n_jumps"] == 0 and m["jumps"] == []
+    assert m["failed"] is True
+    assert m["overturned"] is False and m["min_up"] == 1.0
+    assert m["distance_m"] == 0.0
+    # take() keeps the individual
+    m0 = jump_metrics(tr.take(0), body_length=0.05)
+    assert m0["n_jumps"] == 1 and m0["jumps"][0]["apex_m"] == 0.3
+
+
+def seven_jumps_trajectory(dists, extra_hop=True):
+    """Each jump: 4 contact samples, then 8 airborne; x moves by the jump's distance."""
+    n_per = 12
+    steps = n_per * len(dists) + 12
+    tr = grounded(1, steps)
+    tr.pos[0, :, 2] = 0.02
+    x, t = 0.0, 0
+    for d in dists:
+        tr.pos[0, t:, 0] = x
+        t += 4
+        tr.contacts[0, t : t + 8] = 0
+        tr.pos[0, t : t + 8, 0] = x + d * np.arange(1, 9) / 9
+        tr.pos[0, t : t + 8, 2] = 0.2
+        x += d
+        t += 8
+        tr.pos[0, t:, 0] = x
+    if extra_hop:  # a hop too short to be a jump (3 samples < 6)
+        tr.contacts[0, t + 2 : t + 5] = 0
+        tr.pos[0, t + 2 : t + 5, 2] = 0.03
+    # and a final run that never touches down
+    tr.contacts[0, -3:] = 0
+    tr.pos[0, -3:, 2] = 5.0
+    return tr
+
+
+def test_jump_metrics_counts_jumps_and_the_fade():
+    dists = [0.3, 0.2, 0.1, 0.2, 0.05, 0.05, 0.05]
+    tr = seven_jumps_trajectory(dists)
+    m = jump_metrics(tr, body_length=0.1)
+    assert m["n_jumps"] == 7
+    np.testing.assert_allclose([j["distance_m"] for j in m["jumps"]], dists, rtol=1e-12)
+    assert all(j["apex_m"] == 0.2 for j in m["jumps"])  # the un-landed run's 5 m is not an apex
+    assert all(j["flight_s"] == pytest.approx(8 / 120) for j in m["jumps"])
+    np.testing.assert_allclose([j["takeoff_s"] for j in m["jumps"]], [round((12 * k + 3) / 120, 6) for k in range(7)])
+    assert m["last3_over_first3"] == pytest.approx(0.05 / 0.2, rel=1e-12)
+    assert m["distance_m"] == pytest.approx(sum(dists), rel=1e-12)
+    assert m["overturned"] is False
+
+
+def test_jump_metrics_fade_needs_six_jumps():
+    m = jump_metrics(seven_jumps_trajectory([0.1] * 5), body_length=0.1)
+    assert m["n_jumps"] == 5 and m["last3_over_first3"] is None
+    m = jump_metrics(seven_jumps_trajectory([0.1] * 6), body_length=0.1)
+    assert m["n_jumps"] == 6 and m["last3_over_first3"] == pytest.approx(1.0, rel=1e-12)
+
+
+# ----- take-off ----------------------------------------------------------------------------
+
+
+def test_takeoff_paper_is_distance_times_height_times_up():
+    tr = grounded(3, 4)
+    tr.pos[0, 0] = [1.0, 2.0, 0.1]
+    tr.pos[0, 1:4] = [[1.5, 2.0, 0.5], [2.0, 3.0, 0.9], [3.0, 5.0, 0.4]]
+    tr.pos[0, 4] = [4.0, 6.0, 0.2]  # D = |(3, 4)| = 5, H = 0.9
+    tr.up[0, -1] = 0.8
+    tr.up[0, 2] = -1.0  # only the last S_y counts
+    tr.pos[1] = tr.pos[0]
+    tr.up[1, -1] = -0.5  # landed on its back: negative in the paper's formula
+    tr.pos[2, :, 2] = 0.3  # did not move: D = 0
+    e = fitness.takeoff_paper(tr)
+    assert e[0] == pytest.approx(5.0 * 0.9 * 0.8, **EXACT)
+    assert e[1] == pytest.approx(5.0 * 0.9 * -0.5, **EXACT)
+    assert e[2] == 0.0
+    # a jump backwards scores as much as forwards
+    tr.pos[1, -1, :2] = [-2.0, -2.0]
+    tr.up[1, -1] = 0.8
+    assert fitness.takeoff_paper(tr)[1] == pytest.approx(5.0 * 0.9 * 0.8, **EXACT)
+
+
+def flight_trajectory(n=1, steps=30):
+    """Contact 0..4, flight 5..12 (8 samples), touchdown at 13; x = 0.01 t; start z 0.05."""
+    tr = grounded(n, steps)
+    t = np.arange(steps + 1)
+    tr.pos[:, :, 0] = 0.01 * t
+    tr.pos[:, :, 2] = 0.05
+    tr.contacts[:, 5:13] = 0
+    tr.pos[:, 5:13, 2] = [0.1, 0.15, 0.2, 0.25, 0.22, 0.18, 0.1, 0.07]
+    tr.up[:, -1] = 0.9
+    return tr
+
+
+def test_takeoff_robust_first_flight():
+    tr = flight_trajectory(2)
+    # individual 1 also makes a second, bigger jump later: it must be ignored
+    tr.contacts[1, 17:25] = 0
+    tr.pos[1, 17:25, 2] = 1.0
+    tr.pos[1, 25:, 0] += 1.0
+    e = fitness.takeoff_robust(tr)
+    expect = (0.13 - 0.04) * (0.25 - 0.05) * 0.9  # D: x[13] - x[4]; H: apex - start height
+    assert e[0] == pytest.approx(expect, **EXACT)
+    assert e[1] == pytest.approx(expect, **EXACT)
+    # the paper's version does count the later jump
+    assert fitness.takeoff_paper(tr)[1] > fitness.takeoff_paper(tr)[0]
+
+
+def test_takeoff_robust_clips_backwards_jumps_and_upside_down_landings():
+    tr = flight_trajectory(3)
+    tr.pos[0, :, 0] *= -1.0  # backwards
+    tr.up[1, -1] = -0.7  # on its back
+    tr.pos[2, 5:13, 2] = 0.01  # "flight" below the start height: H < 0
+    e = fitness.takeoff_robust(tr)
+    np.testing.assert_array_equal(e, [0.0, 0.0, 0.0])
+
+
+def test_takeoff_robust_without_a_flight_counts_a_tenth():
+    tr = flight_trajectory(3)
+    tr.contacts[0, :] = 1  # never airborne
+    tr.contacts[1, :] = 1
+    tr.contacts[1, 5:10] = 0  # 5 samples < 6: not a flight
+    tr.contacts[2, :] = 1
+    tr.contacts[2, 20:] = 0  # airborne at the end, never touched down
+    e = fitness.takeoff_robust(tr)
+    no_flight = 0.1 * (0.30 - 0.0) * (0.25 - 0.05) * 0.9  # last-step x minus first; max z minus start
+    np.testing.assert_allclose(e, [no_flight] * 3, rtol=1e-12)
+    assert e[0] < fitness.takeoff_robust(flight_trajectory(1))[0]
+
+
+# ----- landing -----------------------------------------------------------------------------
+
+
+def test_landing_paper_reads_the_last_step():
+    tr = grounded(2, 5)
+    a0 = np.array([0.1, 0.2, 0.3, -0.4, 0.5])
+    tr.angles[:] = a0
+    tr.angles[0, -1] = a0 + [0.1, -0.2, 0.0, 0.0, 0.05]  # posture cost 0.35
+    tr.vel[0, -1] = [0.3, 9.0, -0.2]  # |vx| + |vz| = 0.5; v_y is not counted
+    tr.up[0, -1] = 0.5
+    tr.vel[0, 1:-1] = 100.0  # earlier steps do not count
+    tr.angles[0, 1:-1] += 3.0
+    e = fitness.landing_paper(tr)
+    assert e[0] == pytest.approx(-(0.5 + 0.35) / 0.5, **EXACT)
+    assert e[1] == 0.0  # perfectly at rest in its initial posture
+    tr.up[0, -1] = -0.5  # |S_y|
+    assert fitness.landing_paper(tr)[0] == pytest.approx(-(0.5 + 0.35) / 0.5, **EXACT)
+
+
+def test_landing_upside_down_at_rest_paper_vs_robust():
+    tr = grounded(2, 10)
+    tr.angles[:, -3:, 3] = 0.1  # at rest, 0.1 rad off the initial posture
+    tr.up[1, -3:] = -1.0  # individual 1 rests on its back
+    paper = fitness.landing_paper(tr)
+    assert paper[0] == pytest.approx(-0.1, **EXACT)
+    assert paper[1] == paper[0]
+    robust = fitness.landing_robust(tr, rest_window=3)
+    assert robust[0] == pytest.approx(-0.1, **EXACT)
+    assert robust[1] == pytest.approx(-(0.1 + 2.0) / 0.05, **EXACT)  # tilt term, then 20x
+    assert robust[1] < robust[0]
+    tr.angles[:] = 0.0  # perfectly still in the start posture: upside down still costs 40
+    robust = fitness.landing_robust(tr, rest_window=3)
+    assert robust[0] == pytest.approx(0.0, abs=1e-15)
+    assert robust[1] == pytest.approx(-40.0, **EXACT)
+
+
+def test_landing_robust_averages_the_rest_window():
+    tr = grounded(1, 10)
+    tr.vel[0, -3:, 0] = [0.3, 0.2, 0.1]
+    tr.vel[0, -3:, 2] = [0.1, -0.1, 0.0]
+    tr.angles[0, -3:, 0] = [0.0, 0.0, 0.2]
+    tr.up[0, -3:] = [0.5, 1.0, 0.01]  # the last one is floored at 0.05
+    tr.vel[0, :-3] = 50.0  # outside the window
+    costs = np.array([(0.4 + 0.5) / 0.5, 0.3 / 1.0, (0.1 + 0.2 + 0.99) / 0.05])
+    assert fitness.landing_robust(tr, 3)[0] == pytest.approx(-costs.mean(), **EXACT)
+    assert fitness.landing_robust(tr, 1)[0] == pytest.approx(-costs[-1], **EXACT)
+
+
+# ----- continuous jumping ------------------------------------------------------------------
+
+
+def test_compose_paper_is_the_mean_over_steps_one_to_t():
+    tr = grounded(1, 4)
+    tr.vel[0, 0] = [100.0, 0.0, 100.0]  # sample 0 is the initial state: not a step
+    tr.up[0, 0] = 1.0
+    tr.vel[0, 1:, 0] = [1.0, -2.0, 0.5, 1.0]
+    tr.vel[0, 1:, 2] = [0.5, 1.0, -2.0, 0.0]
+    tr.vel[0, 1:, 1] = 7.0  # v_y does not count
+    tr.up[0, 1:] = [1.0, -0.5, 1.0, 1.0]
+    e = fitness.compose_paper(tr)
+    assert e[0] == pytest.approx((0.5 + 1.0 + 1.0 + 0.0) / 4, **EXACT)
+
+
+def test_compose_robust_counts_airborne_forward_upright_steps():
+    tr = grounded(1, 4)
+    tr.vel[0, 0] = [100.0, 0.0, 100.0]
+    tr.contacts[0, 0] = 0
+    tr.vel[0, 1:, 0] = [1.0, -2.0, 0.5, 1.0]
+    tr.vel[0, 1:, 2] = [0.5, 1.0, -2.0, 3.0]
+    tr.up[0, 1:] = [1.0, 1.0, 0.8, 1.0]
+    tr.contacts[0, 1:] = [0, 0, 0, 2]  # the last step is on the ground
+    r = np.array([0.5, 0.0, 0.5 * 2.0 * 0.8, 0.0])
+    e = fitness.compose_robust(tr, segments=1)
+    assert e[0] == pytest.approx(r.mean(), **EXACT)
+    # two segments: means 0.25 and 0.4; the worst is 0.25
+    e2 = fitness.compose_robust(tr, segments=2)
+    assert e2[0] == pytest.approx(0.5 * r.mean() + 0.5 * 0.25, **EXACT)
+    # upside down does not count
+    tr.up[0, 3] = -0.8
+    assert fitness.compose_robust(tr, segments=1)[0] == pytest.approx(0.5 / 4, **EXACT)
+
+
+def test_compose_robust_punishes_stopping_late():
+    steps, seg = 100, 5
+    tr = grounded(2, steps)
+    tr.vel[:, 1:, 0] = 1.0
+    tr.vel[:, 1:, 2] = 1.0
+    t = np.arange(1, steps + 1)
+    # even: airborne on 8 of every 20 steps, throughout
+    tr.contacts[0, 1:] = np.where((t - 1) % 20 < 8, 0, 3)
+    # the same 40 airborne steps, none in the last segment
+    tr.contacts[1, 1:] = np.where((t - 1) % 20 < 10, 0, 3)
+    tr.contacts[1, 81:] = 3
+    assert np.count_nonzero(tr.contacts[0, 1:] == 0) == np.count_nonzero(tr.contacts[1, 1:] == 0) == 40
+    paper = fitness.compose_paper(tr)
+    assert paper[0] == paper[1]  # the paper's formula cannot tell them apart (nor airborne from not)
+    e = fitness.compose_robust(tr, segments=seg)
+    assert e[0] == pytest.approx(0.4, **EXACT)  # overall and worst segment both 8/20
+    assert e[1] == pytest.approx(0.5 * 0.4, **EXACT)  # worst segment is 0
+    assert e[1] < e[0]
+
+
+# ----- failures ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "fn",
+    [
+        fitness.takeoff_paper,
+        fitness.takeoff_robust,
+        fitness.landing_paper,
+        lambda tr: fitness.landing_robust(tr, 3),
+        fitness.compose_paper,
+        lambda tr: fitness.compose_robust(tr, 2),
+    ],
+    ids=["takeoff_paper", "takeoff_robust", "landing_paper", "landing_robust", "compose_paper", "compose_robust"],
+)
+def test_failed_individuals_score_nan(fn):
+    tr = flight_trajectory(3)
+    tr.vel[:, 1:] = [0.5, 0.0, 0.5]
+    tr.failed[1] = True
+    e = fn(tr)
+    assert e.shape == (3,)
+    assert np.isnan(e[1])
+    assert np.all(np.isfinite(e[[0, 2]]))
+    assert e[0] == e[2]

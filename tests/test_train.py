@@ -1,0 +1,77 @@
+"""Training: determinism from one seed, and resume from a checkpoint."""
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from locustjump import backends, config, runs, train
+
+
+def _train(cfg, tmp, stage="takeoff", frozen=None, backend=None):
+    cr = train.make_creature(cfg)
+    be = backend or backends.make(cfg, cr)
+    g = train.train_stage(cfg, stage, tmp, frozen or {}, be, log=None)
+    return g, (tmp / stage / "metrics.csv").read_bytes()
+
+
+def test_same_seed_same_result_different_seed_different(tmp_path):
+    cfg = config.load("tiny", overrides=["ga.generations=3"])
+    g1, m1 = _train(cfg, tmp_path / "a")
+    g2, m2 = _train(cfg, tmp_path / "b")
+    assert np.array_equal(g1, g2) and m1 == m2
+    other = config.load("tiny", overrides=["ga.generations=3", "seed=1"])
+    g3, m3 = _train(other, tmp_path / "c")
+    assert not np.array_equal(g1, g3) and m1 != m3
+
+
+def test_thread_count_does_not_change_training(tmp_path):
+    c1 = config.load("tiny", overrides=["ga.generations=3", "eval.nthread=1"])
+    c2 = config.load("tiny", overrides=["ga.generations=3", "eval.nthread=2"])
+    g1, m1 = _train(c1, tmp_path / "a")
+    g2, m2 = _train(c2, tmp_path / "b")
+    pop1 = runs.load_checkpoint(tmp_path / "a" / "takeoff" / "checkpoint.ckpt").population
+    pop2 = runs.load_checkpoint(tmp_path / "b" / "takeoff" / "checkpoint.ckpt").population
+    assert hashlib.sha256(pop1.tobytes()).hexdigest() == hashlib.sha256(pop2.tobytes()).hexdigest()
+    assert np.array_equal(g1, g2) and m1 == m2
+
+
+class _Interrupting:
+    """A real backend that raises KeyboardInterrupt on its n-th evaluation."""
+
+    def __init__(self, inner, n):
+        self.inner, self.n, self.calls = inner, n, 0
+
+    def evaluate(self, exp, genomes):
+        self.calls += 1
+        if self.calls == self.n:
+            raise KeyboardInterrupt
+        return self.inner.evaluate(exp, genomes)
+
+
+def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path):
+    cfg = config.load("tiny", overrides=["ga.generations=5"])
+    g_ref, m_ref = _train(cfg, tmp_path / "ref")
+    cr = train.make_creature(cfg)
+    with pytest.raises(KeyboardInterrupt):
+        train.train_stage(cfg, "takeoff", tmp_path / "cut", {}, _Interrupting(backends.make(cfg, cr), 4), log=None)
+    state = runs.load_checkpoint(tmp_path / "cut" / "takeoff" / "checkpoint.ckpt")
+    assert state.generation == 3
+    g, m = _train(cfg, tmp_path / "cut")
+    assert np.array_equal(g, g_ref) and m == m_ref
+    ref_pop = runs.load_checkpoint(tmp_path / "ref" / "takeoff" / "checkpoint.ckpt").population
+    assert np.array_equal(runs.load_checkpoint(tmp_path / "cut" / "takeoff" / "checkpoint.ckpt").population, ref_pop)
+
+
+def test_corrupt_checkpoint_is_detected(tmp_path):
+    cfg = config.load("tiny")
+    _train(cfg, tmp_path)
+    ck = tmp_path / "takeoff" / "checkpoint.ckpt"
+    raw = bytearray(ck.read_bytes())
+    raw[-10] ^= 0xFF
+    ck.write_bytes(bytes(raw))
+    with pytest.raises(runs.RunError, match="checkpoint.ckpt"):
+        runs.load_checkpoint(ck)
+    ck.write_bytes(bytes(raw[: len(raw) // 2]))
+    with pytest.raises(runs.RunError, match="truncated or corrupted"):
+        runs.load_checkpoint(ck)
