@@ -71,6 +71,8 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0) -> dict:
     for s, e in flights(airborne, min_flight_steps(traj.dt)):
         d = float(np.linalg.norm(pos[e, :2] - pos[s - 1, :2]))
         apex = float(pos[s:e, 2].max())
+        v = traj.vel[i, s]  # first airborne sample: the take-off velocity
+        vh = float(np.linalg.norm(v[:2]))
         jumps.append(
             {
                 "takeoff_s": round((s - 1) * traj.dt, 6),
@@ -79,6 +81,8 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0) -> dict:
                 "apex_m": apex,
                 "apex_bl": apex / body_length,
                 "flight_s": (e - s) * traj.dt,
+                "takeoff_speed_mps": float(np.linalg.norm(v)),
+                "takeoff_angle_deg": float(np.degrees(np.arctan2(v[2], vh))),
             }
         )
     total = float(np.linalg.norm(pos[-1, :2] - pos[0, :2]))
