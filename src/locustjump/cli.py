@@ -11,6 +11,7 @@ from locustjump import __version__
 from locustjump.config import PRESETS, STAGES, ConfigError
 
 EXIT_USAGE = 2
+_current_run: list[Path] = []  # the run folder being written, for the interrupt message
 
 
 def _config_args(p: argparse.ArgumentParser) -> None:
@@ -83,8 +84,10 @@ def cmd_train(args, argv) -> int:
         src = Path(sources[need])
         train.check_compatible(runs.read_config(src), cfg, src)
         runs.stage_genome(src, need, train.experiments.make(cfg, "takeoff").layout.size)
+    train.make_creature(cfg)  # a model that does not compile fails here, before any write
     run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)
     runs.prepare_run_dir(run, args.force)
+    _current_run.append(run)
     inputs = train.import_frozen(run, args.stage, sources, cfg)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": [args.stage], "inputs": inputs}))
     print(f"run folder: {run}", file=sys.stderr)
@@ -97,8 +100,10 @@ def cmd_reproduce(args, argv) -> int:
     from locustjump import runs, train
 
     cfg = _load_config(args)
+    train.make_creature(cfg)  # a model that does not compile fails here, before any write
     run = Path(args.out) if args.out else runs.default_run_dir(f"reproduce-{args.preset or 'paper'}", cfg)
     runs.prepare_run_dir(run, args.force)
+    _current_run.append(run)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": list(STAGES)}))
     print(f"run folder: {run}", file=sys.stderr)
     result = train.run_stages(cfg, run, list(STAGES), log=None if args.quiet else sys.stderr)
@@ -112,6 +117,7 @@ def cmd_resume(args, argv) -> int:
 
     run = Path(args.run)
     cfg = runs.read_config(run)
+    _current_run.append(run)
     stages = runs.read_info(run).get("stages", list(STAGES))
     result = train.run_stages(cfg, run, stages, log=None if args.quiet else sys.stderr)
     print(json.dumps(result, indent=2))
@@ -176,7 +182,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"locustjump: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("locustjump: interrupted; the last complete generation is checkpointed: locustjump resume RUN", file=sys.stderr)
+        where = _current_run[-1] if _current_run else "RUN"
+        print(f"locustjump: interrupted; the last complete generation is checkpointed. Continue with: locustjump resume {where}", file=sys.stderr)
         return 130
 
 

@@ -25,6 +25,8 @@ class ConfigError(ValueError):
 class PhysicsConfig:
     timestep: float = 1.0 / 480.0
     """Physics step in seconds; must divide the 1/120 s control step."""
+    model_file: str = ""
+    """An MJCF file to use instead of the packaged locust (same joint, actuator and sensor names)."""
 
 
 @dataclass(frozen=True)
@@ -262,6 +264,8 @@ def validate(cfg: Config) -> None:
         substeps_for(cfg.physics.timestep)
     except ValueError as err:
         raise ConfigError(str(err)) from None
+    if cfg.physics.model_file and not __import__("os").path.isfile(cfg.physics.model_file):
+        raise ConfigError(f"physics.model_file: {cfg.physics.model_file}: file not found")
     g = cfg.ga
     if g.population < 4:
         raise ConfigError(f"ga.population must be at least 4, got {g.population}")

@@ -13,10 +13,13 @@
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import io
 import json
 import os
+import signal
+import sys
 import time
 from pathlib import Path
 
@@ -34,23 +37,51 @@ class RunError(ValueError):
     """A run folder or file is missing, mismatched or corrupt; the message names it."""
 
 
+# Fault injection for the crash tests: LOCUSTJUMP_FAULT="point:n" SIGKILLs this
+# process the n-th time it reaches `point` (eval, checkpoint, stage). A real
+# kill, at a moment no outside timer could hit reliably.
+_FAULT_COUNTS: dict[str, int] = {}
+
+
+def fault_point(point: str) -> None:
+    spec = os.environ.get("LOCUSTJUMP_FAULT")
+    if not spec:
+        return
+    name, _, n = spec.partition(":")
+    if name != point:
+        return
+    _FAULT_COUNTS[point] = _FAULT_COUNTS.get(point, 0) + 1
+    if _FAULT_COUNTS[point] == int(n or 1):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 # ----- atomic files ----------------------------------------------------------------------
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary file, fsync it, rename it over path, fsync the folder."""
+def _fsync_dir(folder: Path) -> None:
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: Path, data: bytes, keep_previous: Path | None = None) -> None:
+    """Write to a temporary file, fsync it, rename it over path, fsync the folder.
+
+    With keep_previous, the old file is first renamed there, so that a crash at
+    any moment leaves a complete file at path or at keep_previous."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     with open(tmp, "wb") as f:
         f.write(data)
         f.flush()
         os.fsync(f.fileno())
+    if keep_previous is not None and path.exists():
+        os.replace(path, keep_previous)
+        fault_point("checkpoint")  # between the renames: only the previous file exists
     os.replace(tmp, path)
-    fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+    _fsync_dir(path.parent)
 
 
 def save_npy(path: Path, array: np.ndarray) -> None:
@@ -76,6 +107,12 @@ def load_genome(path: Path, expected_size: int | None = None) -> np.ndarray:
 # ----- checkpoints -----------------------------------------------------------------------
 
 
+def _digest(meta: dict, payload: bytes) -> str:
+    """Checksum over the header's fields and the payload: a flipped bit anywhere shows."""
+    fields = {k: v for k, v in meta.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(fields, sort_keys=True).encode() + payload).hexdigest()
+
+
 def save_checkpoint(path: Path, state: GAState) -> None:
     buf = io.BytesIO()
     np.savez(buf, population=state.population, best_genome=state.best_genome)
@@ -85,11 +122,11 @@ def save_checkpoint(path: Path, state: GAState) -> None:
         "generation": state.generation,
         "best_fitness": state.best_fitness,
         "rng_state": state.rng_state,
-        "sha256": hashlib.sha256(payload).hexdigest(),
         "payload_bytes": len(payload),
     }
+    meta["sha256"] = _digest(meta, payload)
     header = json.dumps(meta, sort_keys=True).encode() + b"\n"
-    atomic_write(path, header + payload)
+    atomic_write(path, header + payload, keep_previous=previous_path(path))
 
 
 def load_checkpoint(path: Path) -> GAState:
@@ -101,16 +138,37 @@ def load_checkpoint(path: Path) -> GAState:
     head, sep, payload = raw.partition(b"\n")
     try:
         meta = json.loads(head)
-        ok = sep and meta.get("format") == CHECKPOINT_FORMAT
-    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError):
+        ok = bool(sep) and isinstance(meta, dict) and meta.get("format") == CHECKPOINT_FORMAT and isinstance(meta.get("sha256"), str)
+    except (json.JSONDecodeError, UnicodeDecodeError):
         ok = False
     if not ok:
         raise RunError(f"{path}: not a locustjump checkpoint of format {CHECKPOINT_FORMAT}")
-    if len(payload) != meta["payload_bytes"] or hashlib.sha256(payload).hexdigest() != meta["sha256"]:
+    if _digest(meta, payload) != meta["sha256"]:
         raise RunError(f"{path}: checkpoint is truncated or corrupted (checksum mismatch)")
-    arrays = np.load(io.BytesIO(payload), allow_pickle=False)
-    best = meta["best_fitness"]
-    return GAState(arrays["population"], int(meta["generation"]), meta["rng_state"], arrays["best_genome"], float(best))
+    try:
+        arrays = np.load(io.BytesIO(payload), allow_pickle=False)
+        return GAState(arrays["population"], int(meta["generation"]), meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]))
+    except Exception as err:  # checksummed yet unreadable: written by another version
+        raise RunError(f"{path}: checkpoint cannot be read ({type(err).__name__}: {err})") from None
+
+
+def previous_path(path: Path) -> Path:
+    path = Path(path)
+    return path.with_name(path.stem + ".prev" + path.suffix)
+
+
+def load_latest_checkpoint(path: Path, log=sys.stderr) -> GAState:
+    """The checkpoint at path or, if it is missing or corrupt, the previous one."""
+    path = Path(path)
+    prev = previous_path(path)
+    try:
+        return load_checkpoint(path)
+    except RunError as err:
+        if not prev.exists():
+            raise
+        if log and path.exists():
+            print(f"locustjump: warning: {err}; using the previous checkpoint {prev}", file=log)
+        return load_checkpoint(prev)
 
 
 # ----- metrics ---------------------------------------------------------------------------
@@ -146,6 +204,33 @@ def read_metrics(path: Path) -> list[dict]:
 
 
 # ----- run folders -----------------------------------------------------------------------
+
+
+class RunLock:
+    """An exclusive lock on a run folder, so two processes never write one at once."""
+
+    def __init__(self, run: Path):
+        self.path = Path(run) / ".lock"
+        self.fd = None
+
+    def __enter__(self):
+        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(self.fd)
+            self.fd = None
+            raise RunError(f"{self.path.parent}: in use by another locustjump process (pid {holder}); wait for it or stop it") from None
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, str(os.getpid()).encode(), 0)
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
 
 
 def default_run_dir(kind: str, cfg, root: str = "runs") -> Path:

@@ -38,7 +38,17 @@ def stage_rng(seed: int, stage: str) -> np.random.Generator:
 
 
 def make_creature(cfg: Config) -> Creature:
-    return Creature.from_model(load_model(cfg.physics.timestep))
+    """Compile the creature; a model that does not compile or lacks the locust's
+    named parts is a ConfigError naming the file."""
+    from locustjump.config import ConfigError
+
+    try:
+        return Creature.from_model(load_model(cfg.physics.timestep, cfg.physics.model_file or None))
+    except (ValueError, KeyError) as err:
+        msg = str(err).strip().replace("\n", " ")
+        if cfg.physics.model_file and not msg.startswith(cfg.physics.model_file):
+            msg = f"{cfg.physics.model_file}: {msg}"
+        raise ConfigError(msg) from None
 
 
 def _eta(seconds: float) -> str:
@@ -55,8 +65,8 @@ def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, log=s
     folder.mkdir(parents=True, exist_ok=True)
     ckpt = folder / "checkpoint.ckpt"
     metrics, timing = folder / "metrics.csv", folder / "timing.csv"
-    if ckpt.exists():
-        state = runs.load_checkpoint(ckpt)
+    if ckpt.exists() or runs.previous_path(ckpt).exists():
+        state = runs.load_latest_checkpoint(ckpt, log=log or sys.stderr)
         runs.truncate_rows(metrics, state.generation)
         runs.truncate_rows(timing, state.generation)
         prior = runs.read_metrics(timing)
@@ -70,6 +80,7 @@ def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, log=s
     start = time.perf_counter()
     done_here = 0
     while state.generation < total:
+        runs.fault_point("eval")
         t0 = time.perf_counter()
         pop = rcga.ask(state)
         fitness, _ = backend.evaluate(exp, pop)
@@ -117,15 +128,17 @@ def run_stages(cfg: Config, run: Path, stages, log=sys.stderr) -> dict:
     """Train the given stages in order in one run folder, skipping finished ones."""
     creature = make_creature(cfg)
     backend = backends_mod.make(cfg, creature)
-    try:
-        for stage in stages:
-            if runs.stage_done(run, stage):
-                if log:
-                    print(f"[{stage}] already finished, skipped", file=log)
-                continue
-            train_stage(cfg, stage, run, frozen_for(stage, run, cfg), backend, log)
-    finally:
-        backend.close()
+    with runs.RunLock(run):
+        try:
+            for stage in stages:
+                if runs.stage_done(run, stage):
+                    if log:
+                        print(f"[{stage}] already finished, skipped", file=log)
+                    continue
+                train_stage(cfg, stage, run, frozen_for(stage, run, cfg), backend, log)
+                runs.fault_point("stage")
+        finally:
+            backend.close()
     return {s: json.loads((Path(run) / s / "result.json").read_text()) for s in stages}
 
 
