@@ -10,3 +10,7 @@ Layers, each importing only those above it in this list:
 """
 
 __version__ = "0.1.0"
+
+from locustjump import gl as _gl
+
+_gl.choose()  # before anything imports mujoco

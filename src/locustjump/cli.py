@@ -38,6 +38,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("reproduce", help="run take-off, landing and compose in order into one run folder")
     _config_args(p)
+    p.add_argument("--no-report", action="store_true", help="skip the HTML report (and its rendering) at the end")
+
+    p = sub.add_parser("render", help="write video, filmstrip, trajectory plot, fitness curves and jump table")
+    p.add_argument("run", metavar="RUN", nargs="?")
+    p.add_argument("--stage", choices=STAGES, action="append", help="stage(s) to render (default: all the run has)")
+    p.add_argument("--pretrained", choices=STAGES, metavar="NAME", help="render a shipped controller instead of a run")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: RUN/render, or render-pretrained)")
+
+    p = sub.add_parser("report", help="write RUN/report.html, one self-contained page")
+    p.add_argument("run", metavar="RUN")
+
+    p = sub.add_parser("view", help="watch a controller in MuJoCo's interactive viewer (needs a display)")
+    p.add_argument("run", metavar="RUN", nargs="?")
+    p.add_argument("--stage", choices=STAGES)
+    p.add_argument("--pretrained", choices=STAGES, metavar="NAME")
 
     p = sub.add_parser("resume", help="continue an interrupted train or reproduce run from its checkpoints")
     p.add_argument("run", metavar="RUN")
@@ -108,7 +123,56 @@ def cmd_reproduce(args, argv) -> int:
     print(f"run folder: {run}", file=sys.stderr)
     result = train.run_stages(cfg, run, list(STAGES), log=None if args.quiet else sys.stderr)
     print(json.dumps(result, indent=2))
+    if not args.no_report:
+        from locustjump.report import build
+
+        try:
+            build.write_report(run, log=None if args.quiet else sys.stderr)
+        except RuntimeError as err:  # no OpenGL here: the training itself is complete
+            print(f"locustjump: warning: report skipped: {err}", file=sys.stderr)
     print(f"evaluate it: locustjump evaluate {run}", file=sys.stderr)
+    return 0
+
+
+def _source_args(args):
+    if (args.run is None) == (args.pretrained is None):
+        raise ConfigError(f"{args.command} needs either a RUN folder or --pretrained NAME, not both")
+
+
+def cmd_render(args, argv) -> int:
+    from locustjump.report import build
+
+    _source_args(args)
+    stages = [args.pretrained] if args.pretrained else args.stage
+    out = Path(args.out) if args.out else (Path(f"render-pretrained-{args.pretrained}") if args.pretrained else Path(args.run) / "render")
+    if args.run is not None and not Path(args.run).is_dir():
+        raise build.runs.RunError(f"{args.run}: run folder not found")
+    metrics = build.render_all(Path(args.run) if args.run else None, stages, out, pretrained=bool(args.pretrained), log=sys.stderr)
+    for stage, m in metrics.items():
+        print(f"{stage}: {', '.join(m['render']['files'].values())} in {out} (video rendered in {m['render']['video_s']:.1f} s)")
+    return 0
+
+
+def cmd_report(args, argv) -> int:
+    from locustjump import runs
+    from locustjump.report import build
+
+    if not Path(args.run).is_dir():
+        raise runs.RunError(f"{args.run}: run folder not found")
+    print(build.write_report(Path(args.run), log=sys.stderr))
+    return 0
+
+
+def cmd_view(args, argv) -> int:
+    import os
+
+    from locustjump.report import view
+
+    _source_args(args)
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        print("locustjump: view needs a display (DISPLAY is not set); use 'locustjump render' for a video instead", file=sys.stderr)
+        return EXIT_USAGE
+    view.show(Path(args.run) if args.run else None, args.stage or args.pretrained, bool(args.pretrained))
     return 0
 
 
@@ -166,6 +230,9 @@ COMMANDS = {
     "reproduce": cmd_reproduce,
     "resume": cmd_resume,
     "evaluate": cmd_evaluate,
+    "render": cmd_render,
+    "report": cmd_report,
+    "view": cmd_view,
     "model-table": cmd_model_table,
     "config": cmd_config,
 }

@@ -70,8 +70,9 @@ def save_pretrained(path: Path, cfg: Config, genomes: dict, provenance: dict) ->
     runs.atomic_write(Path(path), buf.getvalue())
 
 
-def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None):
-    """Run one trial of `stage` with the given genomes; (metrics, trajectory)."""
+def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, with_qpos: bool = False):
+    """Run one trial of `stage` with the given genomes; (metrics, trajectory), and
+    the full qpos of every control step as a third value if with_qpos."""
     if stage not in genomes:
         raise runs.RunError(f"no {stage} genome to replay (have: {', '.join(genomes) or 'none'})")
     frozen = {s: genomes[s] for s in experiments.NEEDS[stage] if s in genomes}
@@ -80,10 +81,18 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None):
         exp = experiments.Experiment(exp.stage, steps, exp.layout, exp.fitness, exp.frozen, exp.hidden, exp.switch)
     creature = make_creature(cfg)
     backend = backends_mod.make(config_mod.from_dict(config_mod.merge(config_mod.to_dict(cfg), {"eval": {"backend": "batch", "nthread": 1}})), creature)
-    fitness, traj = backend.evaluate(exp, genomes[stage][None])
+    if with_qpos:  # the reference loop, bit-identical to the batch one
+        from locustjump.backends.reference import rollout_with_qpos
+
+        traj, qpos = rollout_with_qpos(backend, exp.policy(genomes[stage][None]), exp.steps)
+        fitness = exp.fitness(traj)
+    else:
+        fitness, traj = backend.evaluate(exp, genomes[stage][None])
     out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}
     out.update(jump_metrics(traj, creature.body_length))
     out["switches_to_takeoff"] = int(((traj.choice[0, 1:] == 0) & (traj.choice[0, :-1] == 1)).sum())
+    if with_qpos:
+        return out, traj, qpos
     return out, traj
 
 

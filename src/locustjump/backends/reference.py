@@ -53,3 +53,24 @@ class ReferenceBackend(Backend):
             *(np.concatenate([getattr(p, f) for p in parts]) for f in ("pos", "vel", "up", "angles", "contacts", "choice", "failed")),
             dt=parts[0].dt,
         )
+
+
+class RecordingPhysics(SinglePhysics):
+    """SinglePhysics that keeps the full qpos after every control step, for rendering."""
+
+    def reset(self) -> None:
+        super().reset()
+        self.qpos_log = [self.data.qpos.copy()]
+
+    def step(self, ids) -> np.ndarray:
+        failed = super().step(ids)
+        self.qpos_log.append(self.data.qpos.copy())
+        return failed
+
+
+def rollout_with_qpos(backend: Backend, policy, steps: int) -> tuple[Trajectory, np.ndarray]:
+    """One trial (a policy of one individual): its trajectory and qpos (steps+1, nq)."""
+    phys = RecordingPhysics(backend.creature)
+    phys.reset()
+    traj = run_loop(phys, backend.creature, policy, 1, steps, backend.max_delta)
+    return traj, np.array(phys.qpos_log)

@@ -22,7 +22,8 @@
   <asset>
     <texture name="grid" type="2d" builtin="checker" width="256" height="256"
              rgb1="0.82 0.80 0.72" rgb2="0.62 0.60 0.52" mark="edge" markrgb="0.3 0.3 0.3"/>
-    <material name="ground" texture="grid" texrepeat="1 1" texuniform="true"/>
+    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.95 0.97 1" width="256" height="256"/>
+    <material name="ground" texture="grid" texrepeat="20 20" texuniform="true"/>
     <material name="cuticle" rgba="0.45 0.55 0.25 1"/>
     <material name="leg" rgba="0.55 0.60 0.30 1"/>
     <material name="foot" rgba="0.35 0.25 0.15 1"/>
@@ -56,8 +57,8 @@
 
     <body name="torso" pos="0 0 0.0204">
       <freejoint name="root"/>
-      <camera name="track" mode="trackcom" pos="0 -0.54 0.09" xyaxes="1 0 0 0 0.17 0.985"/>
-      <camera name="side" mode="trackcom" pos="0 -0.75 0" xyaxes="1 0 0 0 0 1"/>
+      <camera name="track" mode="trackcom" pos="-0.1 -0.45 0.16" xyaxes="0.976 -0.217 0 0.07 0.315 0.946"/>
+      <camera name="side" mode="trackcom" pos="0 -0.38 0.03" xyaxes="1 0 0 0 0.05 1"/>
       <geom name="head" type="sphere" size="0.012" pos="0.057 0 0.003" material="cuticle"/>
       <geom name="thorax" type="capsule" fromto="0 0 0 0.039 0 0" size="0.015" material="cuticle"/>
       <geom name="abdomen" type="capsule" fromto="-0.009 0 0 -0.072 0 0" size="0.0114" material="cuticle"/>

@@ -1,0 +1,1 @@
+"""Pictures of a run: video, filmstrip, trajectory locus, fitness curves, HTML page."""

@@ -1,0 +1,88 @@
+"""Matplotlib figures: filmstrip, trajectory locus (the paper's Fig. 7), fitness curves."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display needed
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from locustjump.metrics import Trajectory, flights, min_flight_steps  # noqa: E402
+
+
+def filmstrip(path: Path, images: list, times: list[float], title: str) -> None:
+    n = len(images)
+    fig, axes = plt.subplots(1, n, figsize=(2.2 * n, 2.3))
+    for ax, img, t in zip(np.atleast_1d(axes), images, times):
+        ax.imshow(img)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_xlabel(f"t = {t:.2f} s", fontsize=10)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def locus_data(traj: Trajectory, i: int = 0) -> dict:
+    """What the trajectory plot draws, in metres: the torso's height against its
+    forward distance from the start, touchdowns, and the upper ANN's switches."""
+    x = traj.pos[i, :, 0] - traj.pos[i, 0, 0]
+    z = traj.pos[i, :, 2]
+    touch = [e for _, e in flights(traj.contacts[i] == 0, min_flight_steps(traj.dt))]
+    ch = traj.choice[i]
+    k = np.flatnonzero(np.diff(ch) != 0) + 1  # step k starts with the new choice
+    return {
+        "x": x,
+        "z": z,
+        "touchdowns": np.array(touch, dtype=int),
+        "to_takeoff": k[ch[k] == 0],
+        "to_landing": k[ch[k] == 1],
+    }
+
+
+def trajectory(path: Path, traj: Trajectory, title: str, i: int = 0) -> dict:
+    """Save the locus plot; returns the (x, y) data of every line as drawn, by label."""
+    d = locus_data(traj, i)
+    fig, ax = plt.subplots(figsize=(10, 3.2))
+    ax.plot(d["x"], d["z"], color="0.2", lw=1.2, label="torso")
+    if d["touchdowns"].size:
+        ax.plot(d["x"][d["touchdowns"]], d["z"][d["touchdowns"]], "o", ms=4, color="tab:red", label="touchdown")
+    if d["to_takeoff"].size:
+        ax.plot(d["x"][d["to_takeoff"]], d["z"][d["to_takeoff"]], "^", ms=6, color="tab:green", label="switch to take-off ANN")
+    if d["to_landing"].size:
+        ax.plot(d["x"][d["to_landing"]], d["z"][d["to_landing"]], "v", ms=6, color="tab:blue", label="switch to landing ANN")
+    ax.set_xlabel("distance travelled, forward (m)")
+    ax.set_ylabel("torso height (m)")
+    ax.set_title(title)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8, ncols=4)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    drawn = {line.get_label(): np.asarray(line.get_xydata()) for line in ax.lines}
+    plt.close(fig)
+    return drawn
+
+
+def fitness_curves(path: Path, metrics_by_stage: dict) -> None:
+    stages = [s for s, rows in metrics_by_stage.items() if rows]
+    fig, axes = plt.subplots(1, len(stages), figsize=(4.2 * len(stages), 3.2), squeeze=False)
+    for ax, stage in zip(axes[0], stages):
+        rows = metrics_by_stage[stage]
+        g = [r["generation"] for r in rows]
+        for key, color in (("best", "tab:red"), ("mean", "tab:blue"), ("worst", "0.6")):
+            ax.plot(g, [r[key] for r in rows], color=color, label=key)
+        ax.set_title(stage)
+        ax.set_xlabel("generation")
+        ax.set_ylabel("fitness E")
+        ax.grid(alpha=0.3)
+        if stage == "landing":
+            ax.set_yscale("symlog", linthresh=1.0)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)

@@ -1,0 +1,33 @@
+"""`locustjump view`: replay a controller in mujoco.viewer, at real time."""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+
+from locustjump.config import STAGES
+from locustjump.creature import CONTROL_DT
+from locustjump.report.build import source
+from locustjump.train import make_creature
+
+
+def show(run, stage: str | None, pretrained: bool) -> None:
+    import mujoco.viewer
+
+    from locustjump import evaluate
+
+    cfg, genomes, _, _ = source(run, pretrained)
+    stage = stage or [s for s in STAGES if s in genomes][-1]
+    _, _, qpos = evaluate.replay(cfg, stage, genomes, with_qpos=True)
+    model = make_creature(cfg).model
+    data = mujoco.MjData(model)
+    with mujoco.viewer.launch_passive(model, data) as v:
+        while v.is_running():
+            for q in qpos:
+                if not v.is_running():
+                    break
+                data.qpos[:] = q
+                mujoco.mj_forward(model, data)
+                v.sync()
+                time.sleep(CONTROL_DT)
