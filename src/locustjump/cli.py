@@ -65,6 +65,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, help="trial length in control steps (default: the stage's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
+    p = sub.add_parser("bench", help="measure evaluation speed against the physics limit and the naive loop")
+    p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported")
+    p.add_argument("--quick", action="store_true", help="short episodes and fewer sizes (a smoke run, not the reported figures)")
+    p.add_argument("--check-generations", type=int, default=20, help="compose generations run to check the wall-time estimate (0: skip)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
     p = sub.add_parser("model-table", help="print the creature's parts, sizes and masses (Markdown)")
     p.add_argument("--timestep", type=float, default=None, help=argparse.SUPPRESS)
 
@@ -211,6 +217,19 @@ def cmd_evaluate(args, argv) -> int:
     return 0
 
 
+def cmd_bench(args, argv) -> int:
+    from locustjump import bench
+
+    if args.repeats < 1 or args.check_generations < 0:
+        raise ConfigError("--repeats must be >= 1 and --check-generations >= 0")
+    out = bench.run(args.repeats, args.quick, args.check_generations, log=sys.stderr)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print("\n".join(bench.summary_lines(out)))
+    return 0
+
+
 def cmd_model_table(args, argv) -> int:
     from locustjump.creature import table
 
@@ -233,6 +252,7 @@ COMMANDS = {
     "render": cmd_render,
     "report": cmd_report,
     "view": cmd_view,
+    "bench": cmd_bench,
     "model-table": cmd_model_table,
     "config": cmd_config,
 }

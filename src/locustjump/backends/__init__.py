@@ -103,4 +103,8 @@ def make(cfg, creature: Creature) -> Backend:
         from locustjump.backends.reference import ReferenceBackend
 
         return ReferenceBackend(creature, cfg.controller.max_delta_deg)
+    if kind == "ray":
+        from locustjump.backends.ray_backend import RayBackend
+
+        return RayBackend(creature, cfg, address=cfg.eval.ray_address)
     raise ValueError(f"eval.backend '{kind}' is not available (known: batch, reference)")

@@ -1,17 +1,26 @@
-"""The default backend: the whole population in one mujoco.batch.Batch.
+"""The default backend: the population in mujoco.batch.Batch objects.
 
-Physics runs on MuJoCo's C++ thread pool with the GIL released; the
-controller runs once per control step for the whole batch.
+Physics runs in MuJoCo's C++ code with the GIL released; the controller runs
+once per control step for a whole batch. With several threads the population is
+split into one batch per thread, each driven by its own Python thread: while one
+thread steps its batch's physics (GIL released), another computes its batch's
+controller, so the Python work overlaps the physics instead of adding to it.
+Simulations are independent, so results are bit-identical for any split.
 """
 
 from __future__ import annotations
 
-import mujoco
+import os
+import threading
+
 import numpy as np
 from mujoco import batch as mjbatch
 
 from locustjump.backends import UNSTABLE_WARNINGS, Backend, run_loop
 from locustjump.creature import Creature
+from locustjump.metrics import Trajectory
+
+TRAJECTORY_FIELDS = ("pos", "vel", "up", "angles", "contacts", "choice", "failed")
 
 
 class BatchPhysics:
@@ -42,20 +51,56 @@ class BatchPhysics:
         return warned | ~np.isfinite(self.qpos).all(axis=1)
 
 
+def split_sizes(n: int, parts: int) -> list[int]:
+    """Sizes of `parts` contiguous slices of n, as equal as possible, none empty."""
+    parts = max(1, min(parts, n))
+    return [len(a) for a in np.array_split(np.arange(n), parts)]
+
+
+def concat(parts: list[Trajectory]) -> Trajectory:
+    if len(parts) == 1:
+        return parts[0]
+    return Trajectory(*(np.concatenate([getattr(p, f) for p in parts]) for f in TRAJECTORY_FIELDS), dt=parts[0].dt)
+
+
 class BatchBackend(Backend):
     name = "batch"
 
     def __init__(self, creature: Creature, max_delta_deg, nthread: int = 0):
         super().__init__(creature, max_delta_deg)
-        self.nthread = nthread
-        self._physics: dict[int, BatchPhysics] = {}  # one batch per population size, reused
+        self.nthread = nthread or os.cpu_count() or 1
+        self._physics: dict[tuple[int, int], BatchPhysics] = {}  # reused across generations
 
-    def physics(self, n: int) -> BatchPhysics:
-        if n not in self._physics:
-            self._physics[n] = BatchPhysics(self.creature, n, self.nthread)
-        return self._physics[n]
+    def physics(self, n: int, part: int = 0) -> BatchPhysics:
+        key = (n, part)
+        if key not in self._physics:
+            self._physics[key] = BatchPhysics(self.creature, n, 1)
+        return self._physics[key]
 
-    def rollout(self, policy, n: int, steps: int):
-        phys = self.physics(n)
-        phys.reset()
-        return run_loop(phys, self.creature, policy, n, steps, self.max_delta)
+    def rollout(self, policy, n: int, steps: int) -> Trajectory:
+        sizes = split_sizes(n, self.nthread)
+        starts = np.cumsum([0] + sizes[:-1])
+        results: list[Trajectory | None] = [None] * len(sizes)
+        errors: list[BaseException] = []
+
+        def work(k: int) -> None:
+            try:
+                idx = np.arange(starts[k], starts[k] + sizes[k])
+                phys = self.physics(sizes[k], k)
+                phys.reset()
+                part = policy if len(sizes) == 1 else policy.take(idx)
+                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, self.max_delta)
+            except BaseException as err:  # re-raised in the caller's thread
+                errors.append(err)
+
+        if len(sizes) == 1:
+            work(0)
+        else:
+            threads = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(len(sizes))]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+        if errors:
+            raise errors[0]
+        return concat(results)

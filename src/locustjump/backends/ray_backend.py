@@ -1,0 +1,123 @@
+"""The Ray backend: the population split across Ray actors, each running its own batch.
+
+Each actor compiles the model once, when it starts, and keeps its batches across
+generations; genomes travel through the object store once per generation. An
+actor that dies mid-generation is replaced and its share re-run: evaluation is
+deterministic, so the generation's result is the same.
+
+Ray is optional: pip install 'locustjump[ray]'.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from locustjump.backends import Backend
+from locustjump.backends.batch import concat, split_sizes
+
+
+def _ray():
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("the ray backend needs Ray: pip install 'locustjump[ray]'") from None
+    return ray
+
+
+def ensure_token() -> str:
+    """Token authentication stays on: use RAY_AUTH_TOKEN or RAY_AUTH_TOKEN_PATH where
+    set, else `ray get-auth-token --generate` (~/.ray/auth_token). Returns where it is."""
+    import os
+    import subprocess
+
+    os.environ.setdefault("RAY_AUTH_MODE", "token")
+    if os.environ.get("RAY_AUTH_TOKEN"):
+        return "RAY_AUTH_TOKEN"
+    path = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    if path:
+        if not os.path.isfile(path) or not open(path).read().strip():
+            raise RuntimeError(f"RAY_AUTH_TOKEN_PATH={path}: no token there (create one: ray get-auth-token --generate)")
+        return path
+    subprocess.run(["ray", "get-auth-token", "--generate"], check=True, capture_output=True)
+    return os.path.expanduser("~/.ray/auth_token")
+
+
+class _Worker:
+    """Runs inside a Ray actor process."""
+
+    def __init__(self, config_toml: str):
+        from locustjump import config
+        from locustjump.backends.batch import BatchBackend
+        from locustjump.train import make_creature
+
+        cfg = config.loads_toml(config_toml)
+        self.backend = BatchBackend(make_creature(cfg), cfg.controller.max_delta_deg, nthread=1)
+
+    def evaluate(self, experiment, genomes, lo: int, hi: int):
+        return self.backend.evaluate(experiment, genomes[lo:hi])
+
+    def pid(self) -> int:
+        import os
+
+        return os.getpid()
+
+
+class RayBackend(Backend):
+    name = "ray"
+
+    def __init__(self, creature, cfg, address: str = "", workers: int = 0, max_retries: int = 3):
+        super().__init__(creature, cfg.controller.max_delta_deg)
+        ray = _ray()
+        from locustjump import config
+
+        ensure_token()
+        self._own = not ray.is_initialized()
+        if self._own:
+            ray.init(address=address or None, include_dashboard=False, log_to_driver=False, configure_logging=False)
+        self._toml = config.dumps_toml(cfg)
+        # one actor per free CPU of the cluster (others may hold some)
+        n = workers or max(1, int(ray.available_resources().get("CPU", 1)))
+        self._actor_cls = ray.remote(num_cpus=1)(_Worker)
+        self.workers = [self._actor_cls.remote(self._toml) for _ in range(n)]
+        self.max_retries = max_retries
+        self.restarts = 0
+        ready, waiting = ray.wait([w.pid.remote() for w in self.workers], num_returns=n, timeout=300)
+        if waiting:
+            self.close()
+            raise RuntimeError(f"ray: only {len(ready)} of {n} workers started within 300 s; is the cluster short of CPUs?")
+
+    def evaluate(self, experiment, genomes):
+        ray = _ray()
+        genomes = np.asarray(genomes, dtype=float)
+        experiment.layout.check(genomes, f"{experiment.stage} genomes")
+        sizes = split_sizes(len(genomes), len(self.workers))
+        bounds = np.cumsum([0] + sizes)
+        g_ref, e_ref = ray.put(genomes), ray.put(experiment)  # once per generation, shared
+        pending = {k: self.workers[k].evaluate.remote(e_ref, g_ref, int(bounds[k]), int(bounds[k + 1])) for k in range(len(sizes))}
+        results: dict[int, tuple] = {}
+        tries = dict.fromkeys(pending, 0)
+        while pending:
+            k, ref = next(iter(pending.items()))
+            try:
+                results[k] = ray.get(ref)
+                del pending[k]
+            except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError, ray.exceptions.ActorUnavailableError):
+                tries[k] += 1
+                if tries[k] > self.max_retries:
+                    raise RuntimeError(f"ray worker {k} died {tries[k]} times; giving up") from None
+                self.workers[k] = self._actor_cls.remote(self._toml)  # a fresh actor re-runs the share
+                self.restarts += 1
+                pending[k] = self.workers[k].evaluate.remote(e_ref, g_ref, int(bounds[k]), int(bounds[k + 1]))
+        fitness = np.concatenate([results[k][0] for k in range(len(sizes))])
+        return fitness, concat([results[k][1] for k in range(len(sizes))])
+
+    def rollout(self, policy, n, steps):
+        raise NotImplementedError("the ray backend evaluates experiments; use evaluate()")
+
+    def close(self) -> None:
+        ray = _ray()
+        for w in self.workers:
+            ray.kill(w)
+        self.workers = []
+        if self._own:
+            ray.shutdown()

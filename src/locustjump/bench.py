@@ -1,0 +1,196 @@
+"""`locustjump bench`: evaluation speed against the physics limit, measured side by side.
+
+(a) physics limit: MuJoCo's own C rollout (Batch.rollout) replaying, open loop, the
+    controls the closed loop produced, same substeps, every core;
+(b) closed loop: the project's batch backend (ANN + physics);
+(c) naive: one MjData, one ANN call per individual per step (the reference backend).
+Each is repeated and the median reported; ratios are of medians from this one run.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from locustjump import config as config_mod
+from locustjump import experiments, rcga
+from locustjump.backends import run_loop
+from locustjump.backends.batch import BatchBackend, BatchPhysics
+from locustjump.backends.reference import ReferenceBackend
+from locustjump.train import make_creature
+
+
+class RecordingBatch(BatchPhysics):
+    """Batch physics that logs the controls applied at every control step."""
+
+    def reset(self):
+        super().reset()
+        self.ctrl_log = []
+
+    def step(self, ids):
+        self.ctrl_log.append(self.ctrl.copy())
+        return super().step(ids)
+
+
+def _compose_experiment(cfg, steps: int, seed: int = 0):
+    lower = experiments.make(cfg, "takeoff").layout
+    lo, hi = lower.init_bounds(cfg.controller.init_bound, cfg.controller.temperature_bounds)
+    rng = rcga.make_rng(seed)
+    frozen = rng.uniform(lo, hi, size=(2, lower.size))
+    exp = experiments.make(cfg, "compose", {"takeoff": frozen[0], "landing": frozen[1]})
+    return experiments.Experiment(exp.stage, steps, exp.layout, exp.fitness, exp.frozen, exp.hidden, exp.switch), rng
+
+
+def _genomes(exp, cfg, rng, n):
+    lo, hi = exp.init_bounds(cfg)
+    return rng.uniform(lo, hi, size=(n, exp.layout.size))
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def physics_limit(cr, controls: np.ndarray, nthread: int, repeats: int) -> float:
+    """Median seconds for the open-loop C rollout of controls (n, steps, nu)."""
+    n, steps, nu = controls.shape
+    per_substep = np.repeat(controls, cr.substeps, axis=1)
+    b = mjbatch.Batch(cr.model, nsim=n, nthread=nthread)
+    out = {"qpos": np.empty((n, steps * cr.substeps, cr.model.nq))}
+
+    def go():
+        b.reset()
+        b.rollout(steps * cr.substeps, control=per_substep, record=("qpos",), out=out)
+
+    go()  # warm-up
+    return _median_time(go, repeats)
+
+
+def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
+    cr = make_creature(cfg)
+    exp, rng = _compose_experiment(cfg, steps)
+    g = _genomes(exp, cfg, rng, n)
+    policy = exp.policy(g)
+    cores = os.cpu_count() or 1
+    backend = BatchBackend(cr, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
+    backend.rollout(policy, n, steps)  # warm-up, and the batches are built
+    t_closed = _median_time(lambda: backend.rollout(policy, n, steps), repeats)
+    rec = RecordingBatch(cr, n, cores)
+    rec.reset()
+    run_loop(rec, cr, policy, n, steps, backend.max_delta)
+    controls = np.stack(rec.ctrl_log, axis=1)  # (n, steps, nu)
+    t_limit = physics_limit(cr, controls, cores, repeats)
+    out = {
+        "population": n,
+        "steps": steps,
+        "repeats": repeats,
+        "cores": cores,
+        "physics_limit_steps_per_s": n * steps / t_limit,
+        "closed_loop_steps_per_s": n * steps / t_closed,
+    }
+    if naive:
+        ref = ReferenceBackend(cr, cfg.controller.max_delta_deg)
+        t_naive = _median_time(lambda: ref.rollout(policy, n, steps), max(1, repeats // 2))
+        out["naive_steps_per_s"] = n * steps / t_naive
+        out["speedup_vs_naive"] = out["closed_loop_steps_per_s"] / out["naive_steps_per_s"]
+    out["ratio_to_limit"] = out["closed_loop_steps_per_s"] / out["physics_limit_steps_per_s"]
+    return out
+
+
+def generation_time(cfg, n: int, steps: int, repeats: int) -> float:
+    cr = make_creature(cfg)
+    exp, rng = _compose_experiment(cfg, steps)
+    g = _genomes(exp, cfg, rng, n)
+    backend = BatchBackend(cr, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
+    backend.evaluate(exp, g)
+    return _median_time(lambda: backend.evaluate(exp, g), repeats)
+
+
+def linearity(xs, ts) -> dict:
+    """Least-squares line t = a + b x; the worst relative residual says how linear."""
+    xs, ts = np.asarray(xs, float), np.asarray(ts, float)
+    b, a = np.polyfit(xs, ts, 1)
+    resid = np.abs(ts - (a + b * xs)) / ts
+    return {"x": xs.tolist(), "seconds": ts.tolist(), "slope_s": float(b), "intercept_s": float(a), "max_rel_residual": float(resid.max())}
+
+
+def paper_control_steps(cfg) -> int:
+    """Control steps a paper-preset run evaluates: every stage, every generation."""
+    n = cfg.ga.population
+    return sum(cfg.generations(s) * n * getattr(cfg, s).steps for s in ("takeoff", "landing", "compose"))
+
+
+def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, log=None) -> dict:
+    cfg = config_mod.load("paper")
+    say = (lambda msg: print(msg, file=log, flush=True)) if log else (lambda msg: None)
+    steps = 300 if quick else cfg.compose.steps
+    say(f"[bench] a/b/c at population 50, {steps} steps, {repeats} repeats")
+    head = measure(cfg, 50, steps, repeats)
+    say(f"[bench] {head}")
+    pops = (50, 200) if quick else (50, 200, 1000)
+    lengths = (100, 300) if quick else (100, 1000, 3000)
+    pop_t = [generation_time(cfg, p, 300, max(1, repeats // 2)) for p in pops]
+    say(f"[bench] generation time vs population {pops} at 300 steps: {pop_t}")
+    len_t = [generation_time(cfg, 50, s, max(1, repeats // 2)) for s in lengths]
+    say(f"[bench] generation time vs episode length {lengths} at population 50: {len_t}")
+    total = paper_control_steps(cfg)
+    estimate = total / head["closed_loop_steps_per_s"]
+    out = dict(head)
+    out["scaling_population"] = linearity(pops, pop_t)
+    out["scaling_episode_length"] = linearity(lengths, len_t)
+    out["paper_control_steps"] = total
+    out["paper_estimate_s"] = estimate
+    if check_generations:
+        from locustjump import backends as backends_mod
+
+        cr = make_creature(cfg)
+        exp, rng = _compose_experiment(cfg, cfg.compose.steps)
+        params_cfg = config_mod.load("paper", overrides=[f"compose.generations={check_generations}"])
+        from locustjump.train import ga_params
+
+        params = ga_params(params_cfg)
+        lo, hi = exp.bounds(cfg)
+        state = rcga.init(params, rcga.make_rng(1), *exp.init_bounds(cfg))
+        backend = backends_mod.make(cfg, cr)
+        t = time.perf_counter()
+        for _ in range(check_generations):
+            fit, _ = backend.evaluate(exp, rcga.ask(state))
+            state = rcga.tell(state, fit, params, lo, hi)
+        measured = time.perf_counter() - t
+        predicted = check_generations * cfg.ga.population * cfg.compose.steps / head["closed_loop_steps_per_s"]
+        out["compose_generations_checked"] = check_generations
+        out["compose_measured_s"] = measured
+        out["compose_predicted_s"] = predicted
+        out["compose_prediction_error"] = (measured - predicted) / predicted
+        say(f"[bench] {check_generations} compose generations: measured {measured:.1f} s, predicted {predicted:.1f} s")
+    return out
+
+
+def summary_lines(out: dict) -> list[str]:
+    lines = [
+        f"cores: {out['cores']}; population {out['population']}, {out['steps']} control steps, median of {out['repeats']}",
+        f"(a) physics limit (open-loop C rollout): {out['physics_limit_steps_per_s']:10.0f} control steps/s",
+        f"(b) closed loop (batch backend):         {out['closed_loop_steps_per_s']:10.0f} control steps/s",
+        f"(c) naive single-MjData loop:            {out['naive_steps_per_s']:10.0f} control steps/s",
+        f"b/a = ratio_to_limit = {out['ratio_to_limit']:.3f}   b/c = speedup_vs_naive = {out['speedup_vs_naive']:.2f}",
+    ]
+    for key, what in (("scaling_population", "population"), ("scaling_episode_length", "episode length")):
+        s = out[key]
+        pairs = ", ".join(f"{int(x)}: {t:.2f} s" for x, t in zip(s["x"], s["seconds"]))
+        lines.append(f"time per generation vs {what}: {pairs}; linear fit residual at most {100 * s['max_rel_residual']:.1f}%")
+    lines.append(f"paper preset: {out['paper_control_steps']:,} control steps, estimated {out['paper_estimate_s'] / 3600:.2f} h")
+    if "compose_measured_s" in out:
+        lines.append(
+            f"check: {out['compose_generations_checked']} compose generations took {out['compose_measured_s']:.1f} s, "
+            f"predicted {out['compose_predicted_s']:.1f} s ({100 * out['compose_prediction_error']:+.1f}%)"
+        )
+    return lines
