@@ -1,0 +1,41 @@
+"""The benchmark's parts: its open-loop replay is the same physics as the closed loop,
+and its JSON has the documented keys. (Speed itself is reported, not asserted.)"""
+
+import numpy as np
+from mujoco import batch as mjbatch
+
+from locustjump import bench, config
+from locustjump.backends import run_loop
+from locustjump.train import make_creature
+
+
+def test_open_loop_replay_reproduces_the_closed_loop():
+    cfg = config.load("paper")
+    cr = make_creature(cfg)
+    exp, rng = bench._compose_experiment(cfg, 60)
+    g = bench._genomes(exp, cfg, rng, 4)
+    rec = bench.RecordingBatch(cr, 4, 1)
+    rec.reset()
+    traj = run_loop(rec, cr, exp.policy(g), 4, 60, np.deg2rad(cfg.controller.max_delta_deg))
+    controls = np.repeat(np.stack(rec.ctrl_log, axis=1), cr.substeps, axis=1)
+    b = mjbatch.Batch(cr.model, nsim=4, nthread=2)
+    b.reset()
+    out = b.rollout(60 * cr.substeps, control=controls, record=("qpos",))
+    np.testing.assert_array_equal(out["qpos"][:, cr.substeps - 1 :: cr.substeps, 0:3], traj.pos[:, 1:])
+
+
+def test_measure_reports_the_documented_keys():
+    out = bench.measure(config.load("paper"), 6, 30, 1)
+    for key in ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "naive_steps_per_s", "ratio_to_limit", "speedup_vs_naive", "cores"):
+        assert key in out and out[key] > 0
+    assert out["ratio_to_limit"] == out["closed_loop_steps_per_s"] / out["physics_limit_steps_per_s"]
+
+
+def test_paper_control_steps_counts_every_stage():
+    cfg = config.load("paper")
+    assert bench.paper_control_steps(cfg) == 50 * 1000 * (100 + 300 + 3000)
+
+
+def test_linearity_of_an_exact_line():
+    fit = bench.linearity([1, 2, 4], [3.0, 5.0, 9.0])
+    assert abs(fit["slope_s"] - 2) < 1e-12 and fit["max_rel_residual"] < 1e-12
