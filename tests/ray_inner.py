@@ -1,6 +1,5 @@
 """Run by test_ray.py inside `unshare --net` (only loopback). Not collected on its own."""
 
-import json
 import os
 import socket
 import subprocess

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from conftest import scripted_extension
-from locustjump.creature import CONTROL_DT, JOINTS, Creature, load_model, model_path, observe, substeps_for, up_row
+from locustjump.creature import CONTROL_DT, load_model, observe, substeps_for, up_row
 from locustjump.creature.table import DENSITY, creature_geoms, geom_volume
 from locustjump.metrics import jump_metrics
 

@@ -1,7 +1,6 @@
 """Property-based tests: every input is accepted and valid, or refused with the
 documented error type; never a crash."""
 
-import io
 
 import numpy as np
 import pytest

@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from locustjump import evaluate
-from locustjump.creature import CONTROL_DT
 from locustjump.report import plots, render
 from locustjump.train import make_creature
 

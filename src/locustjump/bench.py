@@ -9,11 +9,11 @@ Each is repeated and the median reported; ratios are of medians from this one ru
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import statistics
 import time
 
-import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
@@ -43,7 +43,7 @@ def _compose_experiment(cfg, steps: int, seed: int = 0):
     rng = rcga.make_rng(seed)
     frozen = rng.uniform(lo, hi, size=(2, lower.size))
     exp = experiments.make(cfg, "compose", {"takeoff": frozen[0], "landing": frozen[1]})
-    return experiments.Experiment(exp.stage, steps, exp.layout, exp.fitness, exp.frozen, exp.hidden, exp.switch), rng
+    return dataclasses.replace(exp, steps=steps), rng
 
 
 def _genomes(exp, cfg, rng, n):

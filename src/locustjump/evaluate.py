@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from importlib import resources
 from pathlib import Path
@@ -78,9 +79,10 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
     frozen = {s: genomes[s] for s in experiments.NEEDS[stage] if s in genomes}
     exp = experiments.make(cfg, stage, frozen)
     if steps is not None:
-        exp = experiments.Experiment(exp.stage, steps, exp.layout, exp.fitness, exp.frozen, exp.hidden, exp.switch)
+        exp = dataclasses.replace(exp, steps=steps)
     creature = make_creature(cfg)
-    backend = backends_mod.make(config_mod.from_dict(config_mod.merge(config_mod.to_dict(cfg), {"eval": {"backend": "batch", "nthread": 1}})), creature)
+    # one trial: a single-threaded batch, whatever the run trained with
+    backend = backends_mod.make(dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, backend="batch", nthread=1)), creature)
     if with_qpos:  # the reference loop, bit-identical to the batch one
         from locustjump.backends.reference import rollout_with_qpos
 

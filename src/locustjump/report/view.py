@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 
-import mujoco
 
 from locustjump.config import STAGES
 from locustjump.creature import CONTROL_DT
