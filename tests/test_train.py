@@ -75,3 +75,26 @@ def test_corrupt_checkpoint_is_detected(tmp_path):
     ck.write_bytes(bytes(raw[: len(raw) // 2]))
     with pytest.raises(runs.RunError, match="truncated or corrupted"):
         runs.load_checkpoint(ck)
+
+
+class _Counting:
+    def __init__(self, inner):
+        self.inner, self.evaluated = inner, 0
+
+    def evaluate(self, exp, genomes):
+        self.evaluated += len(genomes)
+        return self.inner.evaluate(exp, genomes)
+
+
+def test_elites_are_not_evaluated_twice_and_keep_their_exact_fitness(tmp_path):
+    cfg = config.load("tiny", overrides=["ga.generations=3", "ga.population=10"])  # 1 elite
+    cr = train.make_creature(cfg)
+    inner = backends.make(cfg, cr)
+    counting = _Counting(inner)
+    train.train_stage(cfg, "takeoff", tmp_path, {}, counting, log=None)
+    assert counting.evaluated == 10 + 9 + 9
+    state = runs.load_checkpoint(tmp_path / "takeoff" / "checkpoint.ckpt")
+    exp = train.experiments.make(cfg, "takeoff")
+    full, _ = inner.evaluate(exp, state.population)
+    known = ~np.isnan(state.known_fitness)
+    assert known.sum() == 1 and np.array_equal(full[known], state.known_fitness[known])

@@ -50,6 +50,21 @@ class GAState:
     rng_state: dict  # numpy bit-generator state
     best_genome: np.ndarray  # (G,), best ever seen
     best_fitness: float
+    # fitness already known for some of `population` (the elites, carried over
+    # unchanged): evaluation is deterministic, so they need not be run again
+    known_fitness: np.ndarray | None = None  # (P,), NaN where unknown
+
+    def unknown(self) -> np.ndarray:
+        """Indices of the individuals whose fitness must still be evaluated."""
+        if self.known_fitness is None:
+            return np.arange(len(self.population))
+        return np.flatnonzero(np.isnan(self.known_fitness))
+
+    def complete(self, evaluated: np.ndarray) -> np.ndarray:
+        """The whole population's fitness, from the values of unknown() in order."""
+        fit = np.full(len(self.population), np.nan) if self.known_fitness is None else self.known_fitness.copy()
+        fit[self.unknown()] = evaluated
+        return fit
 
 
 def make_rng(seed_or_state) -> np.random.Generator:
@@ -79,7 +94,11 @@ def tell(state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray,
         best_genome, best_fitness = state.population[order[0]].copy(), float(fit[order[0]])
     rng = make_rng(state.rng_state)
     new = next_generation(rng, state.population, fit, order, params, low, high)
-    return GAState(new, state.generation + 1, rng.bit_generator.state, best_genome, best_fitness)
+    known = np.full(len(new), np.nan)
+    n_elite = params.counts()[0]
+    known[:n_elite] = fit[order[:n_elite]]  # elites lead the new generation unchanged
+    known[:n_elite][~np.isfinite(known[:n_elite])] = np.nan  # a failed elite is simply re-run
+    return GAState(new, state.generation + 1, rng.bit_generator.state, best_genome, best_fitness, known)
 
 
 # ----- operators ------------------------------------------------------------------------

@@ -115,7 +115,8 @@ def _digest(meta: dict, payload: bytes) -> str:
 
 def save_checkpoint(path: Path, state: GAState) -> None:
     buf = io.BytesIO()
-    np.savez(buf, population=state.population, best_genome=state.best_genome)
+    known = state.known_fitness if state.known_fitness is not None else np.full(len(state.population), np.nan)
+    np.savez(buf, population=state.population, best_genome=state.best_genome, known_fitness=known)
     payload = buf.getvalue()
     meta = {
         "format": CHECKPOINT_FORMAT,
@@ -147,7 +148,8 @@ def load_checkpoint(path: Path) -> GAState:
         raise RunError(f"{path}: checkpoint is truncated or corrupted (checksum mismatch)")
     try:
         arrays = np.load(io.BytesIO(payload), allow_pickle=False)
-        return GAState(arrays["population"], int(meta["generation"]), meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]))
+        known = arrays["known_fitness"] if "known_fitness" in arrays.files else None
+        return GAState(arrays["population"], int(meta["generation"]), meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]), known)
     except Exception as err:  # checksummed yet unreadable: written by another version
         raise RunError(f"{path}: checkpoint cannot be read ({type(err).__name__}: {err})") from None
 

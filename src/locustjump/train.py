@@ -83,7 +83,8 @@ def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, log=s
         runs.fault_point("eval")
         t0 = time.perf_counter()
         pop = rcga.ask(state)
-        fitness, _ = backend.evaluate(exp, pop)
+        todo = state.unknown()  # elites keep the fitness they were ranked by
+        fitness = state.complete(backend.evaluate(exp, pop[todo])[0])
         eval_s = time.perf_counter() - t0
         gen = state.generation
         state = rcga.tell(state, fitness, params, low, high)
