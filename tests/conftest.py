@@ -24,6 +24,7 @@ def scripted_extension(sub, phi1_deg, phi2_deg, steps=100, start=10, rate_deg=10
     """Open-loop take-off: from `start`, the hind femur and tibia move toward the given
     angles at the rate limit; returns the trajectory of a single MjData run."""
     from locustjump.backends import record
+    from locustjump.creature import up_row
     from locustjump.backends.reference import SinglePhysics
     from locustjump.metrics import Trajectory
 
@@ -32,7 +33,7 @@ def scripted_extension(sub, phi1_deg, phi2_deg, steps=100, start=10, rate_deg=10
     phys = SinglePhysics(cr)
     phys.reset()
     traj = Trajectory.empty(1, steps, CONTROL_DT)
-    record(traj, 0, cr, phys.qpos, phys.qvel, phys.sensordata)
+    record(traj, 0, cr, phys.qpos, phys.qvel, phys.sensordata, up_row(phys.qpos[:, 3:7]))
     cmd = np.zeros(5)
     target = np.deg2rad([0, 0, 0, phi1_deg, phi2_deg])
     rate = np.deg2rad(rate_deg)
@@ -42,5 +43,5 @@ def scripted_extension(sub, phi1_deg, phi2_deg, steps=100, start=10, rate_deg=10
         phys.ctrl[0, cr.ctrl_joint[:, 0]] = cmd
         phys.ctrl[0, cr.ctrl_joint[:, 1]] = cmd
         phys.step(None)
-        record(traj, k + 1, cr, phys.qpos, phys.qvel, phys.sensordata)
+        record(traj, k + 1, cr, phys.qpos, phys.qvel, phys.sensordata, up_row(phys.qpos[:, 3:7]))
     return traj, cr

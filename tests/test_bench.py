@@ -37,5 +37,6 @@ def test_paper_control_steps_counts_every_stage():
 
 
 def test_linearity_of_an_exact_line():
-    fit = bench.linearity([1, 2, 4], [3.0, 5.0, 9.0])
-    assert abs(fit["slope_s"] - 2) < 1e-12 and fit["max_rel_residual"] < 1e-12
+    fit = bench.linearity([1, 2, 4], [2.0, 4.0, 8.0])
+    assert abs(fit["slope_s"] - 2) < 1e-12 and fit["per_unit_spread"] == 1.0
+    assert bench.linearity([1, 2], [1.0, 3.0])["per_unit_spread"] == 1.5

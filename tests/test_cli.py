@@ -143,8 +143,41 @@ def test_model_table_in_docs_is_current():
     assert res.stdout.strip() in (REPO / "docs" / "model.md").read_text()
 
 
-def test_pretrained_compose_evaluates():
+def test_pretrained_compose_keeps_jumping_upright_without_fading():
+    """The shipped pipeline, replayed for the full 3000 steps: at least 8 jumps, never
+    overturned, the last three jumps at least half as long as the first three. The
+    gait is chaotic: any change to the arithmetic of the loop shows up here."""
     res = cli("evaluate", "--pretrained", "compose", "--json")
     assert res.returncode == 0, res.stderr
     m = json.loads(res.stdout)
     assert m["steps"] == 3000 and m["stage"] == "compose"
+    assert m["n_jumps"] >= 8 and not m["overturned"]
+    d = [j["distance_m"] for j in m["jumps"]]
+    assert np.mean(d[-3:]) >= 0.5 * np.mean(d[:3])
+
+
+def test_pretrained_takeoff_is_a_real_jump():
+    m = json.loads(cli("evaluate", "--pretrained", "takeoff", "--json").stdout)
+    assert m["n_jumps"] >= 1 and m["final_up"] >= 0.8
+    assert m["jumps"][0]["distance_bl"] >= 1.0
+
+
+def test_model_file_that_does_not_compile_names_the_file(tmp_path):
+    bad = tmp_path / "broken_locust.xml"
+    bad.write_text("<mujoco><worldbody><geom type='nonsense'/></worldbody></mujoco>")
+    out = tmp_path / "never"
+    res = cli("reproduce", "--preset", "tiny", "--set", f'physics.model_file="{bad}"', "--out", out)
+    assert_clean_error(res, str(bad), "nonsense")
+    assert not out.exists()
+
+
+def test_genome_of_the_wrong_shape_is_refused_with_both_shapes(tmp_path, tiny_run):
+    import shutil
+
+    run = tmp_path / "copy"
+    shutil.copytree(tiny_run, run)
+    np.save(run / "takeoff" / "best_genome.npy", np.zeros(100))
+    res = cli("evaluate", run, "--stage", "takeoff")
+    assert_clean_error(res, "(261,)", "(100,)")
+    (run / "takeoff" / "best_genome.npy").write_bytes(b"\x93NUMPY random bytes")
+    assert_clean_error(cli("evaluate", run, "--stage", "takeoff"), "best_genome.npy")

@@ -265,7 +265,7 @@ def test_single_always_chooses_zero():
     assert len(pol.take([1]).nets[0]) == 1
 
 
-def test_policy_output_picks_each_individuals_network():
+def test_active_net_picks_each_individuals_network():
     n = 5
     t, l = lower_nets(n, 1), lower_nets(n, 2)
     pol = C.Sequence(t, l, switch_step=10)
@@ -273,14 +273,14 @@ def test_policy_output_picks_each_individuals_network():
     yt, yl = t(obs), l(obs)
     assert not np.allclose(yt, yl)
     mixed = np.array([0, 1, 1, 0, 1], dtype=np.int8)
-    y = C.policy_output(pol, mixed, obs)
+    y = C.active_net(pol, mixed)(obs)
     assert y.shape == (n, 5)
     for i in range(n):
         assert np.array_equal(y[i], (yl if mixed[i] else yt)[i])
-    assert np.array_equal(C.policy_output(pol, np.zeros(n, dtype=np.int8), obs), yt)
-    assert np.array_equal(C.policy_output(pol, np.ones(n, dtype=np.int8), obs), yl)
+    assert np.array_equal(C.active_net(pol, np.zeros(n, dtype=np.int8))(obs), yt)
+    assert np.array_equal(C.active_net(pol, np.ones(n, dtype=np.int8))(obs), yl)
     single = C.Single(t)
-    assert np.array_equal(C.policy_output(single, np.zeros(n, dtype=np.int8), obs), yt)
+    assert np.array_equal(C.active_net(single, np.zeros(n, dtype=np.int8))(obs), yt)
 
 
 def test_policy_take_slices_every_network():
@@ -294,6 +294,6 @@ def test_policy_take_slices_every_network():
         sub = pol.take([i])
         assert sub.every == 5
         assert np.array_equal(sub.choose(0, obs[[i]], np.zeros(1, dtype=np.int8)), full[[i]])
-        assert np.array_equal(C.policy_output(sub, full[[i]], obs[[i]]), C.policy_output(pol, full, obs)[[i]])
+        assert np.array_equal(C.active_net(sub, full[[i]])(obs[[i]]), C.active_net(pol, full)(obs)[[i]])
     seq = C.Sequence(lower_nets(n, 1), lower_nets(n, 2), 42).take([2, 3])
     assert seq.switch_step == 42 and len(seq.nets[0]) == len(seq.nets[1]) == 2

@@ -116,11 +116,19 @@ def generation_time(cfg, n: int, steps: int, repeats: int) -> float:
 
 
 def linearity(xs, ts) -> dict:
-    """Least-squares line t = a + b x; the worst relative residual says how linear."""
+    """How linear t(x) is: the cost per unit of x at each size, and the spread of
+    those costs (max / min; 1.0 is exactly proportional), plus a least-squares line."""
     xs, ts = np.asarray(xs, float), np.asarray(ts, float)
     b, a = np.polyfit(xs, ts, 1)
-    resid = np.abs(ts - (a + b * xs)) / ts
-    return {"x": xs.tolist(), "seconds": ts.tolist(), "slope_s": float(b), "intercept_s": float(a), "max_rel_residual": float(resid.max())}
+    per = ts / xs
+    return {
+        "x": xs.tolist(),
+        "seconds": ts.tolist(),
+        "seconds_per_unit": per.tolist(),
+        "per_unit_spread": float(per.max() / per.min()),
+        "slope_s": float(b),
+        "intercept_s": float(a),
+    }
 
 
 def paper_control_steps(cfg) -> int:
@@ -186,7 +194,7 @@ def summary_lines(out: dict) -> list[str]:
     for key, what in (("scaling_population", "population"), ("scaling_episode_length", "episode length")):
         s = out[key]
         pairs = ", ".join(f"{int(x)}: {t:.2f} s" for x, t in zip(s["x"], s["seconds"]))
-        lines.append(f"time per generation vs {what}: {pairs}; linear fit residual at most {100 * s['max_rel_residual']:.1f}%")
+        lines.append(f"time per generation vs {what}: {pairs}; cost per unit varies by x{s['per_unit_spread']:.2f} (1.00 = exactly linear)")
     lines.append(f"paper preset: {out['paper_control_steps']:,} control steps, estimated {out['paper_estimate_s'] / 3600:.2f} h")
     if "compose_measured_s" in out:
         lines.append(

@@ -94,9 +94,19 @@ class MLP:
         return MLP(self.w1[idx], self.w2[idx], self.b2[idx], self.inv_t[idx])
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """x (N, n_in) -> sigmoid outputs in (0, 1), (N, n_out)."""
+        """x (N, n_in) -> sigmoid outputs in (0, 1), (N, n_out).
+
+        The sums run over the inputs in a fixed order, so an individual's result
+        does not depend on the batch around it (tested bit for bit). Keep this
+        arithmetic exactly: the jumps are chaotic, and a change of the last bit
+        (np.matmul sums differently) changes an evolved gait's replay."""
         h = sigmoid((x[:, :, None] * self.w1).sum(axis=1) * self.inv_t)
         return sigmoid(((h[:, :, None] * self.w2).sum(axis=1) + self.b2) * self.inv_t)
+
+    def select(self, use_other: np.ndarray, other: "MLP") -> "MLP":
+        """Per individual, this network's parameters, or other's where use_other."""
+        m = use_other[:, None, None]
+        return MLP(np.where(m, other.w1, self.w1), np.where(m, other.w2, self.w2), np.where(m[:, 0], other.b2, self.b2), np.where(m[:, 0], other.inv_t, self.inv_t))
 
 
 def sigmoid(a: np.ndarray) -> np.ndarray:
@@ -164,9 +174,12 @@ class Composed:
         return Composed(self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.every)
 
 
-def policy_output(policy, choice: np.ndarray, obs: np.ndarray) -> np.ndarray:
-    """Sigmoid outputs (N, 5) of the lower ANN each individual's choice selects."""
+def active_net(policy, choice: np.ndarray) -> MLP:
+    """The lower ANN each individual's choice selects, as one batched network.
+
+    Built only when the choices change (at most every switch_every steps), so each
+    control step runs a single forward pass whatever the mix of choices."""
     first = int(choice[0])
     if len(policy.nets) == 1 or np.all(choice == first):
-        return policy.nets[first](obs)
-    return np.where((choice == 0)[:, None], policy.nets[0](obs), policy.nets[1](obs))
+        return policy.nets[first]
+    return policy.nets[0].select(choice == 1, policy.nets[1])

@@ -33,10 +33,8 @@ def load_run(run: Path) -> tuple[Config, dict]:
     cfg = runs.read_config(run)
     genomes = {}
     for stage, size in genome_sizes(cfg).items():
-        try:
-            genomes[stage] = runs.stage_genome(run, stage, size)
-        except runs.RunError:
-            pass
+        if runs.stage_done(run, stage) or (run / "inputs" / f"{stage}.npy").exists():
+            genomes[stage] = runs.stage_genome(run, stage, size)  # a bad file is an error, not a gap
     return cfg, genomes
 
 

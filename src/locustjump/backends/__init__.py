@@ -48,13 +48,14 @@ class Backend:
         pass
 
 
-def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, rows=slice(None)) -> None:
-    """Store sample k of the state arrays (rows of the trajectory)."""
-    traj.pos[rows, k] = qpos[:, 0:3]
-    traj.vel[rows, k] = qvel[:, 0:3]
-    traj.up[rows, k] = up_row(qpos[:, 3:7])[:, 2]
-    traj.angles[rows, k] = qpos[:, cr.qpos_joint].mean(axis=2)
-    traj.contacts[rows, k] = sens[:, cr.ground_adr]
+def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> None:
+    """Store sample k of the state arrays; tilt is up_row of the torso (N, 3)."""
+    traj.pos[:, k] = qpos[:, 0:3]
+    traj.vel[:, k] = qvel[:, 0:3]
+    traj.up[:, k] = tilt[:, 2]
+    np.add(qpos[:, cr.qpos_joint[:, 0]], qpos[:, cr.qpos_joint[:, 1]], out=traj.angles[:, k])
+    traj.angles[:, k] *= 0.5  # mean of left and right
+    traj.contacts[:, k] = sens[:, cr.ground_adr]
 
 
 def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarray) -> Trajectory:
@@ -66,20 +67,24 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
     """
     traj = Trajectory.empty(n, steps, CONTROL_DT)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
-    record(traj, 0, cr, qpos, qvel, sens)
+    tilt = up_row(qpos[:, 3:7])
+    record(traj, 0, cr, qpos, qvel, sens, tilt)
     cmd = np.zeros((n, ctl.N_JOINTS))  # zero is the crouch: every joint starts at 0
     choice = np.zeros(n, dtype=np.int8)
+    net = None
     obs = np.empty((n, 12))
     alive = np.ones(n, dtype=bool)
     ids = None
     left, right = cr.ctrl_joint[:, 0], cr.ctrl_joint[:, 1]
     for k in range(steps):
         touch = sens[:, cr.touch_adr].sum(axis=2)
-        observe(traj.angles[:, k], qpos[:, 2], qpos[:, 3:7], touch, cr.body_length, out=obs)
-        choice = policy.choose(k, obs, choice)
+        observe(traj.angles[:, k], qpos[:, 2], None, touch, cr.body_length, out=obs, tilt=tilt)
+        new = policy.choose(k, obs, choice)
+        if net is None or not np.array_equal(new, choice):
+            net = ctl.active_net(policy, new)
+        choice = new
         traj.choice[:, k] = choice
-        y = ctl.policy_output(policy, choice, obs)
-        ctl.advance_command(cmd, ctl.to_delta(y, max_delta), cr.joint_low, cr.joint_high)
+        ctl.advance_command(cmd, ctl.to_delta(net(obs), max_delta), cr.joint_low, cr.joint_high)
         ctrl[:, left] = cmd
         ctrl[:, right] = cmd
         failed = phys.step(ids)
@@ -88,7 +93,8 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
             alive &= ~bad
             traj.failed |= bad
             ids = np.flatnonzero(alive)
-        record(traj, k + 1, cr, qpos, qvel, sens)
+        up_row(qpos[:, 3:7], out=tilt)
+        record(traj, k + 1, cr, qpos, qvel, sens, tilt)
     return traj
 
 

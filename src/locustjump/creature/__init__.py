@@ -104,28 +104,33 @@ def body_length(model: mujoco.MjModel) -> float:
     return float(max(ends) - min(ends))
 
 
-def up_row(quat: np.ndarray) -> np.ndarray:
+def up_row(quat: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Body axes dotted with the world's up axis: the third row of R(quat), (..., 3).
 
     ip1 = forward . up (pitch), ip2 = left . up (roll), ip3 = up . up = S_y.
     """
-    w, x, y, z = np.moveaxis(quat, -1, 0)
-    return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
+    if out is None:
+        out = np.empty(quat.shape[:-1] + (3,))
+    out[..., 0] = 2 * (x * z - w * y)
+    out[..., 1] = 2 * (y * z + w * x)
+    out[..., 2] = 1 - 2 * (x * x + y * y)
+    return out
 
 
-def observe(angles, height, quat, touch, body_len, out=None):
+def observe(angles, height, quat, touch, body_len, out=None, tilt=None):
     """The 12 ANN inputs: 5 joint angles, 1/(H+1), ip1..3, touch1, touch2, bias.
 
     angles (N, 5) radians; height (N,) metres, made dimensionless in body
-    lengths; quat (N, 4) torso orientation; touch (N, 2) contact forces of the
-    front and hind feet, read as 0/1.
+    lengths; quat (N, 4) torso orientation (or tilt, its up_row, if already
+    computed); touch (N, 2) contact forces of the front and hind feet, read as 0/1.
     """
     n = angles.shape[0]
     if out is None:
         out = np.empty((n, N_OBS))
     out[:, 0:5] = angles
     out[:, 5] = 1.0 / (np.maximum(height, 0.0) / body_len + 1.0)
-    out[:, 6:9] = up_row(quat)
+    out[:, 6:9] = up_row(quat) if tilt is None else tilt
     out[:, 9:11] = touch > 0
     out[:, 11] = 1.0
     return out
