@@ -87,8 +87,10 @@ def test_reference_equals_batch_equals_ray(setup, ray_backend, stage):
 def test_a_worker_killed_mid_generation_is_rerun(setup, ray_backend):
     import ray
 
+    import dataclasses
+
     cfg, cr, frozen = setup
-    exp = experiments.make(cfg, "compose", frozen)
+    exp = dataclasses.replace(experiments.make(cfg, "compose", frozen), steps=1500)  # seconds of work per actor
     lo, hi = exp.init_bounds(cfg)
     g = rcga.make_rng(4).uniform(lo, hi, size=(8, exp.layout.size))
     expected, _ = BatchBackend(cr, cfg.controller.max_delta_deg).evaluate(exp, g)
@@ -97,7 +99,7 @@ def test_a_worker_killed_mid_generation_is_rerun(setup, ray_backend):
     out = {}
     t = threading.Thread(target=lambda: out.update(result=ray_backend.evaluate(exp, g)))
     t.start()
-    time.sleep(1.0)  # the generation is under way
+    time.sleep(0.5)  # the generation is under way
     ray.kill(victim)
     t.join(timeout=600)
     assert np.array_equal(out["result"][0], expected)

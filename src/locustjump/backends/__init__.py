@@ -58,12 +58,13 @@ def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> No
     traj.contacts[:, k] = sens[:, cr.ground_adr]
 
 
-def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarray) -> Trajectory:
+def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarray, stop=None) -> Trajectory:
     """The closed loop: observe, choose, act, step; every array is (n, ...).
 
     phys has live arrays qpos, qvel, ctrl, sensordata (n rows), step(ids) which
     advances the simulations ids (None: all) by one control step, and
-    unstable() -> (n,) bool, True for a simulation that must stop.
+    unstable() -> (n,) bool, True for a simulation that must stop. A set `stop`
+    event (threading.Event) ends the loop early, for a clean interrupt.
     """
     traj = Trajectory.empty(n, steps, CONTROL_DT)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
@@ -77,6 +78,8 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
     ids = None
     left, right = cr.ctrl_joint[:, 0], cr.ctrl_joint[:, 1]
     for k in range(steps):
+        if stop is not None and stop.is_set():
+            break
         touch = sens[:, cr.touch_adr].sum(axis=2)
         observe(traj.angles[:, k], qpos[:, 2], None, touch, cr.body_length, out=obs, tilt=tilt)
         new = policy.choose(k, obs, choice)

@@ -82,6 +82,7 @@ class BatchBackend(Backend):
         starts = np.cumsum([0] + sizes[:-1])
         results: list[Trajectory | None] = [None] * len(sizes)
         errors: list[BaseException] = []
+        stop = threading.Event()
 
         def work(k: int) -> None:
             try:
@@ -89,7 +90,7 @@ class BatchBackend(Backend):
                 phys = self.physics(sizes[k], k)
                 phys.reset()
                 part = policy if len(sizes) == 1 else policy.take(idx)
-                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, self.max_delta)
+                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, self.max_delta, stop)
             except BaseException as err:  # re-raised in the caller's thread
                 errors.append(err)
 
@@ -99,8 +100,14 @@ class BatchBackend(Backend):
             threads = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(len(sizes))]
             for t in threads:
                 t.start()
-            for t in threads:
-                t.join()
+            try:
+                for t in threads:
+                    t.join()
+            except BaseException:  # Ctrl-C: stop the workers before leaving, never
+                stop.set()  # exit while they are inside MuJoCo
+                for t in threads:
+                    t.join()
+                raise
         if errors:
             raise errors[0]
         return concat(results)
