@@ -258,11 +258,27 @@ COMMANDS = {
 }
 
 
+def _install_interrupt_handler() -> None:
+    """First Ctrl-C: finish cleanly at the next control step (the last complete
+    generation is already checkpointed). A second one interrupts at once."""
+    import signal
+
+    from locustjump.backends import INTERRUPT
+
+    def on_sigint(signum, frame):
+        INTERRUPT.set()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    signal.signal(signal.SIGINT, on_sigint)
+
+
 def main(argv: list[str] | None = None) -> int:
     from locustjump.runs import RunError
 
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    if args.command in ("train", "reproduce", "resume"):
+        _install_interrupt_handler()
     try:
         return COMMANDS[args.command](args, argv)
     except (ConfigError, RunError) as err:

@@ -253,7 +253,12 @@ def load(preset: str = "paper", path: str | None = None, overrides: typing.Seque
             raise ConfigError(f"{path}: not valid TOML: {err}") from None
     for text in overrides:
         data = merge(data, parse_override(text))
-    return from_dict(data)
+    try:
+        return from_dict(data)
+    except ConfigError as err:
+        if path is None:
+            raise
+        raise ConfigError(f"{path} (with any --set): {err}") from None
 
 
 def validate(cfg: Config) -> None:

@@ -85,6 +85,8 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
         from locustjump.backends.reference import rollout_with_qpos
 
         traj, qpos = rollout_with_qpos(backend, exp.policy(genomes[stage][None]), exp.steps)
+        if backends_mod.INTERRUPT.is_set():  # cut short by Ctrl-C: not a whole trial
+            raise KeyboardInterrupt
         fitness = exp.fitness(traj)
     else:
         fitness, traj = backend.evaluate(exp, genomes[stage][None])

@@ -46,6 +46,8 @@ def make_creature(cfg: Config) -> Creature:
         return Creature.from_model(load_model(cfg.physics.timestep, cfg.physics.model_file or None))
     except (ValueError, KeyError) as err:
         msg = str(err).strip().replace("\n", " ")
+        if isinstance(err, KeyError):  # compiled, but not a locust: a named part is missing
+            msg = f"lacks a part the locust model names: {msg}"
         if cfg.physics.model_file and not msg.startswith(cfg.physics.model_file):
             msg = f"{cfg.physics.model_file}: {msg}"
         raise ConfigError(msg) from None

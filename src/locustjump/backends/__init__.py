@@ -8,12 +8,19 @@ small physics adapter, so that backends differ only in how they step MuJoCo.
 
 from __future__ import annotations
 
+import threading
+
 import mujoco as _mj
 import numpy as np
 
 from locustjump import controllers as ctl
 from locustjump.creature import CONTROL_DT, Creature, observe, up_row
 from locustjump.metrics import Trajectory
+
+# Set by the CLI's SIGINT handler: every running control loop stops at its next
+# step, and evaluate() then raises KeyboardInterrupt in the caller's thread. So
+# Ctrl-C never lands in the middle of MuJoCo or of a worker thread.
+INTERRUPT = threading.Event()
 
 # Warnings after which a simulation's state cannot be trusted.
 UNSTABLE_WARNINGS = np.array(
@@ -42,6 +49,8 @@ class Backend:
         genomes = np.asarray(genomes, dtype=float)
         policy = experiment.policy(genomes)
         traj = self.rollout(policy, genomes.shape[0], experiment.steps)
+        if INTERRUPT.is_set():  # the rollout stopped early: its result is not a generation
+            raise KeyboardInterrupt
         return experiment.fitness(traj), traj
 
     def close(self) -> None:
@@ -78,7 +87,7 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
     ids = None
     left, right = cr.ctrl_joint[:, 0], cr.ctrl_joint[:, 1]
     for k in range(steps):
-        if stop is not None and stop.is_set():
+        if INTERRUPT.is_set() or (stop is not None and stop.is_set()):
             break
         touch = sens[:, cr.touch_adr].sum(axis=2)
         observe(traj.angles[:, k], qpos[:, 2], None, touch, cr.body_length, out=obs, tilt=tilt)

@@ -108,6 +108,10 @@ class RayBackend(Backend):
                 self.workers[k] = self._actor_cls.remote(self._toml)  # a fresh actor re-runs the share
                 self.restarts += 1
                 pending[k] = self.workers[k].evaluate.remote(e_ref, g_ref, int(bounds[k]), int(bounds[k + 1]))
+        from locustjump.backends import INTERRUPT
+
+        if INTERRUPT.is_set():
+            raise KeyboardInterrupt
         fitness = np.concatenate([results[k][0] for k in range(len(sizes))])
         return fitness, concat([results[k][1] for k in range(len(sizes))])
 
