@@ -1,11 +1,11 @@
 """locustjump: a simulated locust that learns to jump, land and jump again.
 
 Layers, each importing only those above it in this list:
-  creature, rcga, metrics, fitness, config   (ground: no knowledge of each other)
+  gl, creature, rcga, metrics, fitness, config   (ground)
   controllers, runs
   experiments
-  backends
-  train, evaluate
+  backends (batch, reference, ray)
+  train, evaluate, bench, report
   cli
 """
 
