@@ -49,6 +49,13 @@ def reference(tmp_path_factory):
     return final_state(folder)
 
 
+def wait_for_rows(metrics: Path, rows: int, timeout: float = 120) -> None:
+    """Wait until metrics.csv holds `rows` lines (header included)."""
+    deadline = time.time() + timeout
+    while not (metrics.exists() and len(metrics.read_text().splitlines()) >= rows) and time.time() < deadline:
+        time.sleep(0.01)
+
+
 def resume_and_compare(folder, reference):
     rc, _, err = run(["resume", folder, "--quiet"])
     assert rc == 0, err
@@ -75,10 +82,7 @@ def test_sigkill_then_resume_is_exact(tmp_path, reference, fault):
 def test_sigkill_at_a_random_moment_then_resume_is_exact(tmp_path, reference):
     folder = tmp_path / "run"
     p = start(ARGS + ["--out", folder])
-    metrics = folder / "landing" / "metrics.csv"
-    deadline = time.time() + 120
-    while not (metrics.exists() and len(metrics.read_text().splitlines()) >= 2) and time.time() < deadline:
-        time.sleep(0.01)
+    wait_for_rows(folder / "landing" / "metrics.csv", 2)
     time.sleep(random.Random(7).uniform(0.0, 0.2))
     p.send_signal(signal.SIGKILL)
     p.communicate()
@@ -89,10 +93,7 @@ def test_sigkill_at_a_random_moment_then_resume_is_exact(tmp_path, reference):
 def test_sigint_stops_cleanly_and_says_how_to_resume(tmp_path, reference):
     folder = tmp_path / "run"
     p = start(ARGS + ["--out", folder])
-    metrics = folder / "takeoff" / "metrics.csv"
-    deadline = time.time() + 120
-    while not (metrics.exists() and len(metrics.read_text().splitlines()) >= 3) and time.time() < deadline:
-        time.sleep(0.01)
+    wait_for_rows(folder / "takeoff" / "metrics.csv", 3)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 130, err

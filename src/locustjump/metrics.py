@@ -39,6 +39,14 @@ class Trajectory:
             dt=dt,
         )
 
+    @classmethod
+    def concat(cls, parts: list["Trajectory"]) -> "Trajectory":
+        """Trajectories of disjoint groups of individuals, stacked in order."""
+        if len(parts) == 1:
+            return parts[0]
+        arrays = [f.name for f in dataclasses.fields(cls) if f.name != "dt"]
+        return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in arrays), dt=parts[0].dt)
+
     @property
     def steps(self) -> int:
         return self.choice.shape[1]

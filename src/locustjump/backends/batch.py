@@ -20,8 +20,6 @@ from locustjump.backends import UNSTABLE_WARNINGS, Backend, run_loop
 from locustjump.creature import Creature
 from locustjump.metrics import Trajectory
 
-TRAJECTORY_FIELDS = ("pos", "vel", "up", "angles", "contacts", "choice", "failed")
-
 
 class BatchPhysics:
     def __init__(self, creature: Creature, n: int, nthread: int):
@@ -55,12 +53,6 @@ def split_sizes(n: int, parts: int) -> list[int]:
     """Sizes of `parts` contiguous slices of n, as equal as possible, none empty."""
     parts = max(1, min(parts, n))
     return [len(a) for a in np.array_split(np.arange(n), parts)]
-
-
-def concat(parts: list[Trajectory]) -> Trajectory:
-    if len(parts) == 1:
-        return parts[0]
-    return Trajectory(*(np.concatenate([getattr(p, f) for p in parts]) for f in TRAJECTORY_FIELDS), dt=parts[0].dt)
 
 
 class BatchBackend(Backend):
@@ -110,4 +102,4 @@ class BatchBackend(Backend):
                 raise
         if errors:
             raise errors[0]
-        return concat(results)
+        return Trajectory.concat(results)

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from locustjump.backends import Backend
-from locustjump.backends.batch import concat, split_sizes
+from locustjump.backends.batch import split_sizes
+from locustjump.metrics import Trajectory
 
 
 def _ray():
@@ -113,7 +114,7 @@ class RayBackend(Backend):
         if INTERRUPT.is_set():
             raise KeyboardInterrupt
         fitness = np.concatenate([results[k][0] for k in range(len(sizes))])
-        return fitness, concat([results[k][1] for k in range(len(sizes))])
+        return fitness, Trajectory.concat([results[k][1] for k in range(len(sizes))])
 
     def rollout(self, policy, n, steps):
         raise NotImplementedError("the ray backend evaluates experiments; use evaluate()")

@@ -49,10 +49,7 @@ class ReferenceBackend(Backend):
         for i in range(n):
             phys.reset()
             parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, self.max_delta))
-        return Trajectory(
-            *(np.concatenate([getattr(p, f) for p in parts]) for f in ("pos", "vel", "up", "angles", "contacts", "choice", "failed")),
-            dt=parts[0].dt,
-        )
+        return Trajectory.concat(parts)
 
 
 class RecordingPhysics(SinglePhysics):
