@@ -140,6 +140,30 @@ def test_batch_slice_is_bit_identical_to_running_alone(n):
     assert np.array_equal(net.take(sub)(x[sub]), y[sub])
 
 
+@pytest.mark.parametrize("n", [1, 25, 50])
+def test_forward_sums_in_input_order_bit_for_bit(n):
+    """The forward pass equals the plain broadcast sum (products added one by one
+    in input order) bit for bit: the order the shipped genomes were evolved with."""
+    rng = np.random.default_rng(n)
+    for layout in (C.lower_layout(), C.upper_layout()):
+        for scale in (1e-3, 1.0, 100.0):
+            g = genomes(layout, n, seed=int(scale * 7) + n, bound=5.0, t=(0.2, 5.0))
+            x = rng.normal(size=(n, layout.n_in)) * scale
+            net = C.MLP.from_genomes(g, layout)
+            h = C.sigmoid((x[:, :, None] * net.w1).sum(axis=1) * net.inv_t)
+            want = C.sigmoid(((h[:, :, None] * net.w2).sum(axis=1) + net.b2) * net.inv_t)
+            assert np.array_equal(net(x), want)
+
+
+def test_to_delta_writes_in_place_when_asked():
+    mx = np.deg2rad([2.0, 2.0, 2.0, 10.0, 10.0])
+    y = np.random.default_rng(1).uniform(size=(4, 5))
+    want = (2.0 * y - 1.0) * mx
+    assert np.array_equal(C.to_delta(y, mx), want)
+    out = C.to_delta(y, mx, out=y)
+    assert out is y and np.array_equal(y, want)
+
+
 def test_outputs_lie_in_the_open_unit_interval():
     lay = C.lower_layout()
     g = genomes(lay, 200, seed=5)  # generation-0 genomes

@@ -4,7 +4,9 @@
     controls the closed loop produced, same substeps, every core;
 (b) closed loop: the project's batch backend (ANN + physics);
 (c) naive: one MjData, one ANN call per individual per step (the reference backend).
-Each is repeated and the median reported; ratios are of medians from this one run.
+Each is repeated and the median reported. (a) and (b) alternate, back to back, and
+ratio_to_limit is the median of the per-pair ratios: a shared machine's slow spells
+then hit both sides of a ratio alike.
 """
 
 from __future__ import annotations
@@ -60,8 +62,8 @@ def _median_time(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def physics_limit(cr, controls: np.ndarray, nthread: int, repeats: int) -> float:
-    """Median seconds for the open-loop C rollout of controls (n, steps, nu)."""
+def physics_limit(cr, controls: np.ndarray, nthread: int):
+    """A function that runs the open-loop C rollout of controls (n, steps, nu)."""
     n, steps, nu = controls.shape
     per_substep = np.repeat(controls, cr.substeps, axis=1)
     b = mjbatch.Batch(cr.model, nsim=n, nthread=nthread)
@@ -71,38 +73,53 @@ def physics_limit(cr, controls: np.ndarray, nthread: int, repeats: int) -> float
         b.reset()
         b.rollout(steps * cr.substeps, control=per_substep, record=("qpos",), out=out)
 
-    go()  # warm-up
-    return _median_time(go, repeats)
+    return go
+
+
+def _timed(fn) -> float:
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
+    """(a) and (b) are timed in alternation, back to back, so that a slow spell of
+    a shared machine hits both; ratio_to_limit is the median of the per-pair ratios."""
     cr = make_creature(cfg)
     exp, rng = _compose_experiment(cfg, steps)
     g = _genomes(exp, cfg, rng, n)
     policy = exp.policy(g)
     cores = os.cpu_count() or 1
     backend = BatchBackend(cr, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
-    backend.rollout(policy, n, steps)  # warm-up, and the batches are built
-    t_closed = _median_time(lambda: backend.rollout(policy, n, steps), repeats)
     rec = RecordingBatch(cr, n, cores)
     rec.reset()
     run_loop(rec, cr, policy, n, steps, backend.max_delta)
     controls = np.stack(rec.ctrl_log, axis=1)  # (n, steps, nu)
-    t_limit = physics_limit(cr, controls, cores, repeats)
+    limit = physics_limit(cr, controls, cores)
+
+    def closed():
+        backend.rollout(policy, n, steps)
+
+    closed(), limit()  # warm-up: batches built, kernels compiled
+    t_limit, t_closed = [], []
+    for _ in range(repeats):
+        t_limit.append(_timed(limit))
+        t_closed.append(_timed(closed))
     out = {
         "population": n,
         "steps": steps,
         "repeats": repeats,
         "cores": cores,
-        "physics_limit_steps_per_s": n * steps / t_limit,
-        "closed_loop_steps_per_s": n * steps / t_closed,
+        "physics_limit_steps_per_s": n * steps / statistics.median(t_limit),
+        "closed_loop_steps_per_s": n * steps / statistics.median(t_closed),
+        "ratio_to_limit": statistics.median([a / b for a, b in zip(t_limit, t_closed)]),
+        "ratio_per_repeat": [a / b for a, b in zip(t_limit, t_closed)],
     }
     if naive:
         ref = ReferenceBackend(cr, cfg.controller.max_delta_deg)
         t_naive = _median_time(lambda: ref.rollout(policy, n, steps), max(1, repeats // 2))
         out["naive_steps_per_s"] = n * steps / t_naive
         out["speedup_vs_naive"] = out["closed_loop_steps_per_s"] / out["naive_steps_per_s"]
-    out["ratio_to_limit"] = out["closed_loop_steps_per_s"] / out["physics_limit_steps_per_s"]
     return out
 
 

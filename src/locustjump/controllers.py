@@ -96,12 +96,13 @@ class MLP:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """x (N, n_in) -> sigmoid outputs in (0, 1), (N, n_out).
 
-        The sums run over the inputs in a fixed order, so an individual's result
-        does not depend on the batch around it (tested bit for bit). Keep this
-        arithmetic exactly: the jumps are chaotic, and a change of the last bit
-        (np.matmul sums differently) changes an evolved gait's replay."""
-        h = sigmoid((x[:, :, None] * self.w1).sum(axis=1) * self.inv_t)
-        return sigmoid(((h[:, :, None] * self.w2).sum(axis=1) + self.b2) * self.inv_t)
+        Each weighted sum adds the products x_i * w_ih one by one in input order,
+        so an individual's result does not depend on the batch around it. einsum
+        does exactly that (tested bit for bit against the plain broadcast sum).
+        Keep this arithmetic exactly: the jumps are chaotic, and a change of the
+        last bit (np.matmul sums in another order) changes an evolved gait."""
+        h = sigmoid(np.einsum("ni,nih->nh", x, self.w1) * self.inv_t)
+        return sigmoid((np.einsum("ni,nih->nh", h, self.w2) + self.b2) * self.inv_t)
 
     def select(self, use_other: np.ndarray, other: "MLP") -> "MLP":
         """Per individual, this network's parameters, or other's where use_other."""
@@ -113,16 +114,18 @@ def sigmoid(a: np.ndarray) -> np.ndarray:
     return 0.5 * (1.0 + np.tanh(0.5 * a))  # the logistic function, without overflow
 
 
-def to_delta(y: np.ndarray, max_delta: np.ndarray) -> np.ndarray:
+def to_delta(y: np.ndarray, max_delta: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """Map sigmoid outputs (0, 1) to angle changes in [-max_delta, max_delta]."""
-    return (2.0 * y - 1.0) * max_delta
+    out = np.multiply(y, 2.0, out=out)
+    np.subtract(out, 1.0, out=out)
+    return np.multiply(out, max_delta, out=out)
 
 
 def advance_command(cmd: np.ndarray, delta: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """The commanded angle is the running sum of changes, held inside the joint range."""
     np.add(cmd, delta, out=cmd)
-    np.clip(cmd, low, high, out=cmd)
-    return cmd
+    np.maximum(cmd, low, out=cmd)  # as np.clip, at a fraction of its call overhead
+    return np.minimum(cmd, high, out=cmd)
 
 
 # ----- policies: what drives the joints at each control step --------------------------------

@@ -14,7 +14,8 @@ import mujoco as _mj
 import numpy as np
 
 from locustjump import controllers as ctl
-from locustjump.creature import CONTROL_DT, Creature, observe, up_row
+from locustjump import kernels
+from locustjump.creature import CONTROL_DT, Creature
 from locustjump.metrics import Trajectory
 
 # Set by the CLI's SIGINT handler: every running control loop stops at its next
@@ -58,13 +59,8 @@ class Backend:
 
 
 def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> None:
-    """Store sample k of the state arrays; tilt is up_row of the torso (N, 3)."""
-    traj.pos[:, k] = qpos[:, 0:3]
-    traj.vel[:, k] = qvel[:, 0:3]
-    traj.up[:, k] = tilt[:, 2]
-    np.add(qpos[:, cr.qpos_joint[:, 0]], qpos[:, cr.qpos_joint[:, 1]], out=traj.angles[:, k])
-    traj.angles[:, k] *= 0.5  # mean of left and right
-    traj.contacts[:, k] = sens[:, cr.ground_adr]
+    """Store sample k of the state in traj, and the torso's up_row in tilt (N, 3)."""
+    kernels.record(k, qpos, qvel, sens, cr.qpos_joint, cr.ground_adr, tilt, traj.pos, traj.vel, traj.up, traj.angles, traj.contacts)
 
 
 def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarray, stop=None) -> Trajectory:
@@ -73,11 +69,14 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
     phys has live arrays qpos, qvel, ctrl, sensordata (n rows), step(ids) which
     advances the simulations ids (None: all) by one control step, and
     unstable() -> (n,) bool, True for a simulation that must stop. A set `stop`
-    event (threading.Event) ends the loop early, for a clean interrupt.
+    event (threading.Event) ends the loop early, for a clean interrupt. The
+    per-step arithmetic runs in compiled kernels (locustjump.kernels), which
+    match the numpy definitions in controllers and creature bit for bit.
     """
     traj = Trajectory.empty(n, steps, CONTROL_DT)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
-    tilt = up_row(qpos[:, 3:7])
+    tilt = np.empty((n, 3))
+    hidden, out = None, np.empty((n, ctl.N_JOINTS))
     record(traj, 0, cr, qpos, qvel, sens, tilt)
     cmd = np.zeros((n, ctl.N_JOINTS))  # zero is the crouch: every joint starts at 0
     choice = np.zeros(n, dtype=np.int8)
@@ -85,27 +84,29 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
     obs = np.empty((n, 12))
     alive = np.ones(n, dtype=bool)
     ids = None
-    left, right = cr.ctrl_joint[:, 0], cr.ctrl_joint[:, 1]
     for k in range(steps):
         if INTERRUPT.is_set() or (stop is not None and stop.is_set()):
             break
-        touch = sens[:, cr.touch_adr].sum(axis=2)
-        observe(traj.angles[:, k], qpos[:, 2], None, touch, cr.body_length, out=obs, tilt=tilt)
+        kernels.observe(traj.angles[:, k], qpos, sens, cr.touch_adr, tilt, cr.body_length, obs)
         new = policy.choose(k, obs, choice)
-        if net is None or not np.array_equal(new, choice):
+        if net is None or (new is not choice and not np.array_equal(new, choice)):
             net = ctl.active_net(policy, new)
+            hidden = np.empty((n, net.w1.shape[2]))
         choice = new
         traj.choice[:, k] = choice
-        ctl.advance_command(cmd, ctl.to_delta(net(obs), max_delta), cr.joint_low, cr.joint_high)
-        ctrl[:, left] = cmd
-        ctrl[:, right] = cmd
+        # the lower ANN, as controllers.MLP computes it, tanh from numpy
+        kernels.hidden_preact(obs, net.w1, net.inv_t, hidden)
+        np.tanh(hidden, out=hidden)
+        kernels.output_preact(hidden, net.w2, net.b2, net.inv_t, out)
+        np.tanh(out, out=out)
+        kernels.act(out, max_delta, cr.joint_low, cr.joint_high, cmd, ctrl, cr.ctrl_joint)
         failed = phys.step(ids)
-        bad = (failed | phys.unstable()) & alive
-        if bad.any():
+        bad = phys.unstable()
+        if failed.any() or bad.any():
+            bad = (failed | bad) & alive
             alive &= ~bad
             traj.failed |= bad
             ids = np.flatnonzero(alive)
-        up_row(qpos[:, 3:7], out=tilt)
         record(traj, k + 1, cr, qpos, qvel, sens, tilt)
     return traj
 

@@ -16,6 +16,7 @@ import threading
 import numpy as np
 from mujoco import batch as mjbatch
 
+from locustjump import kernels
 from locustjump.backends import UNSTABLE_WARNINGS, Backend, run_loop
 from locustjump.creature import Creature
 from locustjump.metrics import Trajectory
@@ -29,6 +30,7 @@ class BatchPhysics:
         self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
         self.sensordata = b.bind("sensordata")
         self._failed = np.zeros(n, dtype=bool)
+        self._unstable = np.zeros(n, dtype=bool)
 
     def reset(self) -> None:
         self.batch.reset()  # the model's defaults: the crouch, at rest
@@ -45,8 +47,7 @@ class BatchPhysics:
         return self._failed
 
     def unstable(self) -> np.ndarray:
-        warned = (self.batch.warning[:, UNSTABLE_WARNINGS, 1] > 0).any(axis=1)
-        return warned | ~np.isfinite(self.qpos).all(axis=1)
+        return kernels.unstable(self.batch.warning, UNSTABLE_WARNINGS, self.qpos, self._unstable)
 
 
 def split_sizes(n: int, parts: int) -> list[int]:

@@ -8,6 +8,7 @@ compiled model.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from importlib import resources
 
 import mujoco
@@ -67,6 +68,11 @@ class Creature:
     touch_adr: np.ndarray  # (2, 2) sensordata addresses, [front/hind, side]
     ground_adr: int
     body_length: float
+
+    @functools.cached_property
+    def qpos_pairs(self) -> np.ndarray:
+        """(10,) qpos addresses: the five left joints, then the five right."""
+        return self.qpos_joint.T.ravel()
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> "Creature":
@@ -129,7 +135,11 @@ def observe(angles, height, quat, touch, body_len, out=None, tilt=None):
     if out is None:
         out = np.empty((n, N_OBS))
     out[:, 0:5] = angles
-    out[:, 5] = 1.0 / (np.maximum(height, 0.0) / body_len + 1.0)
+    inv_h = out[:, 5]  # 1 / (max(H, 0) / body_len + 1), in place
+    np.maximum(height, 0.0, out=inv_h)
+    np.divide(inv_h, body_len, out=inv_h)
+    np.add(inv_h, 1.0, out=inv_h)
+    np.divide(1.0, inv_h, out=inv_h)
     out[:, 6:9] = up_row(quat) if tilt is None else tilt
     out[:, 9:11] = touch > 0
     out[:, 11] = 1.0
