@@ -82,20 +82,13 @@ def _timed(fn) -> float:
     return time.perf_counter() - t
 
 
-def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
-    """(a) and (b) are timed in alternation, back to back, so that a slow spell of
-    a shared machine hits both; ratio_to_limit is the median of the per-pair ratios."""
-    cr = make_creature(cfg)
-    exp, rng = _compose_experiment(cfg, steps)
-    g = _genomes(exp, cfg, rng, n)
-    policy = exp.policy(g)
-    cores = os.cpu_count() or 1
-    backend = BatchBackend(cr, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
-    rec = RecordingBatch(cr, n, cores)
+def paired_times(cr, backend, policy, n: int, steps: int, repeats: int) -> tuple[list, list]:
+    """Seconds of (a) the physics limit and (b) the closed loop, timed in alternation,
+    back to back, so that a slow spell of a shared machine hits both alike."""
+    rec = RecordingBatch(cr, n, 1)
     rec.reset()
     run_loop(rec, cr, policy, n, steps, backend.max_delta)
-    controls = np.stack(rec.ctrl_log, axis=1)  # (n, steps, nu)
-    limit = physics_limit(cr, controls, cores)
+    limit = physics_limit(cr, np.stack(rec.ctrl_log, axis=1), os.cpu_count() or 1)
 
     def closed():
         backend.rollout(policy, n, steps)
@@ -105,15 +98,28 @@ def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
     for _ in range(repeats):
         t_limit.append(_timed(limit))
         t_closed.append(_timed(closed))
+    return t_limit, t_closed
+
+
+def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
+    """(a), (b) and (c) on generation-0 compose controllers; ratio_to_limit is the
+    median of the per-pair ratios of paired_times()."""
+    cr = make_creature(cfg)
+    exp, rng = _compose_experiment(cfg, steps)
+    g = _genomes(exp, cfg, rng, n)
+    policy = exp.policy(g)
+    backend = BatchBackend(cr, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
+    t_limit, t_closed = paired_times(cr, backend, policy, n, steps, repeats)
+    ratios = [a / b for a, b in zip(t_limit, t_closed)]
     out = {
         "population": n,
         "steps": steps,
         "repeats": repeats,
-        "cores": cores,
+        "cores": os.cpu_count() or 1,
         "physics_limit_steps_per_s": n * steps / statistics.median(t_limit),
         "closed_loop_steps_per_s": n * steps / statistics.median(t_closed),
-        "ratio_to_limit": statistics.median([a / b for a, b in zip(t_limit, t_closed)]),
-        "ratio_per_repeat": [a / b for a, b in zip(t_limit, t_closed)],
+        "ratio_to_limit": statistics.median(ratios),
+        "ratio_per_repeat": ratios,
     }
     if naive:
         ref = ReferenceBackend(cr, cfg.controller.max_delta_deg)
@@ -191,12 +197,20 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, log=
             fit, _ = backend.evaluate(exp, rcga.ask(state))
             state = rcga.tell(state, fit, params, lo, hi)
         measured = time.perf_counter() - t
-        predicted = check_generations * cfg.ga.population * cfg.compose.steps / head["closed_loop_steps_per_s"]
+        n, steps = cfg.ga.population, cfg.compose.steps
+        predicted = check_generations * n * steps / head["closed_loop_steps_per_s"]
         out["compose_generations_checked"] = check_generations
         out["compose_measured_s"] = measured
         out["compose_predicted_s"] = predicted
         out["compose_prediction_error"] = (measured - predicted) / predicted
         say(f"[bench] {check_generations} compose generations: measured {measured:.1f} s, predicted {predicted:.1f} s")
+        # Evolved controllers move more than generation 0, and moving costs more
+        # physics: is the gap physics, or the loop? (a) against (b) on them.
+        t_limit, t_closed = paired_times(cr, backend, exp.policy(rcga.ask(state)), n, steps, 2)
+        out["evolved_ratio_to_limit"] = statistics.median([a / b for a, b in zip(t_limit, t_closed)])
+        out["evolved_physics_limit_steps_per_s"] = n * steps / statistics.median(t_limit)
+        out["paper_estimate_at_check_rate_s"] = total * measured / (check_generations * n * steps)
+        say(f"[bench] evolved population: ratio_to_limit {out['evolved_ratio_to_limit']:.3f}")
     return out
 
 
@@ -217,5 +231,10 @@ def summary_lines(out: dict) -> list[str]:
         lines.append(
             f"check: {out['compose_generations_checked']} compose generations took {out['compose_measured_s']:.1f} s, "
             f"predicted {out['compose_predicted_s']:.1f} s ({100 * out['compose_prediction_error']:+.1f}%)"
+        )
+        lines.append(
+            f"on the evolved population: physics limit {out['evolved_physics_limit_steps_per_s']:.0f} control steps/s, "
+            f"ratio_to_limit {out['evolved_ratio_to_limit']:.3f}; paper preset at the check's rate: "
+            f"{out['paper_estimate_at_check_rate_s'] / 3600:.2f} h"
         )
     return lines

@@ -1,11 +1,11 @@
 """The default backend: the population in mujoco.batch.Batch objects.
 
 Physics runs in MuJoCo's C++ code with the GIL released; the controller runs
-once per control step for a whole batch. With several threads the population is
-split into one batch per thread, each driven by its own Python thread: while one
-thread steps its batch's physics (GIL released), another computes its batch's
-controller, so the Python work overlaps the physics instead of adding to it.
-Simulations are independent, so results are bit-identical for any split.
+once per control step for a whole batch, in compiled kernels that release the
+GIL too (locustjump.kernels). The population is split into one batch per core,
+each driven by its own Python thread, so each core alternates physics and its
+own batch's controller, and the threads seldom wait for each other. Simulations
+are independent, so results are bit-identical for any split.
 """
 
 from __future__ import annotations
