@@ -141,11 +141,12 @@ def test_batch_slice_is_bit_identical_to_running_alone(n):
 
 
 @pytest.mark.parametrize("n", [1, 25, 50])
-def test_forward_sums_in_input_order_bit_for_bit(n):
-    """The forward pass equals the plain broadcast sum (products added one by one
-    in input order) bit for bit: the order the shipped genomes were evolved with."""
+def test_forward_is_the_broadcast_sum_bit_for_bit(n):
+    """The compiled forward pass equals numpy's broadcast sum (products added one
+    by one in input order) bit for bit: the arithmetic the shipped genomes were
+    evolved with."""
     rng = np.random.default_rng(n)
-    for layout in (C.lower_layout(), C.upper_layout()):
+    for layout in (C.lower_layout(), C.upper_layout(), C.lower_layout(3)):
         for scale in (1e-3, 1.0, 100.0):
             g = genomes(layout, n, seed=int(scale * 7) + n, bound=5.0, t=(0.2, 5.0))
             x = rng.normal(size=(n, layout.n_in)) * scale
@@ -153,6 +154,14 @@ def test_forward_sums_in_input_order_bit_for_bit(n):
             h = C.sigmoid((x[:, :, None] * net.w1).sum(axis=1) * net.inv_t)
             want = C.sigmoid(((h[:, :, None] * net.w2).sum(axis=1) + net.b2) * net.inv_t)
             assert np.array_equal(net(x), want)
+
+
+def test_forward_rejects_an_input_of_the_wrong_shape():
+    net = C.MLP.from_genomes(genomes(C.lower_layout(), 3, seed=1), C.lower_layout())
+    with pytest.raises(ValueError, match="ANN input"):
+        net(np.zeros((2, 12)))
+    with pytest.raises(ValueError, match="ANN input"):
+        net(np.zeros((3, 11)))
 
 
 def test_to_delta_writes_in_place_when_asked():

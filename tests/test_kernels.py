@@ -45,7 +45,7 @@ def test_record_and_observe_match_numpy(creature, n):
 
 @pytest.mark.parametrize("n", [1, 25, 50])
 def test_lower_net_step_matches_numpy(creature, n):
-    """hidden_preact, tanh, output_preact, tanh, act == MLP, to_delta, advance_command."""
+    """MLP.output_tanh then the act kernel == MLP, to_delta, advance_command."""
     rng = np.random.default_rng(100 + n)
     lay = C.lower_layout()
     lo, hi = lay.bounds(5.0, (0.2, 5.0))
@@ -58,11 +58,7 @@ def test_lower_net_step_matches_numpy(creature, n):
     for step in range(40):  # long enough to reach the joint limits
         x = rng.normal(size=(n, 12)) * 2.0
         C.advance_command(cmd_np, C.to_delta(net(x), max_delta), creature.joint_low, creature.joint_high)
-        hidden, out = np.empty((n, lay.n_hidden)), np.empty((n, 5))
-        kernels.hidden_preact(x, net.w1, net.inv_t, hidden)
-        np.tanh(hidden, out=hidden)
-        kernels.output_preact(hidden, net.w2, net.b2, net.inv_t, out)
-        np.tanh(out, out=out)
+        out = net.output_tanh(x, np.empty((n, lay.n_hidden)), np.empty((n, 5)))
         kernels.act(out, max_delta, creature.joint_low, creature.joint_high, cmd_k, ctrl, creature.ctrl_joint)
         assert np.array_equal(cmd_k, cmd_np), step
         assert np.array_equal(ctrl[:, creature.ctrl_joint[:, 0]], cmd_np)

@@ -95,9 +95,13 @@ def paired_times(cr, backend, policy, n: int, steps: int, repeats: int) -> tuple
 
     closed(), limit()  # warm-up: batches built, kernels compiled
     t_limit, t_closed = [], []
-    for _ in range(repeats):
-        t_limit.append(_timed(limit))
-        t_closed.append(_timed(closed))
+    for r in range(repeats):  # a-b, b-a, a-b, ...: neither side always runs first
+        if r % 2:
+            t_closed.append(_timed(closed))
+            t_limit.append(_timed(limit))
+        else:
+            t_limit.append(_timed(limit))
+            t_closed.append(_timed(closed))
     return t_limit, t_closed
 
 
@@ -206,7 +210,7 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, log=
         say(f"[bench] {check_generations} compose generations: measured {measured:.1f} s, predicted {predicted:.1f} s")
         # Evolved controllers move more than generation 0, and moving costs more
         # physics: is the gap physics, or the loop? (a) against (b) on them.
-        t_limit, t_closed = paired_times(cr, backend, exp.policy(rcga.ask(state)), n, steps, 2)
+        t_limit, t_closed = paired_times(cr, backend, exp.policy(rcga.ask(state)), n, steps, 3)
         out["evolved_ratio_to_limit"] = statistics.median([a / b for a, b in zip(t_limit, t_closed)])
         out["evolved_physics_limit_steps_per_s"] = n * steps / statistics.median(t_limit)
         out["paper_estimate_at_check_rate_s"] = total * measured / (check_generations * n * steps)

@@ -13,6 +13,7 @@ import dataclasses
 
 import numpy as np
 
+from locustjump import kernels
 from locustjump.creature import N_OBS
 
 N_JOINTS = 5
@@ -94,15 +95,27 @@ class MLP:
         return MLP(self.w1[idx], self.w2[idx], self.b2[idx], self.inv_t[idx])
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """x (N, n_in) -> sigmoid outputs in (0, 1), (N, n_out).
+        """x (N, n_in) -> sigmoid outputs in (0, 1), (N, n_out)."""
+        t = self.output_tanh(x, np.empty((len(self), self.w1.shape[2])), np.empty((len(self), self.w2.shape[2])))
+        return np.multiply(0.5, np.add(1.0, t, out=t), out=t)  # sigmoid(a) = (1 + tanh(a / 2)) / 2
 
-        Each weighted sum adds the products x_i * w_ih one by one in input order,
-        so an individual's result does not depend on the batch around it. einsum
-        does exactly that (tested bit for bit against the plain broadcast sum).
-        Keep this arithmetic exactly: the jumps are chaotic, and a change of the
-        last bit (np.matmul sums in another order) changes an evolved gait."""
-        h = sigmoid(np.einsum("ni,nih->nh", x, self.w1) * self.inv_t)
-        return sigmoid((np.einsum("ni,nih->nh", h, self.w2) + self.b2) * self.inv_t)
+    def output_tanh(self, x: np.ndarray, hidden: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """tanh(a / 2) of the output pre-activations a, into out (N, n_out); hidden
+        (N, n_hidden) is scratch space.
+
+        Each weighted sum adds the products x_i * w_ih one by one in input order
+        (compiled, locustjump.kernels), so an individual's result does not depend
+        on the batch around it, and equals numpy's (x[:, :, None] * w1).sum(axis=1),
+        the form the shipped genomes were evolved with (tested bit for bit; with a
+        single hidden unit numpy would sum pairwise instead). Keep
+        this arithmetic exactly: the jumps are chaotic, and a change of the last bit
+        (np.matmul, or an einsum that fuses multiply-adds) changes an evolved gait."""
+        if x.shape != (len(self), self.w1.shape[1]):
+            raise ValueError(f"ANN input: expected shape {(len(self), self.w1.shape[1])}, got {x.shape}")
+        kernels.hidden_preact(x, self.w1, self.inv_t, hidden)
+        np.tanh(hidden, out=hidden)
+        kernels.output_preact(hidden, self.w2, self.b2, self.inv_t, out)
+        return np.tanh(out, out=out)
 
     def select(self, use_other: np.ndarray, other: "MLP") -> "MLP":
         """Per individual, this network's parameters, or other's where use_other."""

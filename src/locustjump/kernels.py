@@ -1,15 +1,16 @@
 """Compiled per-step kernels of the control loop (numba), the GIL released.
 
 Each kernel does, for every simulation at once, what a handful of numpy calls
-would do, in the same floating-point operations and the same order, so results
-are bit-identical to the numpy definitions (controllers.MLP, to_delta,
-advance_command, creature.observe and up_row; tested). The one exception is
-tanh: numpy's vectorised tanh rounds differently from the C library's, so the
-loop calls np.tanh between kernels rather than tanh inside them.
+would do, in the same floating-point operations and the same order (no fused
+multiply-adds), so results are bit-identical to the numpy definitions
+(creature.observe and up_row, controllers.to_delta and advance_command, the
+broadcast sums the shipped genomes were evolved with; tested). The one exception
+is tanh: numpy's vectorised tanh rounds differently from the C library's, so
+callers run np.tanh between kernels rather than tanh inside them.
 
 Why: at 120 Hz a control step of 25 simulations costs about 2.3 ms of physics,
-and the ~100 small numpy calls around it cost about 0.2 ms of interpreter time,
-held under the GIL. Five kernel calls cost a tenth of that.
+and the ~100 small numpy calls around it cost about 0.3 ms of interpreter time,
+held under the GIL. The kernels and two np.tanh calls cost about 40 us.
 """
 
 from __future__ import annotations
@@ -17,7 +18,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-_jit = numba.njit(cache=True, nogil=True)
+
+def _jit(fn):
+    try:
+        return numba.njit(cache=True, nogil=True)(fn)
+    except RuntimeError:  # no writable cache location (a read-only install): compile per process
+        return numba.njit(nogil=True)(fn)
 
 
 @_jit
@@ -42,7 +48,8 @@ def observe(angles, qpos, sens, touch_adr, tilt, body_len, obs):
 @_jit
 def hidden_preact(x, w1, inv_t, out):
     """out (N, H) <- 0.5 * ((sum_i x_i w1_ih) * inv_t): the argument of the hidden
-    layer's tanh, the sum taken input by input as einsum takes it."""
+    layer's tanh, the sum taken input by input, as numpy's sum over axis 1 of
+    x[:, :, None] * w1 takes it."""
     n, n_in, n_hidden = w1.shape
     for s in range(n):
         for h in range(n_hidden):

@@ -68,11 +68,14 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
 
     phys has live arrays qpos, qvel, ctrl, sensordata (n rows), step(ids) which
     advances the simulations ids (None: all) by one control step, and
-    unstable() -> (n,) bool, True for a simulation that must stop. A set `stop`
-    event (threading.Event) ends the loop early, for a clean interrupt. The
-    per-step arithmetic runs in compiled kernels (locustjump.kernels), which
-    match the numpy definitions in controllers and creature bit for bit.
+    unstable() -> (n,) bool, True for a simulation that must stop (an array the
+    adapter may reuse: read it before the next step). A set `stop` event
+    (threading.Event) ends the loop early, for a clean interrupt. The per-step
+    arithmetic runs in compiled kernels (locustjump.kernels), which match the
+    numpy definitions in controllers and creature bit for bit.
     """
+    if max_delta.shape != (ctl.N_JOINTS,):  # the kernels do not check bounds
+        raise ValueError(f"max_delta: expected {ctl.N_JOINTS} values, got shape {max_delta.shape}")
     traj = Trajectory.empty(n, steps, CONTROL_DT)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
     tilt = np.empty((n, 3))
@@ -94,16 +97,11 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
             hidden = np.empty((n, net.w1.shape[2]))
         choice = new
         traj.choice[:, k] = choice
-        # the lower ANN, as controllers.MLP computes it, tanh from numpy
-        kernels.hidden_preact(obs, net.w1, net.inv_t, hidden)
-        np.tanh(hidden, out=hidden)
-        kernels.output_preact(hidden, net.w2, net.b2, net.inv_t, out)
-        np.tanh(out, out=out)
+        net.output_tanh(obs, hidden, out)
         kernels.act(out, max_delta, cr.joint_low, cr.joint_high, cmd, ctrl, cr.ctrl_joint)
         failed = phys.step(ids)
-        bad = phys.unstable()
-        if failed.any() or bad.any():
-            bad = (failed | bad) & alive
+        bad = (failed | phys.unstable()) & alive
+        if bad.any():
             alive &= ~bad
             traj.failed |= bad
             ids = np.flatnonzero(alive)

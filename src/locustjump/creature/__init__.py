@@ -8,7 +8,6 @@ compiled model.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from importlib import resources
 
 import mujoco
@@ -68,11 +67,6 @@ class Creature:
     touch_adr: np.ndarray  # (2, 2) sensordata addresses, [front/hind, side]
     ground_adr: int
     body_length: float
-
-    @functools.cached_property
-    def qpos_pairs(self) -> np.ndarray:
-        """(10,) qpos addresses: the five left joints, then the five right."""
-        return self.qpos_joint.T.ravel()
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> "Creature":
