@@ -15,7 +15,7 @@ import numpy as np
 
 from locustjump import controllers as ctl
 from locustjump import kernels
-from locustjump.creature import CONTROL_DT, Creature
+from locustjump.creature import CONTROL_DT, N_OBS, Creature
 from locustjump.metrics import Trajectory
 
 # Set by the CLI's SIGINT handler: every running control loop stops at its next
@@ -79,12 +79,13 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
     traj = Trajectory.empty(n, steps, CONTROL_DT)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
     tilt = np.empty((n, 3))
-    hidden, out = None, np.empty((n, ctl.N_JOINTS))
+    hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout
+    out = np.empty((n, ctl.N_JOINTS))
     record(traj, 0, cr, qpos, qvel, sens, tilt)
     cmd = np.zeros((n, ctl.N_JOINTS))  # zero is the crouch: every joint starts at 0
     choice = np.zeros(n, dtype=np.int8)
     net = None
-    obs = np.empty((n, 12))
+    obs = np.empty((n, N_OBS))
     alive = np.ones(n, dtype=bool)
     ids = None
     for k in range(steps):
@@ -94,7 +95,6 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, max_delta: np.ndarr
         new = policy.choose(k, obs, choice)
         if net is None or (new is not choice and not np.array_equal(new, choice)):
             net = ctl.active_net(policy, new)
-            hidden = np.empty((n, net.w1.shape[2]))
         choice = new
         traj.choice[:, k] = choice
         net.output_tanh(obs, hidden, out)
