@@ -181,3 +181,16 @@ def test_genome_of_the_wrong_shape_is_refused_with_both_shapes(tmp_path, tiny_ru
     assert_clean_error(res, "(261,)", "(100,)")
     (run / "takeoff" / "best_genome.npy").write_bytes(b"\x93NUMPY random bytes")
     assert_clean_error(cli("evaluate", run, "--stage", "takeoff"), "best_genome.npy")
+
+
+def test_a_closed_output_pipe_stops_quietly():
+    # `locustjump evaluate ... | head`: the reader has gone before anything is written
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "locustjump.cli", "evaluate", "--pretrained", "takeoff"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert proc.wait(timeout=600) == 141, err
+    assert "Traceback" not in err and "BrokenPipeError" not in err, err

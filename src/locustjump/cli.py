@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from locustjump import __version__
 from locustjump.config import PRESETS, STAGES, ConfigError
 
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
 _current_run: list[Path] = []  # the run folder being written, for the interrupt message
 
 
@@ -280,7 +282,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command in ("train", "reproduce", "resume"):
         _install_interrupt_handler()
     try:
-        return COMMANDS[args.command](args, argv)
+        code = COMMANDS[args.command](args, argv)
+        sys.stdout.flush()  # inside the try, so that a closed pipe is caught below
+        return code
+    except BrokenPipeError:
+        # the reader went away (`locustjump evaluate ... | head`): stop quietly, as
+        # shell tools do, and keep the interpreter's last flush off the closed pipe
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except (ConfigError, RunError) as err:
         print(f"locustjump: error: {err}", file=sys.stderr)
         return EXIT_USAGE
