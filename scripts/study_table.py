@@ -37,8 +37,24 @@ def row(run: Path) -> dict:
     }
 
 
+def progress(run: Path) -> str:
+    """Where an unfinished run stands, e.g. 'compose 364 of 1000'."""
+    if not run.exists():
+        return "not started"
+    cfg = runs.read_config(run)
+    for stage in ("takeoff", "landing", "compose"):
+        if not runs.stage_done(run, stage):
+            done = len(runs.read_metrics(run / stage / "metrics.csv")) if (run / stage / "metrics.csv").exists() else 0
+            return f"{stage} {done} of {cfg.generations(stage)}"
+    return "finished"
+
+
 def main(paths: list[str]) -> None:
-    rows = [row(Path(p)) for p in paths]
+    finished = [Path(p) for p in paths if runs.stage_done(Path(p), "compose")]
+    for p in paths:
+        if Path(p) not in finished:
+            print(f"{p}: not finished ({progress(Path(p))})", file=sys.stderr)
+    rows = [row(p) for p in finished]
     print("| run | fitness | seed | take-off jump (BL) | take-off speed (m/s) | angle (deg) | S_y end of take-off | compose jumps | jumps >= 0.25 BL | distance (BL) | forward (BL) | min S_y | overturned | last 3 / first 3 | wall (min) |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|")
     for r in rows:
