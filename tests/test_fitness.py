@@ -93,6 +93,7 @@ def test_jump_metrics_one_jump():
     assert m["min_up"] == -0.2
     assert m["final_up"] == 0.9
     assert m["overturned"] is True
+    assert m["overturned_at_s"] == round(15 / 120, 6)  # the first sample with S_y < 0
     assert m["last3_over_first3"] is None  # fewer than six jumps
     assert m["body_length_m"] == 0.05
 
@@ -104,6 +105,7 @@ def test_jump_metrics_of_the_other_individual():
     assert m["n_jumps"] == 0 and m["jumps"] == []
     assert m["failed"] is True
     assert m["overturned"] is False and m["min_up"] == 1.0
+    assert m["overturned_at_s"] is None
     assert m["distance_m"] == 0.0
     # take() keeps the individual
     m0 = jump_metrics(tr.take(0), body_length=0.05)

@@ -100,10 +100,11 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
 
 def summary_lines(m: dict) -> list[str]:
     bl = m["body_length_m"]
+    overturned = f"yes, at {m['overturned_at_s']:.2f} s" if m["overturned"] else "no"
     lines = [
         f"stage {m['stage']}: {m['steps']} steps ({m['duration_s']:.2f} s), fitness {m['fitness']:.5g} ({m['fitness_kind']})",
         f"jumps: {m['n_jumps']}   total distance {m['distance_m']:.3f} m = {m['distance_bl']:.2f} body lengths (body {bl * 1000:.1f} mm)",
-        f"min S_y {m['min_up']:.3f}   final S_y {m['final_up']:.3f}   overturned: {'yes' if m['overturned'] else 'no'}",
+        f"min S_y {m['min_up']:.3f}   final S_y {m['final_up']:.3f}   overturned: {overturned}",
     ]
     for k, j in enumerate(m["jumps"]):
         lines.append(

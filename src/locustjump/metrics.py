@@ -95,6 +95,7 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0) -> dict:
         )
     total = float(np.linalg.norm(pos[-1, :2] - pos[0, :2]))
     dists = [j["distance_m"] for j in jumps]
+    upside_down = np.flatnonzero(up < 0.0)
     fade = None
     if len(dists) >= 6:
         fade = float(np.mean(dists[-3:]) / max(np.mean(dists[:3]), 1e-12))
@@ -110,6 +111,8 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0) -> dict:
         "body_length_m": body_length,
         "min_up": float(up.min()),
         "final_up": float(up[-1]),
-        "overturned": bool(up.min() < 0.0),
+        "overturned": bool(upside_down.size),
+        # when S_y first fell below 0 (None: never), to tell a fall from a last-moment flip
+        "overturned_at_s": round(float(upside_down[0] * traj.dt), 6) if upside_down.size else None,
         "last3_over_first3": fade,
     }
