@@ -10,13 +10,14 @@ import sys
 from pathlib import Path
 
 from locustjump import evaluate, runs
+from locustjump.config import STAGES
 
 
 def row(run: Path) -> dict:
     cfg, genomes = evaluate.load_run(run)
     take, _ = evaluate.replay(cfg, "takeoff", genomes)
     comp, _ = evaluate.replay(cfg, "compose", genomes)
-    wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in ("takeoff", "landing", "compose"))
+    wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
     d = [j["distance_bl"] for j in comp["jumps"]]
     return {
         "run": run.name,
@@ -42,19 +43,20 @@ def progress(run: Path) -> str:
     if not run.exists():
         return "not started"
     cfg = runs.read_config(run)
-    for stage in ("takeoff", "landing", "compose"):
-        if not runs.stage_done(run, stage):
-            done = len(runs.read_metrics(run / stage / "metrics.csv")) if (run / stage / "metrics.csv").exists() else 0
-            return f"{stage} {done} of {cfg.generations(stage)}"
-    return "finished"
+    stage = next(s for s in STAGES if not runs.stage_done(run, s))
+    metrics = run / stage / "metrics.csv"
+    done = len(runs.read_metrics(metrics)) if metrics.exists() else 0
+    return f"{stage} {done} of {cfg.generations(stage)}"
 
 
 def main(paths: list[str]) -> None:
-    finished = [Path(p) for p in paths if runs.stage_done(Path(p), "compose")]
-    for p in paths:
-        if Path(p) not in finished:
-            print(f"{p}: not finished ({progress(Path(p))})", file=sys.stderr)
-    rows = [row(p) for p in finished]
+    finished = []
+    for run in map(Path, paths):
+        if runs.stage_done(run, "compose"):
+            finished.append(run)
+        else:
+            print(f"{run}: not finished ({progress(run)})", file=sys.stderr)
+    rows = [row(run) for run in finished]
     print("| run | fitness | seed | take-off jump (BL) | take-off speed (m/s) | angle (deg) | S_y end of take-off | compose jumps | jumps >= 0.25 BL | distance (BL) | forward (BL) | min S_y | overturned | last 3 / first 3 | wall (min) |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|")
     for r in rows:
