@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from locustjump import config, experiments, rcga
+from locustjump import config, creature, experiments
 from locustjump.backends.batch import BatchBackend
 from locustjump.backends.reference import ReferenceBackend
-from locustjump.train import make_creature
+from locustjump.optim import rcga
 
 TMP = Path(os.environ.get("LOCUSTJUMP_RAY_TMP", "/tmp/locustjump-ray"))
 
@@ -54,21 +54,45 @@ def head():
 @pytest.fixture(scope="session")
 def setup():
     cfg = config.load("tiny")
-    cr = make_creature(cfg)
-    lower = experiments.make(cfg, "takeoff").layout
+    cr = creature.build(cfg.physics)
+    lower = experiments.layout(cfg, "takeoff")
     lo, hi = lower.init_bounds(cfg.controller.init_bound, cfg.controller.temperature_bounds)
     g = rcga.make_rng(7).uniform(lo, hi, size=(2, lower.size))
     return cfg, cr, {"takeoff": g[0], "landing": g[1]}
 
 
+class _Pool:
+    """The shared RayBackend, made on first use and again after free_cpus closed it,
+    so that the tests pass in any order."""
+
+    backend = None
+
+    def close(self):
+        if self.backend is not None:
+            self.backend.close()
+            self.backend = None
+
+
 @pytest.fixture(scope="session")
-def ray_backend(head, setup):
+def pool(head):
+    p = _Pool()
+    yield p
+    p.close()
+
+
+@pytest.fixture()
+def ray_backend(head, setup, pool):
     from locustjump.backends.ray_backend import RayBackend
 
-    cfg, cr, _ = setup
-    b = RayBackend(cr, cfg, address=head)
-    yield b
-    b.close()
+    if pool.backend is None:
+        pool.backend = RayBackend(setup[1], address=head)
+    return pool.backend
+
+
+@pytest.fixture()
+def free_cpus(pool):
+    """Every CPU of the head free, for a test that starts workers of its own."""
+    pool.close()
 
 
 @pytest.mark.parametrize("stage", ["takeoff", "landing", "compose"])
@@ -77,8 +101,8 @@ def test_reference_equals_batch_equals_ray(setup, ray_backend, stage):
     exp = experiments.make(cfg, stage, frozen)
     lo, hi = exp.init_bounds(cfg)
     g = rcga.make_rng(3).uniform(lo, hi, size=(7, exp.layout.size))
-    f_ref, _ = ReferenceBackend(cr, cfg.controller.max_delta_deg).evaluate(exp, g)
-    f_batch, _ = BatchBackend(cr, cfg.controller.max_delta_deg).evaluate(exp, g)
+    f_ref, _ = ReferenceBackend(cr).evaluate(exp, g)
+    f_batch, _ = BatchBackend(cr).evaluate(exp, g)
     f_ray, t_ray = ray_backend.evaluate(exp, g)
     assert np.array_equal(f_ref, f_batch) and np.array_equal(f_batch, f_ray)
     assert t_ray.pos.shape[0] == 7
@@ -93,7 +117,7 @@ def test_a_worker_killed_mid_generation_is_rerun(setup, ray_backend):
     exp = dataclasses.replace(experiments.make(cfg, "compose", frozen), steps=1500)  # seconds of work per actor
     lo, hi = exp.init_bounds(cfg)
     g = rcga.make_rng(4).uniform(lo, hi, size=(8, exp.layout.size))
-    expected, _ = BatchBackend(cr, cfg.controller.max_delta_deg).evaluate(exp, g)
+    expected, _ = BatchBackend(cr).evaluate(exp, g)
     before = ray_backend.restarts
     victim = ray_backend.workers[0]
     out = {}
@@ -106,12 +130,34 @@ def test_a_worker_killed_mid_generation_is_rerun(setup, ray_backend):
     assert ray_backend.restarts == before + 1
 
 
+def test_workers_need_no_model_file(head, setup, free_cpus, tmp_path):
+    """The actors get the compiled model itself: a custom model file may exist on the
+    driver alone, and may even be gone once the creature is built."""
+    import shutil
+
+    from locustjump.backends.ray_backend import RayBackend
+
+    cfg, _, frozen = setup
+    model = tmp_path / "driver_only_locust.xml"
+    shutil.copy(creature.model_path(), model)
+    cr = creature.build(config.PhysicsConfig(timestep=cfg.physics.timestep, model_file=str(model)))
+    model.unlink()
+    exp = experiments.make(cfg, "landing", frozen)
+    lo, hi = exp.init_bounds(cfg)
+    g = rcga.make_rng(5).uniform(lo, hi, size=(5, exp.layout.size))
+    backend = RayBackend(cr, address=head)
+    try:
+        f_ray, _ = backend.evaluate(exp, g)
+    finally:
+        backend.close()
+    assert np.array_equal(f_ray, BatchBackend(cr).evaluate(exp, g)[0])
+
+
 def _cli(*args):
     return subprocess.run([sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, timeout=600)
 
 
-def test_training_through_ray_equals_batch(head, ray_backend, tmp_path):
-    ray_backend.close()  # free its CPUs for the CLI's own workers
+def test_training_through_ray_equals_batch(head, free_cpus, tmp_path):
     common = ["train", "takeoff", "--preset", "tiny", "--set", "ga.generations=3", "--quiet"]
     a = _cli(*common, "--backend", "batch", "--out", tmp_path / "batch")
     b = _cli(*common, "--backend", "ray", "--set", f'eval.ray_address="{head}"', "--out", tmp_path / "ray")

@@ -3,10 +3,12 @@
 import numpy as np
 import pytest
 
-from locustjump import experiments, rcga
-from locustjump.backends import run_loop
+from locustjump import experiments
 from locustjump.backends.batch import BatchBackend, BatchPhysics
 from locustjump.backends.reference import ReferenceBackend
+from locustjump.bench import RecordingBatch
+from locustjump.optim import rcga
+from locustjump.rollout import run_loop
 
 
 def _genomes(exp, cfg, n, seed):
@@ -16,7 +18,7 @@ def _genomes(exp, cfg, n, seed):
 
 @pytest.fixture(scope="module")
 def frozen(cfg):
-    lower = experiments.make(cfg, "takeoff").layout
+    lower = experiments.layout(cfg, "takeoff")
     lo, hi = lower.init_bounds(cfg.controller.init_bound, cfg.controller.temperature_bounds)
     g = rcga.make_rng(7).uniform(lo, hi, size=(2, lower.size))
     return {"takeoff": g[0], "landing": g[1]}
@@ -26,8 +28,8 @@ def frozen(cfg):
 def test_batch_equals_reference_bit_for_bit(cfg, creature, frozen, stage):
     exp = experiments.make(cfg, stage, frozen)
     g = _genomes(exp, cfg, 5, 11)
-    fb, tb = BatchBackend(creature, cfg.controller.max_delta_deg, nthread=2).evaluate(exp, g)
-    fr, tr = ReferenceBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, g)
+    fb, tb = BatchBackend(creature, nthread=2).evaluate(exp, g)
+    fr, tr = ReferenceBackend(creature).evaluate(exp, g)
     assert np.array_equal(fb, fr)
     for field in ("pos", "vel", "up", "angles", "contacts", "choice"):
         assert np.array_equal(getattr(tb, field), getattr(tr, field)), field
@@ -37,15 +39,15 @@ def test_batch_equals_reference_bit_for_bit(cfg, creature, frozen, stage):
 def test_batch_thread_count_does_not_change_results(cfg, creature, frozen):
     exp = experiments.make(cfg, "compose", frozen)
     g = _genomes(exp, cfg, 6, 3)
-    f1, t1 = BatchBackend(creature, cfg.controller.max_delta_deg, nthread=1).evaluate(exp, g)
-    f2, t2 = BatchBackend(creature, cfg.controller.max_delta_deg, nthread=2).evaluate(exp, g)
+    f1, t1 = BatchBackend(creature, nthread=1).evaluate(exp, g)
+    f2, t2 = BatchBackend(creature, nthread=2).evaluate(exp, g)
     assert np.array_equal(f1, f2) and np.array_equal(t1.pos, t2.pos)
 
 
 def test_an_individual_does_not_depend_on_its_batch(cfg, creature):
     exp = experiments.make(cfg, "takeoff")
     g = _genomes(exp, cfg, 6, 5)
-    b = BatchBackend(creature, cfg.controller.max_delta_deg)
+    b = BatchBackend(creature)
     f_all, _ = b.evaluate(exp, g)
     f_part, _ = b.evaluate(exp, g[[4, 1]])
     assert np.array_equal(f_all[[4, 1]], f_part)
@@ -53,14 +55,14 @@ def test_an_individual_does_not_depend_on_its_batch(cfg, creature):
 
 def test_compose_switches_only_every_10_steps(cfg, creature, frozen):
     exp = experiments.make(cfg, "compose", frozen)
-    _, traj = BatchBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, _genomes(exp, cfg, 8, 2))
+    _, traj = BatchBackend(creature).evaluate(exp, _genomes(exp, cfg, 8, 2))
     changes = np.flatnonzero((np.diff(traj.choice, axis=1) != 0).any(axis=0)) + 1
     assert np.all(changes % cfg.compose.switch_every == 0)
 
 
 def test_landing_hands_over_at_takeoff_steps(cfg, creature, frozen):
     exp = experiments.make(cfg, "landing", frozen)
-    _, traj = BatchBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, _genomes(exp, cfg, 2, 2))
+    _, traj = BatchBackend(creature).evaluate(exp, _genomes(exp, cfg, 2, 2))
     k = cfg.takeoff.steps
     assert np.all(traj.choice[:, :k] == 0) and np.all(traj.choice[:, k:] == 1)
 
@@ -69,11 +71,26 @@ def test_joint_commands_respect_rate_and_range(cfg, creature):
     """Angles follow the commands, which move at most max_delta per step inside the range."""
     exp = experiments.make(cfg, "takeoff")
     g = _genomes(exp, cfg, 4, 9)
-    _, traj = BatchBackend(creature, cfg.controller.max_delta_deg).evaluate(exp, g)
+    _, traj = BatchBackend(creature).evaluate(exp, g)
     lo, hi = np.rad2deg(creature.joint_low), np.rad2deg(creature.joint_high)
     ang = np.rad2deg(traj.angles)
     slack = 3.0  # servo overshoot and joint-limit softness, degrees
     assert np.all(ang >= lo - slack) and np.all(ang <= hi + slack)
+
+    # the commands themselves, as the actuators received them at every control step,
+    # from networks whose large weights saturate the outputs, so that the limit binds
+    g[:, :-1] *= 5.0
+    phys = RecordingBatch(creature, 4, 1)
+    phys.reset()
+    run_loop(phys, creature, exp.policy(g), 4, exp.steps)
+    ctrl = np.stack(phys.ctrl_log, axis=1)  # (4, steps, nu)
+    left, right = ctrl[..., creature.ctrl_joint[:, 0]], ctrl[..., creature.ctrl_joint[:, 1]]
+    assert np.array_equal(left, right)  # one command drives both sides
+    cmd = np.concatenate([np.zeros((4, 1, 5)), left], axis=1)  # every command starts at 0, the crouch
+    step = np.abs(np.diff(cmd, axis=1))
+    assert np.all(step <= exp.max_delta * (1 + 1e-12))
+    assert np.all(step.max(axis=(0, 1)) > 0.9 * exp.max_delta)  # and it binds, on every joint
+    assert np.all(cmd >= creature.joint_low) and np.all(cmd <= creature.joint_high)
 
 
 def test_unstable_simulation_is_contained(cfg, creature):
@@ -82,11 +99,10 @@ def test_unstable_simulation_is_contained(cfg, creature):
     exp = experiments.make(cfg, "takeoff")
     g = _genomes(exp, cfg, 4, 1)
     policy = exp.policy(g)
-    max_delta = np.deg2rad(cfg.controller.max_delta_deg)
 
     clean = BatchPhysics(creature, 4, 1)
     clean.reset()
-    ref = run_loop(clean, creature, policy, 4, exp.steps, max_delta)
+    ref = run_loop(clean, creature, policy, 4, exp.steps)
 
     bad = BatchPhysics(creature, 4, 1)
     gain = bad.batch.expand("actuator_gainprm")
@@ -96,7 +112,7 @@ def test_unstable_simulation_is_contained(cfg, creature):
     bias[2, :, 1] *= 1e7
     force[2] *= 1e9
     bad.reset()
-    traj = run_loop(bad, creature, policy, 4, exp.steps, max_delta)
+    traj = run_loop(bad, creature, policy, 4, exp.steps)
 
     assert traj.failed.tolist() == [False, False, True, False]
     keep = [0, 1, 3]

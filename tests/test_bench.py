@@ -4,19 +4,18 @@ and its JSON has the documented keys. (Speed itself is reported, not asserted.)"
 import numpy as np
 from mujoco import batch as mjbatch
 
-from locustjump import bench, config
-from locustjump.backends import run_loop
-from locustjump.train import make_creature
+from locustjump import bench, config, creature
+from locustjump.rollout import run_loop
 
 
 def test_open_loop_replay_reproduces_the_closed_loop():
     cfg = config.load("paper")
-    cr = make_creature(cfg)
+    cr = creature.build(cfg.physics)
     exp, rng = bench._compose_experiment(cfg, 60)
     g = bench._genomes(exp, cfg, rng, 4)
     rec = bench.RecordingBatch(cr, 4, 1)
     rec.reset()
-    traj = run_loop(rec, cr, exp.policy(g), 4, 60, np.deg2rad(cfg.controller.max_delta_deg))
+    traj = run_loop(rec, cr, exp.policy(g), 4, 60)
     controls = np.repeat(np.stack(rec.ctrl_log, axis=1), cr.substeps, axis=1)
     b = mjbatch.Batch(cr.model, nsim=4, nthread=2)
     b.reset()
@@ -35,7 +34,8 @@ def test_measure_reports_the_documented_keys():
 
 def test_paper_control_steps_counts_every_stage():
     cfg = config.load("paper")
-    assert bench.paper_control_steps(cfg) == 50 * 1000 * (100 + 300 + 3000)
+    # 50 in the first generation, then 45 a generation: the 5 elites keep their fitness
+    assert bench.paper_control_steps(cfg) == (50 + 999 * 45) * (100 + 300 + 3000)
 
 
 def test_linearity_of_an_exact_line():

@@ -37,10 +37,18 @@ def tiny_run(tmp_path_factory):
     return out
 
 
-def test_every_command_has_help():
-    for cmd in ([], ["train"], ["reproduce"], ["resume"], ["evaluate"], ["model-table"], ["config"]):
-        res = cli(*cmd, "--help")
-        assert res.returncode == 0 and "usage:" in res.stdout
+def _commands():
+    from locustjump.cli import COMMANDS
+
+    return [[]] + [[name] for name in COMMANDS]
+
+
+@pytest.mark.parametrize("cmd", _commands(), ids=lambda c: c[0] if c else "locustjump")
+def test_every_command_has_help(cmd):
+    res = cli(*cmd, "--help")
+    assert res.returncode == 0 and "usage:" in res.stdout
+    if cmd:
+        assert res.stdout.startswith(f"usage: locustjump {cmd[0]}")
 
 
 def test_reproduce_writes_a_complete_run_folder(tiny_run):
@@ -169,6 +177,29 @@ def test_model_file_that_does_not_compile_names_the_file(tmp_path):
     res = cli("reproduce", "--preset", "tiny", "--set", f'physics.model_file="{bad}"', "--out", out)
     assert_clean_error(res, str(bad), "nonsense")
     assert not out.exists()
+
+
+def test_missing_model_file_is_a_clean_error_and_writes_nothing(tmp_path):
+    out = tmp_path / "never"
+    res = cli("train", "takeoff", "--preset", "tiny", "--set", f'physics.model_file="{tmp_path / "nowhere.xml"}"', "--out", out)
+    assert_clean_error(res, "physics.model_file", "nowhere.xml", "file not found")
+    assert not out.exists()
+
+
+def test_a_run_whose_model_file_has_moved_still_reads_and_says_why_it_cannot_replay(tmp_path, tiny_run):
+    import shutil
+
+    from locustjump import creature
+
+    model = tmp_path / "my_locust.xml"
+    shutil.copy(creature.model_path(), model)
+    run = tmp_path / "custom"
+    res = cli("train", "takeoff", "--preset", "tiny", "--set", f'physics.model_file="{model}"', "--out", run, "--quiet")
+    assert res.returncode == 0, res.stderr
+    assert "stage takeoff" in cli("evaluate", run).stdout
+    model.unlink()
+    assert "my_locust.xml" in cli("config", "--config", run / "config.toml").stdout  # the config still reads
+    assert_clean_error(cli("evaluate", run), "my_locust.xml", "file not found")
 
 
 def test_genome_of_the_wrong_shape_is_refused_with_both_shapes(tmp_path, tiny_run):

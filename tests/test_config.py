@@ -1,5 +1,6 @@
 """The run configuration: presets, TOML round trips, overrides and the errors that name their key."""
 
+import json
 import copy
 import dataclasses
 
@@ -275,3 +276,10 @@ def test_config_is_frozen():
     cfg = config.load("tiny")
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.ga.population = 3
+
+
+@pytest.mark.parametrize("text", ["a\x1fb", 'quote " and \\ back', "tab\tnew\nline\r\x00\x7f", "ünïcode ∂"])
+def test_strings_with_control_characters_survive_the_toml_round_trip(text):
+    cfg = config.load(overrides=[f"physics.model_file={json.dumps(text)}"])
+    assert cfg.physics.model_file == text
+    assert config.loads_toml(config.dumps_toml(cfg)) == cfg

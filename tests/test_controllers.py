@@ -4,7 +4,10 @@ import numpy as np
 import pytest
 
 from locustjump import controllers as C
+from reference import advance_command, sigmoid, to_delta
 from locustjump.creature import N_OBS
+
+MAX_DELTA = np.deg2rad([2.0, 2.0, 2.0, 10.0, 10.0])
 
 
 def genomes(layout, n, seed=0, bound=1.0, t=(0.5, 2.0)):
@@ -151,8 +154,8 @@ def test_forward_is_the_broadcast_sum_bit_for_bit(n):
             g = genomes(layout, n, seed=int(scale * 7) + n, bound=5.0, t=(0.2, 5.0))
             x = rng.normal(size=(n, layout.n_in)) * scale
             net = C.MLP.from_genomes(g, layout)
-            h = C.sigmoid((x[:, :, None] * net.w1).sum(axis=1) * net.inv_t)
-            want = C.sigmoid(((h[:, :, None] * net.w2).sum(axis=1) + net.b2) * net.inv_t)
+            h = sigmoid((x[:, :, None] * net.w1).sum(axis=1) * net.inv_t)
+            want = sigmoid(((h[:, :, None] * net.w2).sum(axis=1) + net.b2) * net.inv_t)
             assert np.array_equal(net(x), want)
 
 
@@ -168,8 +171,8 @@ def test_to_delta_writes_in_place_when_asked():
     mx = np.deg2rad([2.0, 2.0, 2.0, 10.0, 10.0])
     y = np.random.default_rng(1).uniform(size=(4, 5))
     want = (2.0 * y - 1.0) * mx
-    assert np.array_equal(C.to_delta(y, mx), want)
-    out = C.to_delta(y, mx, out=y)
+    assert np.array_equal(to_delta(y, mx), want)
+    out = to_delta(y, mx, out=y)
     assert out is y and np.array_equal(y, want)
 
 
@@ -188,7 +191,7 @@ def test_outputs_lie_in_the_open_unit_interval():
 def test_sigmoid():
     a = np.array([-1e4, -3.0, 0.0, 2.0, 1e4])
     with np.errstate(over="raise"):
-        s = C.sigmoid(a)
+        s = sigmoid(a)
     np.testing.assert_allclose(s[1:4], 1.0 / (1.0 + np.exp(-a[1:4])), rtol=1e-14)
     assert s[2] == 0.5
     assert s[0] == 0.0 and s[-1] == 1.0
@@ -200,7 +203,7 @@ def test_sigmoid():
 def test_to_delta():
     mx = np.deg2rad([2.0, 2.0, 2.0, 10.0, 10.0])
     y = np.array([[0.0] * 5, [0.5] * 5, [1.0] * 5, [0.75] * 5])
-    d = C.to_delta(y, mx)
+    d = to_delta(y, mx)
     np.testing.assert_array_equal(d[0], -mx)
     np.testing.assert_array_equal(d[1], 0.0)
     np.testing.assert_array_equal(d[2], mx)
@@ -211,17 +214,17 @@ def test_advance_command_accumulates_and_clips_in_place():
     low = np.array([-1.0, -0.5])
     high = np.array([1.0, 0.2])
     cmd = np.zeros((1, 2))
-    out = C.advance_command(cmd, np.array([[0.3, 0.1]]), low, high)
+    out = advance_command(cmd, np.array([[0.3, 0.1]]), low, high)
     assert out is cmd
     np.testing.assert_allclose(cmd, [[0.3, 0.1]])
-    C.advance_command(cmd, np.array([[0.3, 0.1]]), low, high)
+    advance_command(cmd, np.array([[0.3, 0.1]]), low, high)
     np.testing.assert_allclose(cmd, [[0.6, 0.2]])
-    C.advance_command(cmd, np.array([[0.6, 0.1]]), low, high)
+    advance_command(cmd, np.array([[0.6, 0.1]]), low, high)
     np.testing.assert_allclose(cmd, [[1.0, 0.2]])  # held at the range
-    C.advance_command(cmd, np.array([[-0.25, -0.1]]), low, high)
+    advance_command(cmd, np.array([[-0.25, -0.1]]), low, high)
     np.testing.assert_allclose(cmd, [[0.75, 0.1]])  # and comes back from the limit at once
     for _ in range(20):
-        C.advance_command(cmd, np.array([[-0.3, -0.3]]), low, high)
+        advance_command(cmd, np.array([[-0.3, -0.3]]), low, high)
     np.testing.assert_array_equal(cmd, [low])
 
 
@@ -246,7 +249,7 @@ def lower_nets(n, seed):
 def test_composed_picks_the_larger_output_and_take_off_on_ties():
     n = 4
     up = constant_upper([0.0, 1.0, 0.3, -2.0], [1.0, 0.0, 0.3, -1.0])
-    pol = C.Composed(lower_nets(n, 1), lower_nets(n, 2), up, every=10)
+    pol = C.Composed(lower_nets(n, 1), lower_nets(n, 2), up, switch_every=10, max_delta=MAX_DELTA)
     obs = np.random.default_rng(0).normal(size=(n, 12))
     c = pol.choose(0, obs, np.zeros(n, dtype=np.int8))
     np.testing.assert_array_equal(c, [1, 0, 0, 1])
@@ -257,7 +260,7 @@ def test_composed_changes_choice_only_at_multiples_of_every():
     n, every, steps = 30, 10, 80
     lay = C.upper_layout()
     up = C.MLP.from_genomes(genomes(lay, n, seed=8, bound=3.0), lay)
-    pol = C.Composed(lower_nets(n, 1), lower_nets(n, 2), up, every=every)
+    pol = C.Composed(lower_nets(n, 1), lower_nets(n, 2), up, switch_every=every, max_delta=MAX_DELTA)
     rng = np.random.default_rng(9)
     prev = np.zeros(n, dtype=np.int8)
     changes_at_multiples = 0
@@ -276,14 +279,14 @@ def test_composed_changes_choice_only_at_multiples_of_every():
 
 def test_composed_every_one_decides_at_each_step():
     up = constant_upper([0.0], [1.0])
-    pol = C.Composed(lower_nets(1, 1), lower_nets(1, 2), up, every=1)
+    pol = C.Composed(lower_nets(1, 1), lower_nets(1, 2), up, switch_every=1, max_delta=MAX_DELTA)
     obs = np.zeros((1, 12))
     for step in range(5):
         assert pol.choose(step, obs, np.zeros(1, dtype=np.int8))[0] == 1
 
 
-def test_sequence_switches_at_switch_step():
-    pol = C.Sequence(lower_nets(3, 1), lower_nets(3, 2), switch_step=100)
+def test_sequence_switches_at_handover_step():
+    pol = C.Sequence(lower_nets(3, 1), lower_nets(3, 2), handover_step=100, max_delta=MAX_DELTA)
     obs = np.zeros((3, 12))
     prev = np.zeros(3, dtype=np.int8)
     for step, want in [(0, 0), (50, 0), (99, 0), (100, 1), (101, 1), (299, 1)]:
@@ -291,7 +294,7 @@ def test_sequence_switches_at_switch_step():
 
 
 def test_single_always_chooses_zero():
-    pol = C.Single(lower_nets(3, 1))
+    pol = C.Single(lower_nets(3, 1), MAX_DELTA)
     obs = np.zeros((3, 12))
     for step in (0, 1, 10, 1000):
         np.testing.assert_array_equal(pol.choose(step, obs, np.ones(3, dtype=np.int8)), [0, 0, 0])
@@ -301,7 +304,7 @@ def test_single_always_chooses_zero():
 def test_active_net_picks_each_individuals_network():
     n = 5
     t, l = lower_nets(n, 1), lower_nets(n, 2)
-    pol = C.Sequence(t, l, switch_step=10)
+    pol = C.Sequence(t, l, handover_step=10, max_delta=MAX_DELTA)
     obs = np.random.default_rng(3).normal(size=(n, 12))
     yt, yl = t(obs), l(obs)
     assert not np.allclose(yt, yl)
@@ -312,7 +315,7 @@ def test_active_net_picks_each_individuals_network():
         assert np.array_equal(y[i], (yl if mixed[i] else yt)[i])
     assert np.array_equal(C.active_net(pol, np.zeros(n, dtype=np.int8))(obs), yt)
     assert np.array_equal(C.active_net(pol, np.ones(n, dtype=np.int8))(obs), yl)
-    single = C.Single(t)
+    single = C.Single(t, MAX_DELTA)
     assert np.array_equal(C.active_net(single, np.zeros(n, dtype=np.int8))(obs), yt)
 
 
@@ -320,13 +323,13 @@ def test_policy_take_slices_every_network():
     n = 6
     lay = C.upper_layout()
     up = C.MLP.from_genomes(genomes(lay, n, seed=4, bound=3.0), lay)
-    pol = C.Composed(lower_nets(n, 1), lower_nets(n, 2), up, every=5)
+    pol = C.Composed(lower_nets(n, 1), lower_nets(n, 2), up, switch_every=5, max_delta=MAX_DELTA)
     obs = np.random.default_rng(5).normal(size=(n, 12)) * 3.0
     full = pol.choose(0, obs, np.zeros(n, dtype=np.int8))
     for i in range(n):
         sub = pol.take([i])
-        assert sub.every == 5
+        assert sub.switch_every == 5
         assert np.array_equal(sub.choose(0, obs[[i]], np.zeros(1, dtype=np.int8)), full[[i]])
         assert np.array_equal(C.active_net(sub, full[[i]])(obs[[i]]), C.active_net(pol, full)(obs)[[i]])
-    seq = C.Sequence(lower_nets(n, 1), lower_nets(n, 2), 42).take([2, 3])
-    assert seq.switch_step == 42 and len(seq.nets[0]) == len(seq.nets[1]) == 2
+    seq = C.Sequence(lower_nets(n, 1), lower_nets(n, 2), 42, MAX_DELTA).take([2, 3])
+    assert seq.handover_step == 42 and len(seq.nets[0]) == len(seq.nets[1]) == 2

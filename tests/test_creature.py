@@ -5,7 +5,9 @@ import numpy as np
 import pytest
 
 from conftest import scripted_extension
-from locustjump.creature import CONTROL_DT, load_model, observe, substeps_for, up_row
+from locustjump.config import CONTROL_DT, substeps_for
+from locustjump.creature import load_model
+from reference import observe, up_row
 from locustjump.creature.table import DENSITY, creature_geoms, geom_volume
 from locustjump.metrics import jump_metrics
 
@@ -202,3 +204,26 @@ def test_up_row_matches_mujoco_rotation(rng):
         mat = np.zeros(9)
         mujoco.mju_quat2Mat(mat, q)
         np.testing.assert_allclose(up_row(q), mat.reshape(3, 3)[2], atol=1e-12)
+
+
+def test_build_compiles_the_packaged_locust_or_a_named_file(tmp_path):
+    from locustjump import config, creature
+
+    phys = config.PhysicsConfig(timestep=CONTROL_DT / 2)
+    cr = creature.build(phys)
+    assert cr.substeps == 2 and cr.model.opt.timestep == CONTROL_DT / 2
+    copy = tmp_path / "my_locust.xml"
+    copy.write_text(open(creature.model_path()).read())
+    other = creature.build(config.PhysicsConfig(timestep=CONTROL_DT / 2, model_file=str(copy)))
+    assert other.body_length == cr.body_length and other.model.nq == cr.model.nq
+
+
+def test_build_names_what_is_wrong_with_a_model_file(tmp_path):
+    from locustjump import config, creature
+
+    with pytest.raises(creature.ModelError, match="physics.model_file: .*gone.xml: file not found"):
+        creature.build(config.PhysicsConfig(model_file=str(tmp_path / "gone.xml")))
+    not_a_locust = tmp_path / "ball.xml"
+    not_a_locust.write_text("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
+    with pytest.raises(creature.ModelError, match="ball.xml: lacks a part the locust model names"):
+        creature.build(config.PhysicsConfig(model_file=str(not_a_locust)))

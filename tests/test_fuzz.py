@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from locustjump import config, runs
 from locustjump.controllers import lower_layout, upper_layout
-from locustjump.rcga import GAState
+from locustjump.optim.rcga import GAState
 
 SECTIONS = {name: list(config._section_types(hint)) for name, hint in config._section_types(config.Config).items() if name != "seed"}
 

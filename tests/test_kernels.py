@@ -5,9 +5,10 @@ import pytest
 
 from locustjump import controllers as C
 from locustjump import kernels
-from locustjump.backends import UNSTABLE_WARNINGS, record
-from locustjump.creature import observe, up_row
+from locustjump.backends import UNSTABLE_WARNINGS
 from locustjump.metrics import Trajectory
+from locustjump.rollout import record
+from reference import advance_command, observe, to_delta, up_row
 
 
 def random_state(creature, n, rng):
@@ -57,7 +58,7 @@ def test_lower_net_step_matches_numpy(creature, n):
     ctrl = np.zeros((n, creature.model.nu))
     for step in range(40):  # long enough to reach the joint limits
         x = rng.normal(size=(n, 12)) * 2.0
-        C.advance_command(cmd_np, C.to_delta(net(x), max_delta), creature.joint_low, creature.joint_high)
+        advance_command(cmd_np, to_delta(net(x), max_delta), creature.joint_low, creature.joint_high)
         out = net.output_tanh(x, np.empty((n, lay.n_hidden)), np.empty((n, 5)))
         kernels.act(out, max_delta, creature.joint_low, creature.joint_high, cmd_k, ctrl, creature.ctrl_joint)
         assert np.array_equal(cmd_k, cmd_np), step

@@ -7,6 +7,7 @@ in such a namespace, so CI and a developer get the same isolation.
 """
 
 import os
+import shlex
 import shutil
 import subprocess
 import sys
@@ -25,10 +26,22 @@ def _can_unshare() -> bool:
 
 @pytest.mark.skipif(pytest.importorskip("ray", reason="pip install 'locustjump[ray]'") is None, reason="no ray")
 @pytest.mark.skipif(not _can_unshare(), reason="needs root for unshare --net (CI runs as root)")
-def test_ray_backend_in_a_private_network_namespace(tmp_path):
+@pytest.mark.parametrize("order", ["in file order", "reversed"])
+def test_ray_backend_in_a_private_network_namespace(tmp_path, order):
+    """Run twice, the second time with the tests in reverse order: none may depend
+    on what an earlier one left behind."""
     env = dict(os.environ, LOCUSTJUMP_RAY_TMP=str(tmp_path), PYTHONUNBUFFERED="1")
-    cmd = f"ip link set lo up && exec {sys.executable} -m pytest -q -p no:cacheprovider {HERE / 'ray_inner.py'}"
-    res = subprocess.run(["unshare", "--net", "bash", "-c", cmd], capture_output=True, text=True, env=env, timeout=900)
+    inner = str(HERE / "ray_inner.py")
+    ids = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "--collect-only", "-p", "no:cacheprovider", inner],
+        capture_output=True, text=True, cwd=HERE.parent, timeout=300,
+    ).stdout.split()
+    ids = [i for i in ids if "::" in i]
+    assert len(ids) >= 5, ids
+    if order == "reversed":
+        ids.reverse()
+    cmd = f"ip link set lo up && exec {sys.executable} -m pytest -q -p no:cacheprovider " + " ".join(map(shlex.quote, ids))
+    res = subprocess.run(["unshare", "--net", "bash", "-c", cmd], capture_output=True, text=True, env=env, cwd=HERE.parent, timeout=900)
     print(res.stdout[-4000:], res.stderr[-2000:])
     assert res.returncode == 0, res.stdout[-4000:]
-    assert " passed" in res.stdout and "failed" not in res.stdout
+    assert f"{len(ids)} passed" in res.stdout and "failed" not in res.stdout

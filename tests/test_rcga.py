@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from locustjump import rcga
+from locustjump.optim import rcga
 
 
 def params(population=10, elite_frac=0.1, crossover_frac=0.3, blx_frac=0.3, mutation_rate=0.001, blx_alpha=0.5,
@@ -16,6 +16,12 @@ def params(population=10, elite_frac=0.1, crossover_frac=0.3, blx_frac=0.3, muta
 
 def bounds(g, lo=-1.0, hi=1.0):
     return np.full(g, lo), np.full(g, hi)
+
+
+def tell_all(state, fitness, pr, low, high):
+    """tell() given a fitness for every individual: those whose fitness the state
+    already knows (the elites) keep theirs, as in a run."""
+    return rcga.tell(state, np.asarray(fitness)[state.unknown()], pr, low, high)[0]
 
 
 def state_of(pop, seed=0):
@@ -194,7 +200,7 @@ def test_mutation_rate_through_tell_on_an_identical_population():
     low, high = bounds(g)
     st = state_of(np.full((p, g), 0.25), seed=4)
     fit = np.random.default_rng(0).normal(size=p)
-    new = rcga.tell(st, fit, pr, low, high).population
+    new = rcga.tell(st, fit, pr, low, high)[0].population
     n_elite = pr.counts()[0]
     np.testing.assert_array_equal(new[:n_elite], 0.25)
     rest = new[n_elite:]
@@ -212,7 +218,7 @@ def test_three_individuals_the_elite_survives_even_with_mutation_rate_one():
     pr = params(3, elite_frac=0.34, crossover_frac=0.33, blx_frac=0.33, mutation_rate=1.0, tournament_size=2)
     assert pr.counts() == (1, 1, 1, 0)
     low, high = bounds(3)
-    new = rcga.tell(state_of(pop), np.array([1.0, 3.0, 2.0]), pr, low, high).population
+    new = rcga.tell(state_of(pop), np.array([1.0, 3.0, 2.0]), pr, low, high)[0].population
     assert new.shape == (3, 3)
     assert np.array_equal(new[0], pop[1])
     # with rate 1 nothing else is a copy of anybody
@@ -227,7 +233,7 @@ def test_elites_appear_bit_identically_at_the_head_in_rank_order():
     fit = rng.normal(size=p)
     pr = params(p, elite_frac=0.3, mutation_rate=1.0, mutation_sigma=0.3)
     low, high = bounds(g)
-    new = rcga.tell(state_of(pop), fit, pr, low, high).population
+    new = rcga.tell(state_of(pop), fit, pr, low, high)[0].population
     order = np.argsort(-fit)
     assert np.array_equal(new[:3], pop[order[:3]])
     assert np.all(new[3:] != pop[order[:3]][0])  # rate 1: every non-elite gene moved
@@ -239,7 +245,7 @@ def test_a_nan_individual_is_never_an_elite():
     fit = np.array([np.nan, -1e300, np.nan, -5.0, np.nan, -7.0])  # real values all very poor
     pr = params(p, elite_frac=0.5, mutation_rate=1.0)
     assert pr.counts()[0] == 3
-    new = rcga.tell(state_of(pop), fit, pr, *bounds(g)).population
+    new = rcga.tell(state_of(pop), fit, pr, *bounds(g))[0].population
     np.testing.assert_array_equal(new[:3], pop[[3, 5, 1]])
     for i in (0, 2, 4):
         assert not any(np.array_equal(row, pop[i]) for row in new[:3])
@@ -256,10 +262,10 @@ def test_population_size_is_constant_over_generations():
     assert st.population.shape == (p, g)
     fit_rng = np.random.default_rng(9)
     for gen in range(1, 9):
-        pop = rcga.ask(st)
+        pop = st.population
         fit = fit_rng.normal(size=p)
         fit[fit_rng.random(p) < 0.2] = np.nan
-        st = rcga.tell(st, fit, pr, low, high)
+        st = tell_all(st, fit, pr, low, high)
         assert st.population.shape == (p, g)
         assert st.generation == gen
         assert np.all(np.isfinite(st.population))
@@ -273,13 +279,13 @@ def test_tell_is_deterministic_given_the_state():
     low, high = bounds(g)
     st = rcga.init(pr, rcga.make_rng(42), *bounds(g, -0.5, 0.5))
     fit = np.random.default_rng(0).normal(size=p)
-    a = rcga.tell(st, fit, pr, low, high)
-    b = rcga.tell(st, fit.copy(), pr, low, high)
+    a = tell_all(st, fit, pr, low, high)
+    b = tell_all(st, fit.copy(), pr, low, high)
     assert np.array_equal(a.population, b.population)
     assert a.rng_state == b.rng_state
     assert a.rng_state != st.rng_state  # the generator advanced
     # and from there on, too
-    a2, b2 = rcga.tell(a, fit, pr, low, high), rcga.tell(b, fit, pr, low, high)
+    a2, b2 = tell_all(a, fit, pr, low, high), tell_all(b, fit, pr, low, high)
     assert np.array_equal(a2.population, b2.population)
     assert not np.array_equal(a2.population, a.population)
 
@@ -318,20 +324,20 @@ def test_best_tracks_the_best_ever_seen():
     low, high = bounds(g)
     st = state_of(np.arange(p * g, dtype=float).reshape(p, g) / 20.0)
     pop0 = st.population.copy()
-    st = rcga.tell(st, np.array([1.0, 5.0, np.nan, 3.0]), pr, low, high)
+    st = tell_all(st, np.array([1.0, 5.0, np.nan, 3.0]), pr, low, high)
     assert st.best_fitness == 5.0
     assert np.array_equal(st.best_genome, pop0[1])
-    st = rcga.tell(st, np.array([4.0, 0.0, np.nan, -1.0]), pr, low, high)  # worse: keep the old best
+    st = tell_all(st, np.array([4.0, 0.0, np.nan, -1.0]), pr, low, high)  # worse: keep the old best
     assert st.best_fitness == 5.0
     assert np.array_equal(st.best_genome, pop0[1])
-    st = rcga.tell(st, np.full(p, np.nan), pr, low, high)  # all failed: keep it
+    st = tell_all(st, np.full(p, np.nan), pr, low, high)  # all failed: keep it
     assert st.best_fitness == 5.0
     assert np.array_equal(st.best_genome, pop0[1])
     pop3 = st.population.copy()
-    st = rcga.tell(st, np.array([0.0, 0.0, 9.0, 0.0]), pr, low, high)
+    st = tell_all(st, np.array([0.0, 0.0, 9.0, 0.0]), pr, low, high)
     assert st.best_fitness == 9.0
     assert np.array_equal(st.best_genome, pop3[2])
-    st = rcga.tell(st, np.array([9.0, 9.0, 9.0, 9.0]), pr, low, high)  # a tie is no improvement
+    st = tell_all(st, np.array([9.0, 9.0, 9.0, 9.0]), pr, low, high)  # a tie is no improvement
     assert np.array_equal(st.best_genome, pop3[2])
 
 
@@ -340,9 +346,9 @@ def test_best_genome_is_the_individual_that_scored():
     pr = params(p, 0.2, 0.4, 0.4, 1.0)
     low, high = bounds(g)
     st = state_of(np.linspace(-0.5, 0.5, p * g).reshape(p, g))
-    st = rcga.tell(st, np.zeros(p), pr, low, high)
+    st = tell_all(st, np.zeros(p), pr, low, high)
     evaluated = st.population.copy()
-    st = rcga.tell(st, np.array([0.0, 0.0, 0.0, 2.0, 0.0]), pr, low, high)
+    st = tell_all(st, np.array([0.0, 0.0, 0.0, 2.0, 0.0]), pr, low, high)
     assert st.best_fitness == 2.0
     assert np.array_equal(st.best_genome, evaluated[3])
     assert isinstance(st.best_fitness, float)

@@ -14,7 +14,7 @@ import pytest
 
 from locustjump import evaluate
 from locustjump.report import plots, render
-from locustjump.train import make_creature
+from locustjump import creature
 
 ARTIFACTS = Path(os.environ.get("LOCUSTJUMP_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts"))
 
@@ -36,7 +36,7 @@ def reported_run(tmp_path_factory):
 def takeoff_replay(reported_run):
     cfg, genomes = evaluate.load_run(reported_run)
     metrics, traj, qpos = evaluate.replay(cfg, "takeoff", genomes, with_qpos=True)
-    return cfg, make_creature(cfg).model, traj, qpos
+    return cfg, creature.build(cfg.physics).model, traj, qpos
 
 
 def test_initial_frame_shows_the_creature(takeoff_replay):

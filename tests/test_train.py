@@ -5,13 +5,13 @@ import hashlib
 import numpy as np
 import pytest
 
-from locustjump import backends, config, runs, train
+from locustjump import backends, config, creature, runs, train
 
 
 def _train(cfg, tmp, stage="takeoff", frozen=None, backend=None):
-    cr = train.make_creature(cfg)
-    be = backend or backends.make(cfg, cr)
-    g = train.train_stage(cfg, stage, tmp, frozen or {}, be, log=None)
+    cr = creature.build(cfg.physics)
+    be = backend or backends.make(cfg.eval, cr)
+    g = train.train_stage(cfg, stage, tmp, frozen or {}, be)
     return g, (tmp / stage / "metrics.csv").read_bytes()
 
 
@@ -52,9 +52,9 @@ class _Interrupting:
 def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path):
     cfg = config.load("tiny", overrides=["ga.generations=5"])
     g_ref, m_ref = _train(cfg, tmp_path / "ref")
-    cr = train.make_creature(cfg)
+    cr = creature.build(cfg.physics)
     with pytest.raises(KeyboardInterrupt):
-        train.train_stage(cfg, "takeoff", tmp_path / "cut", {}, _Interrupting(backends.make(cfg, cr), 4), log=None)
+        train.train_stage(cfg, "takeoff", tmp_path / "cut", {}, _Interrupting(backends.make(cfg.eval, cr), 4))
     state = runs.load_checkpoint(tmp_path / "cut" / "takeoff" / "checkpoint.ckpt")
     assert state.generation == 3
     g, m = _train(cfg, tmp_path / "cut")
@@ -88,13 +88,33 @@ class _Counting:
 
 def test_elites_are_not_evaluated_twice_and_keep_their_exact_fitness(tmp_path):
     cfg = config.load("tiny", overrides=["ga.generations=3", "ga.population=10"])  # 1 elite
-    cr = train.make_creature(cfg)
-    inner = backends.make(cfg, cr)
+    cr = creature.build(cfg.physics)
+    inner = backends.make(cfg.eval, cr)
     counting = _Counting(inner)
-    train.train_stage(cfg, "takeoff", tmp_path, {}, counting, log=None)
+    train.train_stage(cfg, "takeoff", tmp_path, {}, counting)
     assert counting.evaluated == 10 + 9 + 9
     state = runs.load_checkpoint(tmp_path / "takeoff" / "checkpoint.ckpt")
     exp = train.experiments.make(cfg, "takeoff")
     full, _ = inner.evaluate(exp, state.population)
     known = ~np.isnan(state.known_fitness)
     assert known.sum() == 1 and np.array_equal(full[known], state.known_fitness[known])
+
+
+def test_progress_is_reported_to_the_callback_and_nothing_is_printed(tmp_path, capsys):
+    cfg = config.load("tiny", overrides=["ga.generations=3"])
+    events = []
+    backend = backends.make(cfg.eval, creature.build(cfg.physics))
+    train.train_stage(cfg, "takeoff", tmp_path, {}, backend, events.append)
+    assert [e["generation"] for e in events] == [0, 1, 2]
+    assert all(e["event"] == "generation" and e["stage"] == "takeoff" and e["total"] == 3 for e in events)
+    rows = runs.read_metrics(tmp_path / "takeoff" / "metrics.csv")
+    assert [e["best_ever"] for e in events] == [r["best_ever"] for r in rows]
+    train.run_stages(cfg, tmp_path, ["takeoff"], events.append)
+    assert events[-1] == {"event": "skip", "stage": "takeoff"}
+    (tmp_path / "takeoff" / "result.json").unlink()
+    more = config.load("tiny", overrides=["ga.generations=4"])
+    train.run_stages(more, tmp_path, ["takeoff"], events.append)
+    assert events[-2] == {"event": "resume", "stage": "takeoff", "generation": 3}
+    assert events[-1]["generation"] == 3 and events[-1]["total"] == 4
+    out = capsys.readouterr()
+    assert out.out == "" and out.err == ""

@@ -19,12 +19,14 @@ import time
 import numpy as np
 from mujoco import batch as mjbatch
 
+from locustjump import backends, creature, experiments, optim, train
 from locustjump import config as config_mod
-from locustjump import experiments, rcga
-from locustjump.backends import run_loop
 from locustjump.backends.batch import BatchBackend, BatchPhysics
 from locustjump.backends.reference import ReferenceBackend
-from locustjump.train import make_creature
+from locustjump.config import STAGES
+from locustjump.optim import rcga
+from locustjump.optim.rcga import GAParams
+from locustjump.rollout import run_loop
 
 
 class RecordingBatch(BatchPhysics):
@@ -40,7 +42,7 @@ class RecordingBatch(BatchPhysics):
 
 
 def _compose_experiment(cfg, steps: int, seed: int = 0):
-    lower = experiments.make(cfg, "takeoff").layout
+    lower = experiments.layout(cfg, "takeoff")
     lo, hi = lower.init_bounds(cfg.controller.init_bound, cfg.controller.temperature_bounds)
     rng = rcga.make_rng(seed)
     frozen = rng.uniform(lo, hi, size=(2, lower.size))
@@ -87,7 +89,7 @@ def paired_times(cr, backend, policy, n: int, steps: int, repeats: int) -> tuple
     back to back, so that a slow spell of a shared machine hits both alike."""
     rec = RecordingBatch(cr, n, 1)
     rec.reset()
-    run_loop(rec, cr, policy, n, steps, backend.max_delta)
+    run_loop(rec, cr, policy, n, steps)
     limit = physics_limit(cr, np.stack(rec.ctrl_log, axis=1), os.cpu_count() or 1)
 
     def closed():
@@ -108,11 +110,11 @@ def paired_times(cr, backend, policy, n: int, steps: int, repeats: int) -> tuple
 def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
     """(a), (b) and (c) on generation-0 compose controllers; ratio_to_limit is the
     median of the per-pair ratios of paired_times()."""
-    cr = make_creature(cfg)
+    cr = creature.build(cfg.physics)
     exp, rng = _compose_experiment(cfg, steps)
     g = _genomes(exp, cfg, rng, n)
     policy = exp.policy(g)
-    backend = BatchBackend(cr, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
+    backend = BatchBackend(cr, nthread=cfg.eval.nthread)
     t_limit, t_closed = paired_times(cr, backend, policy, n, steps, repeats)
     ratios = [a / b for a, b in zip(t_limit, t_closed)]
     out = {
@@ -126,7 +128,7 @@ def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
         "ratio_per_repeat": ratios,
     }
     if naive:
-        ref = ReferenceBackend(cr, cfg.controller.max_delta_deg)
+        ref = ReferenceBackend(cr)
         t_naive = _median_time(lambda: ref.rollout(policy, n, steps), max(1, repeats // 2))
         out["naive_steps_per_s"] = n * steps / t_naive
         out["speedup_vs_naive"] = out["closed_loop_steps_per_s"] / out["naive_steps_per_s"]
@@ -134,10 +136,10 @@ def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
 
 
 def generation_time(cfg, n: int, steps: int, repeats: int) -> float:
-    cr = make_creature(cfg)
+    cr = creature.build(cfg.physics)
     exp, rng = _compose_experiment(cfg, steps)
     g = _genomes(exp, cfg, rng, n)
-    backend = BatchBackend(cr, cfg.controller.max_delta_deg, nthread=cfg.eval.nthread)
+    backend = BatchBackend(cr, nthread=cfg.eval.nthread)
     backend.evaluate(exp, g)
     return _median_time(lambda: backend.evaluate(exp, g), repeats)
 
@@ -159,14 +161,16 @@ def linearity(xs, ts) -> dict:
 
 
 def paper_control_steps(cfg) -> int:
-    """Control steps a paper-preset run evaluates: every stage, every generation."""
-    n = cfg.ga.population
-    return sum(cfg.generations(s) * n * getattr(cfg, s).steps for s in ("takeoff", "landing", "compose"))
+    """Control steps a run of cfg evaluates: every stage, every generation, the
+    elites only once (the optimiser knows their fitness)."""
+    params = GAParams.from_config(cfg.ga)
+    return sum(params.evaluations(cfg.generations(s)) * getattr(cfg, s).steps for s in STAGES)
 
 
-def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, log=None) -> dict:
+def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, progress=None) -> dict:
+    """The whole benchmark; progress(message) hears of each part as it ends."""
     cfg = config_mod.load("paper")
-    say = (lambda msg: print(msg, file=log, flush=True)) if log else (lambda msg: None)
+    say = progress or (lambda msg: None)
     steps = 300 if quick else cfg.compose.steps
     say(f"[bench] a/b/c at population 50, {steps} steps, {repeats} repeats")
     head = measure(cfg, 50, steps, repeats)
@@ -185,24 +189,24 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, log=
     out["paper_control_steps"] = total
     out["paper_estimate_s"] = estimate
     if check_generations:
-        from locustjump import backends as backends_mod
-
-        cr = make_creature(cfg)
+        cr = creature.build(cfg.physics)
         exp, rng = _compose_experiment(cfg, cfg.compose.steps)
-        params_cfg = config_mod.load("paper", overrides=[f"compose.generations={check_generations}"])
-        from locustjump.train import ga_params
+        opt = train.strategy(cfg, exp)
+        backend = backends.make(cfg.eval, cr)
+        state = opt.init(rcga.make_rng(1))
+        evaluated = 0
 
-        params = ga_params(params_cfg)
-        lo, hi = exp.bounds(cfg)
-        state = rcga.init(params, rcga.make_rng(1), *exp.init_bounds(cfg))
-        backend = backends_mod.make(cfg, cr)
+        def evaluate(genomes):
+            nonlocal evaluated
+            evaluated += len(genomes)
+            return backend.evaluate(exp, genomes)[0]
+
         t = time.perf_counter()
-        for _ in range(check_generations):
-            fit, _ = backend.evaluate(exp, rcga.ask(state))
-            state = rcga.tell(state, fit, params, lo, hi)
+        for state, _ in optim.evolve(opt, state, evaluate, check_generations):
+            pass
         measured = time.perf_counter() - t
         n, steps = cfg.ga.population, cfg.compose.steps
-        predicted = check_generations * n * steps / head["closed_loop_steps_per_s"]
+        predicted = evaluated * steps / head["closed_loop_steps_per_s"]
         out["compose_generations_checked"] = check_generations
         out["compose_measured_s"] = measured
         out["compose_predicted_s"] = predicted
@@ -210,10 +214,10 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, log=
         say(f"[bench] {check_generations} compose generations: measured {measured:.1f} s, predicted {predicted:.1f} s")
         # Evolved controllers move more than generation 0, and moving costs more
         # physics: is the gap physics, or the loop? (a) against (b) on them.
-        t_limit, t_closed = paired_times(cr, backend, exp.policy(rcga.ask(state)), n, steps, 3)
+        t_limit, t_closed = paired_times(cr, backend, exp.policy(state.population), n, steps, 3)
         out["evolved_ratio_to_limit"] = statistics.median([a / b for a, b in zip(t_limit, t_closed)])
         out["evolved_physics_limit_steps_per_s"] = n * steps / statistics.median(t_limit)
-        out["paper_estimate_at_check_rate_s"] = total * measured / (check_generations * n * steps)
+        out["paper_estimate_at_check_rate_s"] = total * measured / (evaluated * steps)
         say(f"[bench] evolved population: ratio_to_limit {out['evolved_ratio_to_limit']:.3f}")
     return out
 

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import sys
 from pathlib import Path
 
 from locustjump import __version__
-from locustjump.config import PRESETS, STAGES, ConfigError
+from locustjump.config import BACKENDS, PRESETS, STAGES, ConfigError
 
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
@@ -21,7 +22,7 @@ def _config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="TOML file merged over the preset")
     p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="dotted override, e.g. ga.generations=20")
     p.add_argument("--seed", type=int, help="shorthand for --set seed=N")
-    p.add_argument("--backend", choices=("batch", "reference", "ray"), help="shorthand for --set eval.backend=NAME")
+    p.add_argument("--backend", choices=BACKENDS, help="shorthand for --set eval.backend=NAME")
     p.add_argument("--out", metavar="DIR", help="run folder (default: runs/<kind>-s<seed>-<time>)")
     p.add_argument("--force", action="store_true", help="move an existing run folder aside instead of refusing")
     p.add_argument("--quiet", action="store_true", help="no per-generation progress")
@@ -73,8 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--check-generations", type=int, default=20, help="compose generations run to check the wall-time estimate (0: skip)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
-    p = sub.add_parser("model-table", help="print the creature's parts, sizes and masses (Markdown)")
-    p.add_argument("--timestep", type=float, default=None, help=argparse.SUPPRESS)
+    sub.add_parser("model-table", help="print the creature's parts, sizes and masses (Markdown)")
 
     p = sub.add_parser("config", help="print the resolved config as TOML")
     _config_args(p)
@@ -92,50 +92,68 @@ def _load_config(args):
     return config.load(args.preset or "paper", args.config, sets)
 
 
+def _eta(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+
+
+def progress_line(event: dict) -> str:
+    """One line of training progress (train's progress events)."""
+    stage = event["stage"]
+    if event["event"] == "resume":
+        return f"[{stage}] resuming at generation {event['generation']}"
+    if event["event"] == "skip":
+        return f"[{stage}] already finished, skipped"
+    e = event
+    return (
+        f"[{stage}] gen {e['generation'] + 1}/{e['total']}  best {e['best']:.4g}  mean {e['mean']:.4g}  "
+        f"best-ever {e['best_ever']:.4g}  {e['eval_s']:.2f}s/gen  eta {_eta(e['eta_s'])}"
+    )
+
+
+def _say(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _training_progress(args):
+    return None if args.quiet else (lambda event: _say(progress_line(event)))
+
+
 def cmd_train(args, argv) -> int:
-    from locustjump import runs, train
+    from locustjump import creature, runs, train
 
     cfg = _load_config(args)
-    sources = {"takeoff": args.takeoff, "landing": args.landing}
-    extra = [s for s, v in sources.items() if v and s not in train.experiments.NEEDS[args.stage]]
-    if extra:
-        raise ConfigError(f"train {args.stage} takes no --{extra[0]} run")
-    # check every input before anything is written
-    for need in train.experiments.NEEDS[args.stage]:
-        if sources.get(need) is None:
-            raise runs.RunError(f"train {args.stage} needs --{need} RUN (a run with a finished {need} stage)")
-        src = Path(sources[need])
-        train.check_compatible(runs.read_config(src), cfg, src)
-        runs.stage_genome(src, need, train.experiments.make(cfg, "takeoff").layout.size)
-    train.make_creature(cfg)  # a model that does not compile fails here, before any write
+    # check every input, and compile the model, before anything is written
+    found = train.check_sources(args.stage, {"takeoff": args.takeoff, "landing": args.landing}, cfg)
+    creature.build(cfg.physics)
     run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)
     runs.prepare_run_dir(run, args.force)
     _current_run.append(run)
-    inputs = train.import_frozen(run, args.stage, sources, cfg)
+    inputs = train.import_frozen(run, found)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": [args.stage], "inputs": inputs}))
     print(f"run folder: {run}", file=sys.stderr)
-    result = train.run_stages(cfg, run, [args.stage], log=None if args.quiet else sys.stderr)
+    result = train.run_stages(cfg, run, [args.stage], _training_progress(args))
     print(json.dumps(result, indent=2))
     return 0
 
 
 def cmd_reproduce(args, argv) -> int:
-    from locustjump import runs, train
+    from locustjump import creature, runs, train
 
     cfg = _load_config(args)
-    train.make_creature(cfg)  # a model that does not compile fails here, before any write
+    creature.build(cfg.physics)  # a model that does not compile fails here, before any write
     run = Path(args.out) if args.out else runs.default_run_dir(f"reproduce-{args.preset or 'paper'}", cfg)
     runs.prepare_run_dir(run, args.force)
     _current_run.append(run)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": list(STAGES)}))
     print(f"run folder: {run}", file=sys.stderr)
-    result = train.run_stages(cfg, run, list(STAGES), log=None if args.quiet else sys.stderr)
+    result = train.run_stages(cfg, run, list(STAGES), _training_progress(args))
     print(json.dumps(result, indent=2))
     if not args.no_report:
         from locustjump.report import build
 
         try:
-            build.write_report(run, log=None if args.quiet else sys.stderr)
+            build.write_report(run, progress=None if args.quiet else _say)
         except RuntimeError as err:  # no OpenGL here: the training itself is complete
             print(f"locustjump: warning: report skipped: {err}", file=sys.stderr)
     print(f"evaluate it: locustjump evaluate {run}", file=sys.stderr)
@@ -155,7 +173,7 @@ def cmd_render(args, argv) -> int:
     out = Path(args.out) if args.out else (Path(f"render-pretrained-{args.pretrained}") if args.pretrained else Path(args.run) / "render")
     if args.run is not None and not Path(args.run).is_dir():
         raise build.runs.RunError(f"{args.run}: run folder not found")
-    metrics = build.render_all(Path(args.run) if args.run else None, stages, out, pretrained=bool(args.pretrained), log=sys.stderr)
+    metrics = build.render_all(Path(args.run) if args.run else None, stages, out, pretrained=bool(args.pretrained), progress=_say)
     for stage, m in metrics.items():
         print(f"{stage}: {', '.join(m['render']['files'].values())} in {out} (video rendered in {m['render']['video_s']:.1f} s)")
     return 0
@@ -167,13 +185,11 @@ def cmd_report(args, argv) -> int:
 
     if not Path(args.run).is_dir():
         raise runs.RunError(f"{args.run}: run folder not found")
-    print(build.write_report(Path(args.run), log=sys.stderr))
+    print(build.write_report(Path(args.run), progress=_say))
     return 0
 
 
 def cmd_view(args, argv) -> int:
-    import os
-
     from locustjump.report import view
 
     _source_args(args)
@@ -191,7 +207,7 @@ def cmd_resume(args, argv) -> int:
     cfg = runs.read_config(run)
     _current_run.append(run)
     stages = runs.read_info(run).get("stages", list(STAGES))
-    result = train.run_stages(cfg, run, stages, log=None if args.quiet else sys.stderr)
+    result = train.run_stages(cfg, run, stages, _training_progress(args))
     print(json.dumps(result, indent=2))
     return 0
 
@@ -224,7 +240,7 @@ def cmd_bench(args, argv) -> int:
 
     if args.repeats < 1 or args.check_generations < 0:
         raise ConfigError("--repeats must be >= 1 and --check-generations >= 0")
-    out = bench.run(args.repeats, args.quick, args.check_generations, log=sys.stderr)
+    out = bench.run(args.repeats, args.quick, args.check_generations, progress=_say)
     if args.json:
         print(json.dumps(out))
     else:
@@ -265,7 +281,7 @@ def _install_interrupt_handler() -> None:
     generation is already checkpointed). A second one interrupts at once."""
     import signal
 
-    from locustjump.backends import INTERRUPT
+    from locustjump.rollout import INTERRUPT
 
     def on_sigint(signum, frame):
         INTERRUPT.set()
@@ -274,9 +290,26 @@ def _install_interrupt_handler() -> None:
     signal.signal(signal.SIGINT, on_sigint)
 
 
+class _OneLine(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        return f"locustjump: {record.levelname.lower()}: {record.getMessage()}"
+
+
+def _log_warnings_to_stderr() -> None:
+    """The library warns through logging; the command line shows each warning as one line."""
+    logger = logging.getLogger("locustjump")
+    if not any(isinstance(h.formatter, _OneLine) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(_OneLine())
+        logger.addHandler(handler)
+    logger.setLevel(logging.WARNING)
+
+
 def main(argv: list[str] | None = None) -> int:
+    from locustjump.creature import ModelError
     from locustjump.runs import RunError
 
+    _log_warnings_to_stderr()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
     if args.command in ("train", "reproduce", "resume"):
@@ -290,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
         # shell tools do, and keep the interpreter's last flush off the closed pipe
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except (ConfigError, RunError) as err:
+    except (ConfigError, RunError, ModelError) as err:
         print(f"locustjump: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -9,12 +9,27 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+import types
 import typing
 from dataclasses import dataclass, field
 
 FITNESS_KINDS = ("paper", "robust")
 BACKENDS = ("batch", "reference", "ray")
 STAGES = ("takeoff", "landing", "compose")
+CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
+
+
+def substeps_for(timestep: float, control_dt: float = CONTROL_DT) -> int:
+    """Physics steps per control step; raises if timestep does not divide control_dt."""
+    if not timestep > 0:
+        raise ValueError(f"physics.timestep must be positive, got {timestep}")
+    n = round(control_dt / timestep)
+    if n < 1 or abs(n * timestep - control_dt) > 1e-12 * max(1.0, control_dt):
+        raise ValueError(
+            f"physics.timestep={timestep!r} does not divide the control step 1/120 s "
+            f"(use 1/(120*k), e.g. {control_dt / max(n, 1)!r})"
+        )
+    return n
 
 
 class ConfigError(ValueError):
@@ -142,7 +157,7 @@ def _coerce(value, hint, key: str):
     """Check a TOML value against a field's type; return it as that type."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
-    if origin is typing.Union or origin is getattr(__import__("types"), "UnionType", None):
+    if origin is typing.Union or origin is types.UnionType:
         if value is None and type(None) in args:
             return None
         inner = [a for a in args if a is not type(None)][0]
@@ -262,15 +277,12 @@ def load(preset: str = "paper", path: str | None = None, overrides: typing.Seque
 
 
 def validate(cfg: Config) -> None:
-    """Raise ConfigError naming the first key that breaks its rule."""
-    from locustjump.creature import substeps_for  # the rule lives with the creature
-
+    """Raise ConfigError naming the first key that breaks its rule. Pure: the
+    filesystem is not consulted (a model file is checked where it is compiled)."""
     try:
         substeps_for(cfg.physics.timestep)
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    if cfg.physics.model_file and not __import__("os").path.isfile(cfg.physics.model_file):
-        raise ConfigError(f"physics.model_file: {cfg.physics.model_file}: file not found")
     g = cfg.ga
     if g.population < 4:
         raise ConfigError(f"ga.population must be at least 4, got {g.population}")
@@ -328,6 +340,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"seed must be >= 0, got {cfg.seed}")
 
 
+# TOML basic strings: these characters escaped by name, other control characters as \\uXXXX
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
+
+
 def dumps_toml(cfg: Config) -> str:
     """The resolved config as TOML (flat tables, scalars and lists only)."""
 
@@ -339,7 +355,7 @@ def dumps_toml(cfg: Config) -> str:
         if isinstance(v, int):
             return str(v)
         if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+            return '"' + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if c < " " or c == "\x7f" else c) for c in v) + '"'
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(fmt(x) for x in v) + "]"
         raise TypeError(v)

@@ -1,4 +1,4 @@
-"""The controllers: genome layout, the batched sigmoid ANN, and the composed selector.
+"""The controllers: genome layout, the batched sigmoid ANN, and the policies.
 
 A genome is a flat vector: W1 (inputs x hidden, the bias input's row included),
 W2 (hidden x outputs), output biases, and the sigmoid temperature T. Every unit
@@ -123,71 +123,61 @@ class MLP:
         return MLP(np.where(m, other.w1, self.w1), np.where(m, other.w2, self.w2), np.where(m[:, 0], other.b2, self.b2), np.where(m[:, 0], other.inv_t, self.inv_t))
 
 
-def sigmoid(a: np.ndarray) -> np.ndarray:
-    return 0.5 * (1.0 + np.tanh(0.5 * a))  # the logistic function, without overflow
-
-
-def to_delta(y: np.ndarray, max_delta: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Map sigmoid outputs (0, 1) to angle changes in [-max_delta, max_delta]."""
-    out = np.multiply(y, 2.0, out=out)
-    np.subtract(out, 1.0, out=out)
-    return np.multiply(out, max_delta, out=out)
-
-
-def advance_command(cmd: np.ndarray, delta: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """The commanded angle is the running sum of changes, held inside the joint range."""
-    np.add(cmd, delta, out=cmd)
-    np.maximum(cmd, low, out=cmd)  # as np.clip, at a fraction of its call overhead
-    return np.minimum(cmd, high, out=cmd)
-
-
 # ----- policies: what drives the joints at each control step --------------------------------
+#
+# A policy holds the lower ANNs it may run (nets), chooses one per individual at
+# each step, and carries the output scaling: max_delta (5,) radians, the largest
+# angle change per control step, so that each output y in (0, 1) becomes
+# (2y - 1) * max_delta.
 
 
 class Single:
     """One lower ANN for the whole trial."""
 
-    def __init__(self, net: MLP):
+    def __init__(self, net: MLP, max_delta: np.ndarray):
         self.nets = (net,)
+        self.max_delta = max_delta
 
     def choose(self, step: int, obs: np.ndarray, prev: np.ndarray) -> np.ndarray:
         return np.zeros(obs.shape[0], dtype=np.int8)
 
     def take(self, idx):
-        return Single(self.nets[0].take(idx))
+        return Single(self.nets[0].take(idx), self.max_delta)
 
 
 class Sequence:
-    """Take-off ANN before switch_step, landing ANN from it on."""
+    """Take-off ANN before handover_step, landing ANN from it on."""
 
-    def __init__(self, takeoff: MLP, landing: MLP, switch_step: int):
+    def __init__(self, takeoff: MLP, landing: MLP, handover_step: int, max_delta: np.ndarray):
         self.nets = (takeoff, landing)
-        self.switch_step = switch_step
+        self.handover_step = handover_step
+        self.max_delta = max_delta
 
     def choose(self, step, obs, prev):
-        return np.full(obs.shape[0], 0 if step < self.switch_step else 1, dtype=np.int8)
+        return np.full(obs.shape[0], 0 if step < self.handover_step else 1, dtype=np.int8)
 
     def take(self, idx):
-        return Sequence(self.nets[0].take(idx), self.nets[1].take(idx), self.switch_step)
+        return Sequence(self.nets[0].take(idx), self.nets[1].take(idx), self.handover_step, self.max_delta)
 
 
 class Composed:
-    """Behavior Composed: every `every` steps the upper ANN's larger output picks
-    take-off (0) or landing (1) for the next `every` steps."""
+    """Behavior Composed: every `switch_every` steps the upper ANN's larger output
+    picks take-off (0) or landing (1) for the next `switch_every` steps."""
 
-    def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, every: int):
+    def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray):
         self.nets = (takeoff, landing)
         self.upper = upper
-        self.every = every
+        self.switch_every = switch_every
+        self.max_delta = max_delta
 
     def choose(self, step, obs, prev):
-        if step % self.every:
+        if step % self.switch_every:
             return prev
         out = self.upper(obs)
         return (out[:, 1] > out[:, 0]).astype(np.int8)  # a tie picks take-off
 
     def take(self, idx):
-        return Composed(self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.every)
+        return Composed(self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.switch_every, self.max_delta)
 
 
 def active_net(policy, choice: np.ndarray) -> MLP:

@@ -9,20 +9,19 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import backends as backends_mod
 from locustjump import config as config_mod
-from locustjump import experiments, runs
+from locustjump import creature as creature_mod
+from locustjump import experiments, rollout, runs
+from locustjump.backends.batch import BatchBackend
+from locustjump.backends.reference import rollout_with_qpos
 from locustjump.config import STAGES, Config
-from locustjump.controllers import lower_layout, upper_layout
 from locustjump.metrics import jump_metrics
-from locustjump.train import make_creature
 
 PRETRAINED_FILE = "pretrained.npz"
 
 
 def genome_sizes(cfg: Config) -> dict:
-    h = cfg.controller.hidden
-    return {"takeoff": lower_layout(h).size, "landing": lower_layout(h).size, "compose": upper_layout(h).size}
+    return {s: experiments.genome_size(cfg, s) for s in STAGES}
 
 
 def load_run(run: Path) -> tuple[Config, dict]:
@@ -74,22 +73,18 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
     the full qpos of every control step as a third value if with_qpos."""
     if stage not in genomes:
         raise runs.RunError(f"no {stage} genome to replay (have: {', '.join(genomes) or 'none'})")
-    frozen = {s: genomes[s] for s in experiments.NEEDS[stage] if s in genomes}
+    frozen = {s: genomes[s] for s in experiments.needs(stage) if s in genomes}
     exp = experiments.make(cfg, stage, frozen)
     if steps is not None:
         exp = dataclasses.replace(exp, steps=steps)
-    creature = make_creature(cfg)
-    # one trial: a single-threaded batch, whatever the run trained with
-    backend = backends_mod.make(dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, backend="batch", nthread=1)), creature)
+    creature = creature_mod.build(cfg.physics)
     if with_qpos:  # the reference loop, bit-identical to the batch one
-        from locustjump.backends.reference import rollout_with_qpos
-
-        traj, qpos = rollout_with_qpos(backend, exp.policy(genomes[stage][None]), exp.steps)
-        if backends_mod.INTERRUPT.is_set():  # cut short by Ctrl-C: not a whole trial
+        traj, qpos = rollout_with_qpos(creature, exp.policy(genomes[stage][None]), exp.steps)
+        if rollout.INTERRUPT.is_set():  # cut short by Ctrl-C: not a whole trial
             raise KeyboardInterrupt
         fitness = exp.fitness(traj)
-    else:
-        fitness, traj = backend.evaluate(exp, genomes[stage][None])
+    else:  # one trial: a single-threaded batch, whatever the run trained with
+        fitness, traj = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])
     out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}
     out.update(jump_metrics(traj, creature.body_length))
     out["switches_to_takeoff"] = int(((traj.choice[0, 1:] == 0) & (traj.choice[0, :-1] == 1)).sum())

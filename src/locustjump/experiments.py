@@ -1,10 +1,14 @@
-"""The three experiments: trial length, which controller acts when, which fitness.
+"""The experiments: one registry of stages, and the Experiment a stage makes from a config.
 
   takeoff  steps [0, takeoff.steps): the evolved take-off ANN; E = D * H * S_y
   landing  the frozen take-off ANN for [0, takeoff.steps), then the evolved
            landing ANN until landing.steps
   compose  the frozen take-off and landing ANNs, chosen every switch_every
            steps by the evolved upper ANN, for compose.steps
+
+A stage is one entry of REGISTRY: the stages it needs, the layout of the genome
+it evolves, its policy, its fitness kinds and its trial length. Its numbers live
+in its section of the config (config.py), named like the stage.
 """
 
 from __future__ import annotations
@@ -20,8 +24,67 @@ from locustjump import fitness as fit
 from locustjump.config import Config
 from locustjump.metrics import Trajectory
 
-# The genomes each stage needs from earlier stages.
-NEEDS = {"takeoff": (), "landing": ("takeoff",), "compose": ("takeoff", "landing")}
+FitnessFn = Callable[[Trajectory], np.ndarray]
+
+
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    needs: tuple[str, ...]
+    """Stages whose best genomes this one runs, frozen."""
+    layout: Callable[[int], ctl.Layout]
+    """hidden units -> the layout of the genome this stage evolves."""
+    policy: Callable[["Experiment", ctl.MLP, dict], object]
+    """(experiment, evolved nets, frozen nets by stage) -> the policy of the trials."""
+    fitness: dict[str, Callable[[Config], FitnessFn]]
+    """fitness kind -> config -> the fitness function of a trajectory."""
+    steps: Callable[[Config], int]
+    """Trial length in control steps."""
+
+
+REGISTRY: dict[str, Stage] = {
+    "takeoff": Stage(
+        needs=(),
+        layout=ctl.lower_layout,
+        policy=lambda exp, net, frozen: ctl.Single(net, exp.max_delta),
+        fitness={"paper": lambda cfg: fit.takeoff_paper, "robust": lambda cfg: fit.takeoff_robust},
+        steps=lambda cfg: cfg.takeoff.steps,
+    ),
+    "landing": Stage(
+        needs=("takeoff",),
+        layout=ctl.lower_layout,
+        policy=lambda exp, net, frozen: ctl.Sequence(frozen["takeoff"], net, exp.handover_step, exp.max_delta),
+        fitness={
+            "paper": lambda cfg: fit.landing_paper,
+            "robust": lambda cfg: functools.partial(fit.landing_robust, rest_window=cfg.landing.rest_window),
+        },
+        steps=lambda cfg: cfg.landing.steps,
+    ),
+    "compose": Stage(
+        needs=("takeoff", "landing"),
+        layout=ctl.upper_layout,
+        policy=lambda exp, net, frozen: ctl.Composed(frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta),
+        fitness={
+            "paper": lambda cfg: fit.compose_paper,
+            "robust": lambda cfg: functools.partial(fit.compose_robust, segments=cfg.compose.segments),
+        },
+        steps=lambda cfg: cfg.compose.steps,
+    ),
+}
+# The config names the stages and fitness kinds that it validates; the registry
+# covers exactly those (tested: test_experiments.py).
+
+
+def needs(stage: str) -> tuple[str, ...]:
+    return REGISTRY[stage].needs
+
+
+def layout(cfg: Config, stage: str) -> ctl.Layout:
+    """The layout of the genome `stage` evolves."""
+    return REGISTRY[stage].layout(cfg.controller.hidden)
+
+
+def genome_size(cfg: Config, stage: str) -> int:
+    return layout(cfg, stage).size
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,24 +92,19 @@ class Experiment:
     stage: str
     steps: int
     layout: ctl.Layout  # of the genomes this stage evolves
-    fitness: Callable[[Trajectory], np.ndarray]
+    fitness: FitnessFn
     frozen: dict  # stage name -> (G,) genome of an earlier stage
-    hidden: int
-    switch: int  # landing: the step the landing ANN takes over; compose: every how many steps
+    frozen_layouts: dict  # stage name -> its Layout
+    max_delta: np.ndarray  # (5,) rad: the largest angle change per control step
+    handover_step: int  # the step the landing ANN takes over (landing)
+    switch_every: int  # the upper ANN chooses every this many steps (compose)
 
     def policy(self, genomes: np.ndarray):
         """The policy that drives N trials, one per genome."""
         g = self.layout.check(genomes, f"{self.stage} genomes")
         n = g.shape[0]
-        net = ctl.MLP.from_genomes(g, self.layout)
-        if self.stage == "takeoff":
-            return ctl.Single(net)
-        lower = ctl.lower_layout(self.hidden)
-        takeoff = ctl.MLP.from_genomes(np.repeat(self.frozen["takeoff"][None], n, axis=0), lower)
-        if self.stage == "landing":
-            return ctl.Sequence(takeoff, net, self.switch)
-        landing = ctl.MLP.from_genomes(np.repeat(self.frozen["landing"][None], n, axis=0), lower)
-        return ctl.Composed(takeoff, landing, net, self.switch)
+        frozen = {s: ctl.MLP.from_genomes(np.repeat(self.frozen[s][None], n, axis=0), self.frozen_layouts[s]) for s in self.frozen}
+        return REGISTRY[self.stage].policy(self, ctl.MLP.from_genomes(g, self.layout), frozen)
 
     def bounds(self, cfg: Config):
         c = cfg.controller
@@ -59,27 +117,23 @@ class Experiment:
 
 def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
     """The experiment of one stage; frozen holds the earlier stages' best genomes."""
+    if stage not in REGISTRY:
+        raise ValueError(f"unknown stage '{stage}' (known: {', '.join(REGISTRY)})")
+    spec = REGISTRY[stage]
     frozen = dict(frozen or {})
-    missing = [s for s in NEEDS[stage] if s not in frozen]
+    missing = [s for s in spec.needs if s not in frozen]
     if missing:
         raise ValueError(f"stage {stage} needs the {' and '.join(missing)} genome(s) of an earlier run")
-    hidden = cfg.controller.hidden
-    lower = ctl.lower_layout(hidden)
-    for name in NEEDS[stage]:
-        frozen[name] = lower.check(frozen[name], f"{name} genome")[0]
-    if stage == "takeoff":
-        f = fit.takeoff_paper if cfg.takeoff.fitness == "paper" else fit.takeoff_robust
-        return Experiment(stage, cfg.takeoff.steps, lower, f, frozen, hidden, 0)
-    if stage == "landing":
-        if cfg.landing.fitness == "paper":
-            f = fit.landing_paper
-        else:
-            f = functools.partial(fit.landing_robust, rest_window=cfg.landing.rest_window)
-        return Experiment(stage, cfg.landing.steps, lower, f, frozen, hidden, cfg.takeoff.steps)
-    if stage == "compose":
-        if cfg.compose.fitness == "paper":
-            f = fit.compose_paper
-        else:
-            f = functools.partial(fit.compose_robust, segments=cfg.compose.segments)
-        return Experiment(stage, cfg.compose.steps, ctl.upper_layout(hidden), f, frozen, hidden, cfg.compose.switch_every)
-    raise ValueError(f"unknown stage '{stage}' (known: takeoff, landing, compose)")
+    layouts = {s: layout(cfg, s) for s in spec.needs}
+    genomes = {s: layouts[s].check(frozen[s], f"{s} genome")[0] for s in spec.needs}
+    return Experiment(
+        stage=stage,
+        steps=spec.steps(cfg),
+        layout=layout(cfg, stage),
+        fitness=spec.fitness[getattr(cfg, stage).fitness](cfg),
+        frozen=genomes,
+        frozen_layouts=layouts,
+        max_delta=np.deg2rad(np.asarray(cfg.controller.max_delta_deg, dtype=float)),
+        handover_step=cfg.takeoff.steps,
+        switch_every=cfg.compose.switch_every,
+    )

@@ -17,17 +17,18 @@ import fcntl
 import hashlib
 import io
 import json
+import logging
 import os
 import signal
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from locustjump import config as config_mod
-from locustjump.rcga import GAState
+from locustjump.optim.rcga import GAState
 
+log = logging.getLogger(__name__)
 CHECKPOINT_FORMAT = 1
 METRICS_HEADER = "generation,best,mean,worst,best_ever,diversity,n_failed\n"
 TIMING_HEADER = "generation,eval_s,wall_s\n"
@@ -159,8 +160,9 @@ def previous_path(path: Path) -> Path:
     return path.with_name(path.stem + ".prev" + path.suffix)
 
 
-def load_latest_checkpoint(path: Path, log=sys.stderr) -> GAState:
-    """The checkpoint at path or, if it is missing or corrupt, the previous one."""
+def load_latest_checkpoint(path: Path) -> GAState:
+    """The checkpoint at path or, if it is missing or corrupt, the previous one
+    (with a logged warning)."""
     path = Path(path)
     prev = previous_path(path)
     try:
@@ -168,8 +170,8 @@ def load_latest_checkpoint(path: Path, log=sys.stderr) -> GAState:
     except RunError as err:
         if not prev.exists():
             raise
-        if log and path.exists():
-            print(f"locustjump: warning: {err}; using the previous checkpoint {prev}", file=log)
+        if path.exists():
+            log.warning("%s; using the previous checkpoint %s", err, prev)
         return load_checkpoint(prev)
 
 

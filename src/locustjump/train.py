@@ -1,113 +1,80 @@
-"""Training: evolve one stage with the RCGA, or all three in order.
+"""Training: evolve one stage, or several in order, in a run folder.
 
 All randomness flows from cfg.seed: each stage draws its own child generator
 from it, so a stage's result does not depend on which stages ran before.
+Progress goes to an optional callback, one dict per event (brax's progress_fn):
+
+  {"event": "resume", "stage", "generation"}          continuing from a checkpoint
+  {"event": "skip", "stage"}                          already finished
+  {"event": "generation", "stage", "total", "eta_s", **metrics}   after each generation
 """
 
 from __future__ import annotations
 
 import json
-import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from locustjump import __version__, experiments, rcga, runs
+from locustjump import __version__, creature, experiments, optim, runs
 from locustjump import backends as backends_mod
-from locustjump.config import STAGES, Config
-from locustjump.creature import Creature, load_model
+from locustjump.config import STAGES, Config, ConfigError
+from locustjump.optim.rcga import RCGA, GAParams
 
-
-def ga_params(cfg: Config) -> rcga.GAParams:
-    g = cfg.ga
-    return rcga.GAParams(
-        population=g.population,
-        elite_frac=g.elite_frac,
-        crossover_frac=g.crossover_frac,
-        blx_frac=g.blx_frac,
-        mutation_rate=g.mutation_rate,
-        blx_alpha=g.blx_alpha,
-        tournament_size=g.tournament_size,
-        mutation_sigma=g.mutation_sigma,
-    )
+Progress = Callable[[dict], None]
 
 
 def stage_rng(seed: int, stage: str) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(STAGES.index(stage),))))
 
 
-def make_creature(cfg: Config) -> Creature:
-    """Compile the creature; a model that does not compile or lacks the locust's
-    named parts is a ConfigError naming the file."""
-    from locustjump.config import ConfigError
-
-    try:
-        return Creature.from_model(load_model(cfg.physics.timestep, cfg.physics.model_file or None))
-    except (ValueError, KeyError) as err:
-        msg = str(err).strip().replace("\n", " ")
-        if isinstance(err, KeyError):  # compiled, but not a locust: a named part is missing
-            msg = f"lacks a part the locust model names: {msg}"
-        if cfg.physics.model_file and not msg.startswith(cfg.physics.model_file):
-            msg = f"{cfg.physics.model_file}: {msg}"
-        raise ConfigError(msg) from None
+def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA:
+    """The optimiser of a stage's experiment, from the config."""
+    return RCGA(GAParams.from_config(cfg.ga), *exp.bounds(cfg), *exp.init_bounds(cfg))
 
 
-def _eta(seconds: float) -> str:
-    s = int(round(seconds))
-    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+def _row(m: dict) -> str:
+    values = [runs.fmt(m[k]) for k in ("best", "mean", "worst", "best_ever", "diversity")]
+    return ",".join([str(m["generation"]), *values, str(m["n_failed"])]) + "\n"
 
 
-def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, log=sys.stderr) -> np.ndarray:
+def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, progress: Progress | None = None) -> np.ndarray:
     """Evolve `stage` in run/<stage>, resuming from its checkpoint if there is one."""
+    say = progress or (lambda event: None)
     exp = experiments.make(cfg, stage, frozen)
-    params = ga_params(cfg)
-    low, high = exp.bounds(cfg)
+    opt = strategy(cfg, exp)
     folder = Path(run) / stage
     folder.mkdir(parents=True, exist_ok=True)
     ckpt = folder / "checkpoint.ckpt"
     metrics, timing = folder / "metrics.csv", folder / "timing.csv"
     if ckpt.exists() or runs.previous_path(ckpt).exists():
-        state = runs.load_latest_checkpoint(ckpt, log=log or sys.stderr)
+        state = runs.load_latest_checkpoint(ckpt)
         runs.truncate_rows(metrics, state.generation)
         runs.truncate_rows(timing, state.generation)
         prior = runs.read_metrics(timing)
         wall0 = prior[-1]["wall_s"] if prior else 0.0
-        if log:
-            print(f"[{stage}] resuming at generation {state.generation}", file=log)
+        say({"event": "resume", "stage": stage, "generation": state.generation})
     else:
-        state = rcga.init(params, stage_rng(cfg.seed, stage), *exp.init_bounds(cfg))
+        state = opt.init(stage_rng(cfg.seed, stage))
         wall0 = 0.0
     total = cfg.generations(stage)
     start = time.perf_counter()
     done_here = 0
-    while state.generation < total:
+
+    def evaluate(genomes):
         runs.fault_point("eval")
-        t0 = time.perf_counter()
-        pop = rcga.ask(state)
-        todo = state.unknown()  # elites keep the fitness they were ranked by
-        fitness = state.complete(backend.evaluate(exp, pop[todo])[0])
-        eval_s = time.perf_counter() - t0
-        gen = state.generation
-        state = rcga.tell(state, fitness, params, low, high)
-        fin = fitness[np.isfinite(fitness)]
-        best = fin.max() if fin.size else np.nan
-        mean = fin.mean() if fin.size else np.nan
-        worst = fin.min() if fin.size else np.nan
-        row = [gen, best, mean, worst, state.best_fitness, rcga.diversity(pop, low, high), int((~np.isfinite(fitness)).sum())]
-        runs.append_line(metrics, runs.METRICS_HEADER, ",".join([str(gen)] + [runs.fmt(v) for v in row[1:6]] + [str(row[6])]) + "\n")
+        return backend.evaluate(exp, genomes)[0]
+
+    for state, m in optim.evolve(opt, state, evaluate, total):
+        runs.append_line(metrics, runs.METRICS_HEADER, _row(m))
         wall = wall0 + time.perf_counter() - start
-        runs.append_line(timing, runs.TIMING_HEADER, f"{gen},{eval_s:.4f},{wall:.3f}\n")
+        runs.append_line(timing, runs.TIMING_HEADER, f"{m['generation']},{m['eval_s']:.4f},{wall:.3f}\n")
         runs.save_checkpoint(ckpt, state)
         done_here += 1
-        if log:
-            per = (time.perf_counter() - start) / done_here
-            print(
-                f"[{stage}] gen {gen + 1}/{total}  best {best:.4g}  mean {mean:.4g}  "
-                f"best-ever {state.best_fitness:.4g}  {eval_s:.2f}s/gen  eta {_eta(per * (total - state.generation))}",
-                file=log,
-                flush=True,
-            )
+        per = (time.perf_counter() - start) / done_here
+        say({"event": "generation", "stage": stage, "total": total, "eta_s": per * (total - state.generation), **m})
     runs.save_npy(folder / "best_genome.npy", state.best_genome)
     result = {
         "stage": stage,
@@ -121,49 +88,48 @@ def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, log=s
 
 
 def frozen_for(stage: str, run: Path, cfg: Config) -> dict:
-    from locustjump.controllers import lower_layout
-
-    size = lower_layout(cfg.controller.hidden).size
-    return {s: runs.stage_genome(run, s, size) for s in experiments.NEEDS[stage]}
+    return {s: runs.stage_genome(run, s, experiments.genome_size(cfg, s)) for s in experiments.needs(stage)}
 
 
-def run_stages(cfg: Config, run: Path, stages, log=sys.stderr) -> dict:
+def run_stages(cfg: Config, run: Path, stages, progress: Progress | None = None) -> dict:
     """Train the given stages in order in one run folder, skipping finished ones."""
-    creature = make_creature(cfg)
-    backend = backends_mod.make(cfg, creature)
+    backend = backends_mod.make(cfg.eval, creature.build(cfg.physics))
     with runs.RunLock(run):
         try:
             for stage in stages:
                 if runs.stage_done(run, stage):
-                    if log:
-                        print(f"[{stage}] already finished, skipped", file=log)
+                    if progress:
+                        progress({"event": "skip", "stage": stage})
                     continue
-                train_stage(cfg, stage, run, frozen_for(stage, run, cfg), backend, log)
+                train_stage(cfg, stage, run, frozen_for(stage, run, cfg), backend, progress)
                 runs.fault_point("stage")
         finally:
             backend.close()
     return {s: json.loads((Path(run) / s / "result.json").read_text()) for s in stages}
 
 
-def import_frozen(run: Path, stage: str, sources: dict, cfg: Config) -> dict:
-    """Copy the earlier stages' genomes from other runs into run/inputs, after
-    checking that those runs are compatible with this config."""
-    from locustjump.controllers import lower_layout
-
-    size = lower_layout(cfg.controller.hidden).size
-    copied = {}
-    for need in experiments.NEEDS[stage]:
+def check_sources(stage: str, sources: dict, cfg: Config) -> dict:
+    """The earlier stages' genomes that `train stage` takes from other runs, read
+    and checked against this config before anything is written: need -> (genome, run)."""
+    extra = [s for s, v in sources.items() if v and s not in experiments.needs(stage)]
+    if extra:
+        raise ConfigError(f"train {stage} takes no --{extra[0]} run")
+    found = {}
+    for need in experiments.needs(stage):
         src = sources.get(need)
         if src is None:
             raise runs.RunError(f"train {stage} needs --{need} RUN (a run with a finished {need} stage)")
-        other = runs.read_config(src)
-        check_compatible(other, cfg, Path(src))
-        genome = runs.stage_genome(Path(src), need, size)
-        copied[need] = (genome, str(src))
+        check_compatible(runs.read_config(src), cfg, Path(src))
+        found[need] = (runs.stage_genome(Path(src), need, experiments.genome_size(cfg, need)), str(src))
+    return found
+
+
+def import_frozen(run: Path, found: dict) -> dict:
+    """Copy checked genomes (check_sources) into run/inputs; need -> source run."""
     (Path(run) / "inputs").mkdir(exist_ok=True)
-    for need, (genome, src) in copied.items():
+    for need, (genome, _) in found.items():
         runs.save_npy(Path(run) / "inputs" / f"{need}.npy", genome)
-    return {k: v[1] for k, v in copied.items()}
+    return {need: src for need, (_, src) in found.items()}
 
 
 def check_compatible(other: Config, cfg: Config, where: Path) -> None:

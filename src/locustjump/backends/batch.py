@@ -17,9 +17,10 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from locustjump import kernels
-from locustjump.backends import UNSTABLE_WARNINGS, Backend, run_loop
+from locustjump.backends.base import UNSTABLE_WARNINGS, Backend
 from locustjump.creature import Creature
 from locustjump.metrics import Trajectory
+from locustjump.rollout import run_loop
 
 
 class BatchPhysics:
@@ -57,10 +58,8 @@ def split_sizes(n: int, parts: int) -> list[int]:
 
 
 class BatchBackend(Backend):
-    name = "batch"
-
-    def __init__(self, creature: Creature, max_delta_deg, nthread: int = 0):
-        super().__init__(creature, max_delta_deg)
+    def __init__(self, creature: Creature, nthread: int = 0):
+        super().__init__(creature)
         self.nthread = nthread or os.cpu_count() or 1
         self._physics: dict[tuple[int, int], BatchPhysics] = {}  # reused across generations
 
@@ -83,7 +82,7 @@ class BatchBackend(Backend):
                 phys = self.physics(sizes[k], k)
                 phys.reset()
                 part = policy if len(sizes) == 1 else policy.take(idx)
-                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, self.max_delta, stop)
+                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, stop)
             except BaseException as err:  # re-raised in the caller's thread
                 errors.append(err)
 

@@ -1,7 +1,9 @@
 """The Ray backend: the population split across Ray actors, each running its own batch.
 
-Each actor compiles the model once, when it starts, and keeps its batches across
-generations; genomes travel through the object store once per generation. An
+Each actor receives the creature once, when it starts, with its compiled model
+(MjModel pickles through MuJoCo's own binary format, meshes and all), so no node
+needs the model file; it keeps its batches across generations. Genomes travel
+through the object store once per generation. An
 actor that dies mid-generation is replaced and its share re-run: evaluation is
 deterministic, so the generation's result is the same.
 
@@ -12,9 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from locustjump.backends import Backend
+from locustjump.backends.base import Backend
 from locustjump.backends.batch import split_sizes
 from locustjump.metrics import Trajectory
+from locustjump.rollout import INTERRUPT
 
 
 def _ray():
@@ -46,13 +49,10 @@ def ensure_token() -> str:
 class _Worker:
     """Runs inside a Ray actor process."""
 
-    def __init__(self, config_toml: str):
-        from locustjump import config
+    def __init__(self, creature):
         from locustjump.backends.batch import BatchBackend
-        from locustjump.train import make_creature
 
-        cfg = config.loads_toml(config_toml)
-        self.backend = BatchBackend(make_creature(cfg), cfg.controller.max_delta_deg, nthread=1)
+        self.backend = BatchBackend(creature, nthread=1)
 
     def evaluate(self, experiment, genomes, lo: int, hi: int):
         return self.backend.evaluate(experiment, genomes[lo:hi])
@@ -64,22 +64,18 @@ class _Worker:
 
 
 class RayBackend(Backend):
-    name = "ray"
-
-    def __init__(self, creature, cfg, address: str = "", workers: int = 0, max_retries: int = 3):
-        super().__init__(creature, cfg.controller.max_delta_deg)
+    def __init__(self, creature, address: str = "", max_retries: int = 3):
+        super().__init__(creature)
         ray = _ray()
-        from locustjump import config
-
         ensure_token()
         self._own = not ray.is_initialized()
         if self._own:
             ray.init(address=address or None, include_dashboard=False, log_to_driver=False, configure_logging=False)
-        self._toml = config.dumps_toml(cfg)
+        self._creature_ref = ray.put(creature)  # once; every actor, restarts too, reads it
         # one actor per free CPU of the cluster (others may hold some)
-        n = workers or max(1, int(ray.available_resources().get("CPU", 1)))
+        n = max(1, int(ray.available_resources().get("CPU", 1)))
         self._actor_cls = ray.remote(num_cpus=1)(_Worker)
-        self.workers = [self._actor_cls.remote(self._toml) for _ in range(n)]
+        self.workers = [self._actor_cls.remote(self._creature_ref) for _ in range(n)]
         self.max_retries = max_retries
         self.restarts = 0
         ready, waiting = ray.wait([w.pid.remote() for w in self.workers], num_returns=n, timeout=300)
@@ -106,11 +102,9 @@ class RayBackend(Backend):
                 tries[k] += 1
                 if tries[k] > self.max_retries:
                     raise RuntimeError(f"ray worker {k} died {tries[k]} times; giving up") from None
-                self.workers[k] = self._actor_cls.remote(self._toml)  # a fresh actor re-runs the share
+                self.workers[k] = self._actor_cls.remote(self._creature_ref)  # a fresh actor re-runs the share
                 self.restarts += 1
                 pending[k] = self.workers[k].evaluate.remote(e_ref, g_ref, int(bounds[k]), int(bounds[k + 1]))
-        from locustjump.backends import INTERRUPT
-
         if INTERRUPT.is_set():
             raise KeyboardInterrupt
         fitness = np.concatenate([results[k][0] for k in range(len(sizes))])

@@ -9,9 +9,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from locustjump.backends import UNSTABLE_WARNINGS, Backend, run_loop
+from locustjump.backends.base import UNSTABLE_WARNINGS, Backend
 from locustjump.creature import Creature
 from locustjump.metrics import Trajectory
+from locustjump.rollout import run_loop
 
 
 class SinglePhysics:
@@ -41,14 +42,12 @@ class SinglePhysics:
 
 
 class ReferenceBackend(Backend):
-    name = "reference"
-
     def rollout(self, policy, n: int, steps: int) -> Trajectory:
         phys = SinglePhysics(self.creature)
         parts = []
         for i in range(n):
             phys.reset()
-            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, self.max_delta))
+            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps))
         return Trajectory.concat(parts)
 
 
@@ -65,9 +64,9 @@ class RecordingPhysics(SinglePhysics):
         return failed
 
 
-def rollout_with_qpos(backend: Backend, policy, steps: int) -> tuple[Trajectory, np.ndarray]:
+def rollout_with_qpos(creature: Creature, policy, steps: int) -> tuple[Trajectory, np.ndarray]:
     """One trial (a policy of one individual): its trajectory and qpos (steps+1, nq)."""
-    phys = RecordingPhysics(backend.creature)
+    phys = RecordingPhysics(creature)
     phys.reset()
-    traj = run_loop(phys, backend.creature, policy, 1, steps, backend.max_delta)
+    traj = run_loop(phys, creature, policy, 1, steps)
     return traj, np.array(phys.qpos_log)

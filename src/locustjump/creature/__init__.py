@@ -2,18 +2,23 @@
 
 The MJCF file beside this module is the single source of truth for sizes,
 masses, joint ranges and actuator gains. Everything else reads them from the
-compiled model.
+compiled model. build() compiles it from the physics config.
+
+The observation (12 inputs: 5 joint angles, 1/(H+1), the torso's tilt ip1..3,
+front and hind foot contact, bias) is computed by locustjump.kernels.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 from importlib import resources
 
 import mujoco
 import numpy as np
 
-CONTROL_DT = 1.0 / 120.0  # the paper's control step
+from locustjump.config import PhysicsConfig, substeps_for
+
 MODEL_FILE = "locust.xml"
 # The five driven joints, in the paper's order; each drives a left/right pair.
 JOINTS = ("theta1", "theta2", "theta3", "phi1", "phi2")
@@ -25,17 +30,8 @@ GROUND_SENSOR = "ground_contacts"
 N_OBS = 12
 
 
-def substeps_for(timestep: float, control_dt: float = CONTROL_DT) -> int:
-    """Physics steps per control step; raises if timestep does not divide control_dt."""
-    if not timestep > 0:
-        raise ValueError(f"physics.timestep must be positive, got {timestep}")
-    n = round(control_dt / timestep)
-    if n < 1 or abs(n * timestep - control_dt) > 1e-12 * max(1.0, control_dt):
-        raise ValueError(
-            f"physics.timestep={timestep!r} does not divide the control step 1/120 s "
-            f"(use 1/(120*k), e.g. {control_dt / max(n, 1)!r})"
-        )
-    return n
+class ModelError(ValueError):
+    """A model file is missing, does not compile, or lacks a part the locust names."""
 
 
 def model_path() -> str:
@@ -49,9 +45,26 @@ def load_model(timestep: float, xml_path: str | None = None) -> mujoco.MjModel:
     try:
         model = mujoco.MjModel.from_xml_path(path)
     except ValueError as err:
-        raise ValueError(f"{path}: {err}") from None
+        raise ModelError(f"{path}: {err}") from None
     model.opt.timestep = timestep
     return model
+
+
+def build(physics: PhysicsConfig) -> "Creature":
+    """The creature the physics config describes: the packaged locust, or
+    physics.model_file. Any failure is a one-line ModelError naming the file."""
+    path = physics.model_file
+    if path and not os.path.isfile(path):
+        raise ModelError(f"physics.model_file: {path}: file not found")
+    try:
+        return Creature.from_model(load_model(physics.timestep, path or None))
+    except (ValueError, KeyError) as err:
+        msg = str(err).strip().replace("\n", " ")
+        if isinstance(err, KeyError):  # compiled, but not a locust: a named part is missing
+            msg = f"lacks a part the locust model names: {msg}"
+        if path and not msg.startswith(path):
+            msg = f"{path}: {msg}"
+        raise ModelError(msg) from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,39 +115,3 @@ def body_length(model: mujoco.MjModel) -> float:
             half = size[1]
             ends += [pos[0] - half - size[0], pos[0] + half + size[0]]
     return float(max(ends) - min(ends))
-
-
-def up_row(quat: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """Body axes dotted with the world's up axis: the third row of R(quat), (..., 3).
-
-    ip1 = forward . up (pitch), ip2 = left . up (roll), ip3 = up . up = S_y.
-    """
-    w, x, y, z = quat[..., 0], quat[..., 1], quat[..., 2], quat[..., 3]
-    if out is None:
-        out = np.empty(quat.shape[:-1] + (3,))
-    out[..., 0] = 2 * (x * z - w * y)
-    out[..., 1] = 2 * (y * z + w * x)
-    out[..., 2] = 1 - 2 * (x * x + y * y)
-    return out
-
-
-def observe(angles, height, quat, touch, body_len, out=None, tilt=None):
-    """The 12 ANN inputs: 5 joint angles, 1/(H+1), ip1..3, touch1, touch2, bias.
-
-    angles (N, 5) radians; height (N,) metres, made dimensionless in body
-    lengths; quat (N, 4) torso orientation (or tilt, its up_row, if already
-    computed); touch (N, 2) contact forces of the front and hind feet, read as 0/1.
-    """
-    n = angles.shape[0]
-    if out is None:
-        out = np.empty((n, N_OBS))
-    out[:, 0:5] = angles
-    inv_h = out[:, 5]  # 1 / (max(H, 0) / body_len + 1), in place
-    np.maximum(height, 0.0, out=inv_h)
-    np.divide(inv_h, body_len, out=inv_h)
-    np.add(inv_h, 1.0, out=inv_h)
-    np.divide(1.0, inv_h, out=inv_h)
-    out[:, 6:9] = up_row(quat) if tilt is None else tilt
-    out[:, 9:11] = touch > 0
-    out[:, 11] = 1.0
-    return out

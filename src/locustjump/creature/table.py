@@ -11,7 +11,8 @@ import math
 import mujoco
 import numpy as np
 
-from locustjump.creature import CONTROL_DT, JOINTS, Creature, load_model
+from locustjump.config import CONTROL_DT, ControllerConfig
+from locustjump.creature import JOINTS, Creature, load_model
 
 DENSITY = 300.0  # kg/m^3, the paper's; every geom has it (tested)
 
@@ -63,8 +64,6 @@ def markdown(model: mujoco.MjModel | None = None) -> str:
         "| joint pair | range (deg) | max change per step (deg) | actuator kp (N m/rad) | force limit (N m) | armature (kg m^2) |",
         "|---|---|---:|---:|---:|---:|",
     ]
-    from locustjump.config import ControllerConfig
-
     for j, name in enumerate(JOINTS):
         a = model.actuator(f"{name}_left")
         jid = model.joint(f"{name}_left").id

@@ -10,20 +10,19 @@ import time
 from pathlib import Path
 
 from locustjump import config as config_mod
-from locustjump import evaluate, runs
-from locustjump.config import STAGES
-from locustjump.creature import CONTROL_DT
+from locustjump import creature, evaluate, runs
+from locustjump.config import CONTROL_DT, STAGES
 from locustjump.report import plots, render
-from locustjump.train import make_creature
 
 JUMP_FIELDS = ("takeoff_s", "distance_m", "distance_bl", "apex_m", "apex_bl", "flight_s", "takeoff_speed_mps", "takeoff_angle_deg")
 
 
-def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: bool = True, log=None) -> dict:
-    """Replay `stage` and write its video, filmstrip, trajectory plot, jump table and metrics."""
+def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: bool = True, progress=None) -> dict:
+    """Replay `stage` and write its video, filmstrip, trajectory plot, jump table and
+    metrics; progress(message) hears when they are written."""
     out.mkdir(parents=True, exist_ok=True)
     metrics, traj, qpos = evaluate.replay(cfg, stage, genomes, with_qpos=True)
-    model = make_creature(cfg).model
+    model = creature.build(cfg.physics).model
     files = {}
     t0 = time.perf_counter()
     if video:
@@ -43,8 +42,8 @@ def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: b
     files["jumps"] = f"{stage}_jumps.csv"
     metrics["render"] = {"video_s": round(video_s, 2), "files": files}
     (out / f"{stage}_metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
-    if log:
-        print(f"[render] {stage}: {', '.join(files.values())} in {out} (video {video_s:.1f} s)", file=log)
+    if progress:
+        progress(f"[render] {stage}: {', '.join(files.values())} in {out} (video {video_s:.1f} s)")
     return metrics
 
 
@@ -56,12 +55,12 @@ def source(run: Path | None, pretrained: bool):
     return cfg, genomes, Path(run).name, runs.read_info(run)
 
 
-def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, log=None) -> dict:
+def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, progress=None) -> dict:
     cfg, genomes, label, _ = source(run, pretrained)
     stages = [s for s in (stages or STAGES) if s in genomes]
     if not stages:
         raise runs.RunError(f"{run}: has no finished stage to render")
-    result = {s: render_stage(cfg, s, genomes, out, label, log=log) for s in stages}
+    result = {s: render_stage(cfg, s, genomes, out, label, progress=progress) for s in stages}
     if run is not None and not pretrained:
         rows = {s: runs.read_metrics(Path(run) / s / "metrics.csv") for s in STAGES if (Path(run) / s / "metrics.csv").exists()}
         if rows:
@@ -82,12 +81,12 @@ HEADLINE = (
 )
 
 
-def write_report(run: Path, log=None) -> Path:
+def write_report(run: Path, progress=None) -> Path:
     """RUN/report.html: one self-contained page (images and video inlined)."""
     run = Path(run)
     cfg = runs.read_config(run)
     out = run / "render"
-    metrics = render_all(run, None, out, log=log)
+    metrics = render_all(run, None, out, progress=progress)
     last = [s for s in STAGES if s in metrics][-1]
     m = metrics[last]
     wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES if runs.stage_done(run, s))
@@ -131,6 +130,6 @@ def write_report(run: Path, log=None) -> Path:
     parts.append(f"<h2>Config</h2><pre>{e(config_mod.dumps_toml(cfg))}</pre></body></html>")
     page = run / "report.html"
     runs.atomic_write(page, "\n".join(parts).encode())
-    if log:
-        print(f"[report] {page}", file=log)
+    if progress:
+        progress(f"[report] {page}")
     return page

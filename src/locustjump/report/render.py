@@ -8,7 +8,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from locustjump.creature import CONTROL_DT
+from locustjump.config import CONTROL_DT
 
 VIDEO_FPS = 30
 SIZE = (360, 480)  # height, width

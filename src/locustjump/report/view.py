@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import time
 
-
-from locustjump.config import STAGES
-from locustjump.creature import CONTROL_DT
+from locustjump import creature
+from locustjump.config import CONTROL_DT, STAGES
 from locustjump.report.build import source
-from locustjump.train import make_creature
 
 
 def show(run, stage: str | None, pretrained: bool) -> None:
@@ -19,7 +17,7 @@ def show(run, stage: str | None, pretrained: bool) -> None:
     cfg, genomes, _, _ = source(run, pretrained)
     stage = stage or [s for s in STAGES if s in genomes][-1]
     _, _, qpos = evaluate.replay(cfg, stage, genomes, with_qpos=True)
-    model = make_creature(cfg).model
+    model = creature.build(cfg.physics).model
     data = mujoco.MjData(model)
     with mujoco.viewer.launch_passive(model, data) as v:
         while v.is_running():

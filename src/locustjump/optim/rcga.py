@@ -1,11 +1,11 @@
-"""A real-coded genetic algorithm (RCGA), shaped as init / ask / tell.
+"""A real-coded genetic algorithm (RCGA), shaped as init / ask / tell (locustjump.optim).
 
 It knows nothing of physics: fitness arrives as numbers. The state holds
 everything that changes, the RNG's state included, so a checkpoint of it
 resumes the run exactly. Operators are module-level functions that take the
 random generator as an argument.
 
-Each new generation (SPEC section 3, our reading):
+Each new generation (the paper's section on the GA; our reading, docs/method.md):
   elites       elite_frac      best individuals, copied unchanged
   crossover    crossover_frac  uniform crossover of two tournament winners
   BLX-alpha    blx_frac        blend crossover of two tournament winners
@@ -31,6 +31,16 @@ class GAParams:
     blx_alpha: float
     tournament_size: int
     mutation_sigma: float
+
+    @classmethod
+    def from_config(cls, ga) -> "GAParams":
+        """From any object with these fields by name (config.GAConfig has them all)."""
+        return cls(**{f.name: getattr(ga, f.name) for f in dataclasses.fields(cls)})
+
+    def evaluations(self, generations: int) -> int:
+        """Evaluations a run of `generations` makes: the whole first generation,
+        then all but the elites, whose fitness is known (a failed elite is re-run)."""
+        return self.population + (generations - 1) * (self.population - self.counts()[0])
 
     def counts(self) -> tuple[int, int, int, int]:
         """(elites, crossover children, BLX children, survivors); they sum to population."""
@@ -82,12 +92,17 @@ def init(params: GAParams, rng: np.random.Generator, init_low: np.ndarray, init_
 
 
 def ask(state: GAState) -> np.ndarray:
-    return state.population
+    """The individuals whose fitness is still unknown, in population order."""
+    if state.known_fitness is None:
+        return state.population
+    return state.population[state.unknown()]
 
 
-def tell(state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray, high: np.ndarray) -> GAState:
-    """Rank the evaluated population and breed the next one."""
-    fit = clean_fitness(fitness)
+def tell(state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray, high: np.ndarray) -> tuple[GAState, dict]:
+    """Rank the population, given the fitness of ask(state) in order, and breed the
+    next one; returns the new state and the evaluated generation's metrics."""
+    full = state.complete(np.asarray(fitness, dtype=float))
+    fit = clean_fitness(full)
     order = rank(fit)
     best_genome, best_fitness = state.best_genome, state.best_fitness
     if fit[order[0]] > best_fitness:
@@ -98,7 +113,42 @@ def tell(state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray,
     n_elite = params.counts()[0]
     known[:n_elite] = fit[order[:n_elite]]  # elites lead the new generation unchanged
     known[:n_elite][~np.isfinite(known[:n_elite])] = np.nan  # a failed elite is simply re-run
-    return GAState(new, state.generation + 1, rng.bit_generator.state, best_genome, best_fitness, known)
+    new_state = GAState(new, state.generation + 1, rng.bit_generator.state, best_genome, best_fitness, known)
+    return new_state, generation_metrics(state.generation, full, best_fitness, diversity(state.population, low, high))
+
+
+def generation_metrics(generation: int, fitness: np.ndarray, best_ever: float, diversity: float) -> dict:
+    """What one generation's metrics row holds; NaN where no individual had a finite fitness."""
+    fin = fitness[np.isfinite(fitness)]
+    return {
+        "generation": generation,
+        "best": float(fin.max()) if fin.size else np.nan,
+        "mean": float(fin.mean()) if fin.size else np.nan,
+        "worst": float(fin.min()) if fin.size else np.nan,
+        "best_ever": best_ever,
+        "diversity": diversity,
+        "n_failed": int((~np.isfinite(fitness)).sum()),
+    }
+
+
+@dataclasses.dataclass(frozen=True)
+class RCGA:
+    """The strategy object: parameters and gene bounds, fixed for a run."""
+
+    params: GAParams
+    low: np.ndarray  # (G,) gene bounds, kept by every operator
+    high: np.ndarray
+    init_low: np.ndarray  # (G,) where generation 0 is drawn
+    init_high: np.ndarray
+
+    def init(self, rng: np.random.Generator) -> GAState:
+        return init(self.params, rng, self.init_low, self.init_high)
+
+    def ask(self, state: GAState) -> np.ndarray:
+        return ask(state)
+
+    def tell(self, state: GAState, fitness: np.ndarray) -> tuple[GAState, dict]:
+        return tell(state, fitness, self.params, self.low, self.high)
 
 
 # ----- operators ------------------------------------------------------------------------

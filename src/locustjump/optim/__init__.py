@@ -1,0 +1,34 @@
+"""Optimisers behind one seam, shaped as evosax's; they know nothing of physics.
+
+A strategy object holds only what is fixed (its parameters and the genes'
+bounds); everything that changes lives in an explicit state, the random
+generator's state included, so a checkpoint of the state resumes a run exactly:
+
+  state = strategy.init(rng)
+  genomes = strategy.ask(state)               # only those still to be evaluated
+  state, metrics = strategy.tell(state, fitness_of_those_genomes)
+
+metrics has best, mean, worst (of the generation's finite fitness), best_ever,
+diversity and n_failed. evolve() is the one loop over a strategy: training and
+the benchmark both run it.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Iterator
+
+import numpy as np
+
+
+def evolve(strategy, state, evaluate: Callable[[np.ndarray], np.ndarray], generations: int) -> Iterator[tuple]:
+    """Run generations until state.generation reaches `generations`, yielding
+    (state, metrics) after each; metrics["eval_s"] is the evaluation's wall time.
+
+    evaluate(genomes (K, G)) -> fitness (K,); NaN marks a failed individual."""
+    while state.generation < generations:
+        t0 = time.perf_counter()
+        fitness = evaluate(strategy.ask(state))
+        eval_s = time.perf_counter() - t0
+        state, metrics = strategy.tell(state, fitness)
+        yield state, dict(metrics, eval_s=eval_s)

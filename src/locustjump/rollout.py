@@ -1,0 +1,75 @@
+"""The closed control loop: observe, choose, act, step, record; every array is (n, ...).
+
+This is the function every reader should see first: one definition, run by every
+backend over a small physics adapter, so that backends differ only in how they
+step MuJoCo. The per-step arithmetic runs in compiled kernels (locustjump.kernels).
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from locustjump import controllers as ctl
+from locustjump import kernels
+from locustjump.config import CONTROL_DT
+from locustjump.creature import N_OBS, Creature
+from locustjump.metrics import Trajectory
+
+# Set by the CLI's SIGINT handler: every running control loop stops at its next
+# step, and the caller then raises KeyboardInterrupt in its own thread. So Ctrl-C
+# never lands in the middle of MuJoCo or of a worker thread.
+INTERRUPT = threading.Event()
+
+
+def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> None:
+    """Store sample k of the state in traj, and the torso's up_row in tilt (N, 3)."""
+    kernels.record(k, qpos, qvel, sens, cr.qpos_joint, cr.ground_adr, tilt, traj.pos, traj.vel, traj.up, traj.angles, traj.contacts)
+
+
+def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None) -> Trajectory:
+    """Drive n simulations for `steps` control steps with `policy`; their trajectory.
+
+    phys has live arrays qpos, qvel, ctrl, sensordata (n rows), step(ids) which
+    advances the simulations ids (None: all) by one control step and returns a
+    (n,) bool array of those that failed, and unstable() -> (n,) bool, True for
+    a simulation that must stop (arrays the adapter may reuse: read them before
+    the next step). A failed or unstable simulation is no longer stepped, and is
+    marked in traj.failed. The policy carries its output scaling, max_delta. A
+    set `stop` event (threading.Event), or INTERRUPT, ends the loop early.
+    """
+    max_delta = np.asarray(policy.max_delta, dtype=float)
+    if max_delta.shape != (ctl.N_JOINTS,):  # the kernels do not check bounds
+        raise ValueError(f"max_delta: expected {ctl.N_JOINTS} values, got shape {max_delta.shape}")
+    traj = Trajectory.empty(n, steps, CONTROL_DT)
+    qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
+    tilt = np.empty((n, 3))
+    hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout
+    out = np.empty((n, ctl.N_JOINTS))
+    record(traj, 0, cr, qpos, qvel, sens, tilt)
+    cmd = np.zeros((n, ctl.N_JOINTS))  # zero is the crouch: every joint starts at 0
+    choice = np.zeros(n, dtype=np.int8)
+    net = None
+    obs = np.empty((n, N_OBS))
+    alive = np.ones(n, dtype=bool)
+    ids = None
+    for k in range(steps):
+        if INTERRUPT.is_set() or (stop is not None and stop.is_set()):
+            break
+        kernels.observe(traj.angles[:, k], qpos, sens, cr.touch_adr, tilt, cr.body_length, obs)
+        new = policy.choose(k, obs, choice)
+        if net is None or (new is not choice and not np.array_equal(new, choice)):
+            net = ctl.active_net(policy, new)
+        choice = new
+        traj.choice[:, k] = choice
+        net.output_tanh(obs, hidden, out)
+        kernels.act(out, max_delta, cr.joint_low, cr.joint_high, cmd, ctrl, cr.ctrl_joint)
+        failed = phys.step(ids)
+        bad = (failed | phys.unstable()) & alive
+        if bad.any():
+            alive &= ~bad
+            traj.failed |= bad
+            ids = np.flatnonzero(alive)
+        record(traj, k + 1, cr, qpos, qvel, sens, tilt)
+    return traj

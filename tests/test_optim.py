@@ -1,0 +1,92 @@
+"""The optimiser seam: init / ask / tell on the RCGA strategy, and the one loop over it."""
+
+import numpy as np
+
+from locustjump import config, optim
+from locustjump.optim import rcga
+from locustjump.optim.rcga import RCGA, GAParams
+
+
+def strategy(p=10, g=4, **ga):
+    params = GAParams.from_config(config.load(overrides=[f"ga.population={p}"] + [f"ga.{k}={v}" for k, v in ga.items()]).ga)
+    low, high = np.full(g, -1.0), np.full(g, 1.0)
+    return RCGA(params, low, high, low / 2, high / 2)
+
+
+def test_params_come_from_the_config_by_field_name():
+    ga = config.load("quick").ga
+    p = GAParams.from_config(ga)
+    assert p.population == 32 and p.elite_frac == ga.elite_frac and p.mutation_sigma == ga.mutation_sigma
+    assert all(getattr(p, f) == getattr(ga, f) for f in p.__dataclass_fields__)
+
+
+def test_ask_returns_only_the_individuals_still_to_evaluate():
+    opt = strategy(10)
+    st = opt.init(rcga.make_rng(0))
+    assert np.array_equal(opt.ask(st), st.population)  # generation 0: everybody
+    st, _ = opt.tell(st, np.arange(10.0))
+    asked = opt.ask(st)
+    assert len(asked) == 9  # the one elite keeps its fitness
+    assert np.array_equal(asked, st.population[1:])
+    assert st.known_fitness[0] == 9.0
+
+
+def test_tell_reports_the_generation_metrics():
+    opt = strategy(5, 2, elite_frac=0.2)
+    st = opt.init(rcga.make_rng(1))
+    pop = st.population.copy()
+    st2, m = opt.tell(st, np.array([1.0, np.nan, 4.0, -2.0, np.inf * -1]))
+    assert m["generation"] == 0 and st2.generation == 1
+    assert (m["best"], m["worst"], m["best_ever"], m["n_failed"]) == (4.0, -2.0, 4.0, 2)
+    assert m["mean"] == 1.0
+    assert m["diversity"] == rcga.diversity(pop, opt.low, opt.high) > 0
+    # every new individual fails: the elite, not re-run, is the generation's only value
+    _, m2 = opt.tell(st2, np.full(len(opt.ask(st2)), np.nan))
+    assert (m2["best"], m2["worst"], m2["n_failed"], m2["best_ever"]) == (4.0, 4.0, 4, 4.0)
+    nothing = rcga.generation_metrics(3, np.full(4, np.nan), -np.inf, 0.0)
+    assert np.isnan(nothing["best"]) and np.isnan(nothing["mean"]) and nothing["n_failed"] == 4
+
+
+def test_the_strategy_object_equals_the_functions():
+    opt = strategy(8, 3)
+    a = opt.init(rcga.make_rng(2))
+    b = rcga.init(opt.params, rcga.make_rng(2), opt.init_low, opt.init_high)
+    fit = np.random.default_rng(0).normal(size=8)
+    a, ma = opt.tell(a, fit)
+    b, mb = rcga.tell(b, fit, opt.params, opt.low, opt.high)
+    assert np.array_equal(a.population, b.population) and ma == mb
+
+
+def sphere(genomes):
+    return -np.sum(genomes**2, axis=1)
+
+
+def test_evolve_runs_to_the_given_generation_and_counts_evaluations():
+    opt = strategy(20, 3)
+    counted = []
+
+    def evaluate(g):
+        counted.append(len(g))
+        return sphere(g)
+
+    gens = [(st.generation, m["generation"]) for st, m in optim.evolve(opt, opt.init(rcga.make_rng(3)), evaluate, 6)]
+    assert gens == [(k + 1, k) for k in range(6)]
+    assert sum(counted) == opt.params.evaluations(6) == 20 + 5 * 18
+
+
+def test_evolve_resumes_exactly_from_a_state():
+    opt = strategy(12, 3)
+    whole = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), sphere, 5))
+    part = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), sphere, 2))
+    rest = list(optim.evolve(opt, part[-1][0], sphere, 5))
+    assert len(rest) == 3
+    assert np.array_equal(rest[-1][0].population, whole[-1][0].population)
+    assert [m["best"] for _, m in part + rest] == [m["best"] for _, m in whole]
+    assert list(optim.evolve(opt, whole[-1][0], sphere, 5)) == []  # already there
+
+
+def test_the_rcga_improves_a_smooth_problem():
+    opt = strategy(30, 3, mutation_rate=0.2)
+    best = [m["best_ever"] for _, m in optim.evolve(opt, opt.init(rcga.make_rng(5)), sphere, 30)]
+    assert best == sorted(best)  # elitism: never worse
+    assert best[-1] > 0.5 * best[0] and best[-1] > -0.05
