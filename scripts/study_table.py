@@ -57,13 +57,19 @@ def main(paths: list[str]) -> None:
         else:
             print(f"{run}: not finished ({progress(run)})", file=sys.stderr)
     rows = [row(run) for run in finished]
-    print("| run | fitness | seed | take-off jump (BL) | take-off speed (m/s) | angle (deg) | S_y end of take-off | compose jumps | jumps >= 0.25 BL | distance (BL) | forward (BL) | min S_y | overturned | last 3 / first 3 | wall (min) |")
+    print(
+        "| run | fitness | seed | take-off jump (BL) | take-off speed (m/s) | angle (deg) | S_y end of take-off | "
+        "compose jumps | jumps >= 0.25 BL | distance (BL) | forward (BL) | min S_y | overturned | last 3 / first 3 | "
+        "wall (min) |"
+    )
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|")
     for r in rows:
         fade = "-" if r["fade"] is None else f"{r['fade']:.2f}"
         print(
-            f"| {r['run']} | {r['fitness']} | {r['seed']} | {r['takeoff_bl']:.2f} | {r['takeoff_speed']:.2f} | {r['takeoff_angle']:.0f} | "
-            f"{r['takeoff_final_up']:.2f} | {r['n_jumps']} | {r['n_jumps_over_quarter_bl']} | {r['distance_bl']:.1f} | {r['forward_bl']:.1f} | "
+            f"| {r['run']} | {r['fitness']} | {r['seed']} | {r['takeoff_bl']:.2f} | {r['takeoff_speed']:.2f} | "
+            f"{r['takeoff_angle']:.0f} | "
+            f"{r['takeoff_final_up']:.2f} | {r['n_jumps']} | {r['n_jumps_over_quarter_bl']} | {r['distance_bl']:.1f} "
+            f"| {r['forward_bl']:.1f} | "
             f"{r['min_up']:.2f} | {'yes' if r['overturned'] else 'no'} | {fade} | {r['wall_min']:.1f} |"
         )
     print()

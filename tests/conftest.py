@@ -24,10 +24,11 @@ def rng():
 def scripted_extension(sub, phi1_deg, phi2_deg, steps=100, start=10, rate_deg=10.0, model=None):
     """Open-loop take-off: from `start`, the hind femur and tibia move toward the given
     angles at the rate limit; returns the trajectory of a single MjData run."""
+    from reference import up_row
+
     from locustjump.backends.reference import SinglePhysics
     from locustjump.metrics import Trajectory
     from locustjump.rollout import record
-    from reference import up_row
 
     m = model if model is not None else load_model(CONTROL_DT / sub)
     cr = Creature.from_model(m)

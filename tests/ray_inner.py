@@ -32,14 +32,27 @@ def head():
     token = TMP / ".ray" / "auth_token"
     os.environ.update(RAY_AUTH_MODE="token", RAY_USAGE_STATS_ENABLED="0")
     os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
-    res = subprocess.run(["ray", "get-auth-token", "--generate"], capture_output=True, text=True, env=dict(os.environ, HOME=str(TMP)))
+    res = subprocess.run(
+        ["ray", "get-auth-token", "--generate"], capture_output=True, text=True, env=dict(os.environ, HOME=str(TMP))
+    )
     assert res.returncode == 0 and token.read_text().strip(), res.stderr
     os.environ["RAY_AUTH_TOKEN_PATH"] = str(token)
     port = 6390
     start = subprocess.run(
-        ["ray", "start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=4",
-         "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir=/tmp/ljray-{os.getpid()}"],  # short: socket paths
-        capture_output=True, text=True, timeout=180,
+        [
+            "ray",
+            "start",
+            "--head",
+            "--node-ip-address=127.0.0.1",
+            f"--port={port}",
+            "--num-cpus=4",
+            "--include-dashboard=false",
+            "--disable-usage-stats",
+            f"--temp-dir=/tmp/ljray-{os.getpid()}",
+        ],  # short: socket paths
+        capture_output=True,
+        text=True,
+        timeout=180,
     )
     assert start.returncode == 0, start.stderr[-2000:]
     address = f"127.0.0.1:{port}"
@@ -109,9 +122,9 @@ def test_reference_equals_batch_equals_ray(setup, ray_backend, stage):
 
 
 def test_a_worker_killed_mid_generation_is_rerun(setup, ray_backend):
-    import ray
-
     import dataclasses
+
+    import ray
 
     cfg, cr, frozen = setup
     exp = dataclasses.replace(experiments.make(cfg, "compose", frozen), steps=1500)  # seconds of work per actor
@@ -154,7 +167,9 @@ def test_workers_need_no_model_file(head, setup, free_cpus, tmp_path):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, timeout=600
+    )
 
 
 def test_training_through_ray_equals_batch(head, free_cpus, tmp_path):

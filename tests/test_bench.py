@@ -25,7 +25,14 @@ def test_open_loop_replay_reproduces_the_closed_loop():
 
 def test_measure_reports_the_documented_keys():
     out = bench.measure(config.load("paper"), 6, 30, 3)
-    for key in ("physics_limit_steps_per_s", "closed_loop_steps_per_s", "naive_steps_per_s", "ratio_to_limit", "speedup_vs_naive", "cores"):
+    for key in (
+        "physics_limit_steps_per_s",
+        "closed_loop_steps_per_s",
+        "naive_steps_per_s",
+        "ratio_to_limit",
+        "speedup_vs_naive",
+        "cores",
+    ):
         assert key in out and out[key] > 0
     # the ratio is the median of the three back-to-back pairs
     assert len(out["ratio_per_repeat"]) == 3

@@ -15,7 +15,12 @@ REPO = Path(__file__).resolve().parents[1]
 def cli(*args, cwd=None):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.run(
-        [sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd, env=env, timeout=600
+        [sys.executable, "-m", "locustjump.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=600,
     )
 
 
@@ -104,7 +109,7 @@ def test_force_moves_the_old_run_aside(tmp_path):
         (["--set", "ga.crossover_frac=0.7"], ["ga.elite_frac + ga.crossover_frac + ga.blx_frac"]),
         (["--set", "physics.timestep=0.003"], ["physics.timestep"]),
         (["--set", "ga.bogus=1"], ["ga.bogus"]),
-        (["--set", "ga.population=\"fifty\""], ["ga.population", "integer"]),
+        (["--set", 'ga.population="fifty"'], ["ga.population", "integer"]),
         (["--preset", "nope"], []),
         (["--config", "missing.toml"], ["missing.toml"]),
     ],
@@ -133,8 +138,12 @@ def test_stages_chain_across_runs(tmp_path, tiny_run):
 def test_missing_or_mismatched_earlier_stage(tmp_path, tiny_run):
     out = tmp_path / "x"
     assert_clean_error(cli("train", "landing", "--preset", "tiny", "--out", out), "--takeoff")
-    assert_clean_error(cli("train", "landing", "--preset", "tiny", "--takeoff", tmp_path / "nowhere", "--out", out), "nowhere")
-    res = cli("train", "landing", "--preset", "tiny", "--set", "controller.hidden=8", "--takeoff", tiny_run, "--out", out)
+    assert_clean_error(
+        cli("train", "landing", "--preset", "tiny", "--takeoff", tmp_path / "nowhere", "--out", out), "nowhere"
+    )
+    res = cli(
+        "train", "landing", "--preset", "tiny", "--set", "controller.hidden=8", "--takeoff", tiny_run, "--out", out
+    )
     assert_clean_error(res, "[controller]")
     assert not out.exists()
 
@@ -181,7 +190,16 @@ def test_model_file_that_does_not_compile_names_the_file(tmp_path):
 
 def test_missing_model_file_is_a_clean_error_and_writes_nothing(tmp_path):
     out = tmp_path / "never"
-    res = cli("train", "takeoff", "--preset", "tiny", "--set", f'physics.model_file="{tmp_path / "nowhere.xml"}"', "--out", out)
+    res = cli(
+        "train",
+        "takeoff",
+        "--preset",
+        "tiny",
+        "--set",
+        f'physics.model_file="{tmp_path / "nowhere.xml"}"',
+        "--out",
+        out,
+    )
     assert_clean_error(res, "physics.model_file", "nowhere.xml", "file not found")
     assert not out.exists()
 
@@ -219,7 +237,10 @@ def test_a_closed_output_pipe_stops_quietly():
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
         [sys.executable, "-m", "locustjump.cli", "evaluate", "--pretrained", "takeoff"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
     )
     proc.stdout.close()
     err = proc.stderr.read()

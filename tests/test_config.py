@@ -1,8 +1,8 @@
 """The run configuration: presets, TOML round trips, overrides and the errors that name their key."""
 
-import json
 import copy
 import dataclasses
+import json
 
 import pytest
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from reference import advance_command, sigmoid, to_delta
 
 from locustjump import controllers as C
-from reference import advance_command, sigmoid, to_delta
 from locustjump.creature import N_OBS
 
 MAX_DELTA = np.deg2rad([2.0, 2.0, 2.0, 10.0, 10.0])
@@ -106,7 +106,9 @@ def test_from_genomes_shapes_and_unpacking():
     assert net.w1[2, 0, 0] != g[2, 0]
 
 
-@pytest.mark.parametrize("layout", [C.lower_layout(), C.upper_layout(), C.lower_layout(3)], ids=["lower", "upper", "h3"])
+@pytest.mark.parametrize(
+    "layout", [C.lower_layout(), C.upper_layout(), C.lower_layout(3)], ids=["lower", "upper", "h3"]
+)
 def test_forward_matches_hand_computation(layout):
     n = 6
     g = genomes(layout, n, seed=1, bound=2.0, t=(0.3, 3.0))
@@ -303,10 +305,10 @@ def test_single_always_chooses_zero():
 
 def test_active_net_picks_each_individuals_network():
     n = 5
-    t, l = lower_nets(n, 1), lower_nets(n, 2)
-    pol = C.Sequence(t, l, handover_step=10, max_delta=MAX_DELTA)
+    t, land = lower_nets(n, 1), lower_nets(n, 2)
+    pol = C.Sequence(t, land, handover_step=10, max_delta=MAX_DELTA)
     obs = np.random.default_rng(3).normal(size=(n, 12))
-    yt, yl = t(obs), l(obs)
+    yt, yl = t(obs), land(obs)
     assert not np.allclose(yt, yl)
     mixed = np.array([0, 1, 1, 0, 1], dtype=np.int8)
     y = C.active_net(pol, mixed)(obs)

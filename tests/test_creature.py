@@ -3,11 +3,11 @@
 import mujoco
 import numpy as np
 import pytest
-
 from conftest import scripted_extension
+from reference import observe, up_row
+
 from locustjump.config import CONTROL_DT, substeps_for
 from locustjump.creature import load_model
-from reference import observe, up_row
 from locustjump.creature.table import DENSITY, creature_geoms, geom_volume
 from locustjump.metrics import jump_metrics
 
@@ -40,7 +40,9 @@ def test_mass_is_density_times_volume(creature):
     for g in geoms:  # and every body is the sum of its geoms at 300 kg/m^3
         b = m.geom_bodyid[g]
         own = [h for h in geoms if m.geom_bodyid[h] == b]
-        assert m.body_mass[b] == pytest.approx(DENSITY * sum(geom_volume(int(m.geom_type[h]), m.geom_size[h]) for h in own), rel=1e-9)
+        assert m.body_mass[b] == pytest.approx(
+            DENSITY * sum(geom_volume(int(m.geom_type[h]), m.geom_size[h]) for h in own), rel=1e-9
+        )
 
 
 def test_locust_like_proportions(creature):
@@ -67,7 +69,12 @@ def test_joints_are_limited_and_mirrored(creature):
 
 def test_sensors_and_camera(creature):
     m = creature.model
-    assert [m.sensor(i).name for i in range(4)] == ["touch_front_left", "touch_front_right", "touch_hind_left", "touch_hind_right"]
+    assert [m.sensor(i).name for i in range(4)] == [
+        "touch_front_left",
+        "touch_front_right",
+        "touch_hind_left",
+        "touch_hind_right",
+    ]
     assert m.camera("track").mode == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
 
 

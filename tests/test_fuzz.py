@@ -1,7 +1,6 @@
 """Property-based tests: every input is accepted and valid, or refused with the
 documented error type; never a crash."""
 
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -11,10 +10,14 @@ from locustjump import config, runs
 from locustjump.controllers import lower_layout, upper_layout
 from locustjump.optim.rcga import GAState
 
-SECTIONS = {name: list(config._section_types(hint)) for name, hint in config._section_types(config.Config).items() if name != "seed"}
+SECTIONS = {
+    name: list(config._section_types(hint))
+    for name, hint in config._section_types(config.Config).items()
+    if name != "seed"
+}
 
 scalars = st.one_of(
-    st.integers(-10**6, 10**6),
+    st.integers(-(10**6), 10**6),
     st.floats(allow_nan=True, allow_infinity=True),
     st.booleans(),
     st.text(max_size=12),
@@ -37,7 +40,9 @@ def config_dicts(draw):
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(config_dicts())
 def test_any_config_is_valid_or_a_config_error(data):
-    clean = {k: ({kk: vv for kk, vv in v.items() if vv is not None} if isinstance(v, dict) else v) for k, v in data.items()}
+    clean = {
+        k: ({kk: vv for kk, vv in v.items() if vv is not None} if isinstance(v, dict) else v) for k, v in data.items()
+    }
     clean = {k: v for k, v in clean.items() if v is not None}
     try:
         cfg = config.from_dict(clean)
@@ -60,9 +65,15 @@ def test_any_override_text_is_valid_or_a_config_error(text):
 
 
 genome_arrays = st.one_of(
-    st.integers(0, 3).flatmap(
-        lambda nd: st.lists(st.integers(0, 300), min_size=nd, max_size=nd).map(tuple)
-    ).flatmap(lambda shape: st.just(np.full(shape, 0.5)) if np.prod(shape, dtype=int) > 10**5 else st.builds(lambda s: np.random.default_rng(0).normal(size=s), st.just(shape))),
+    st.integers(0, 3)
+    .flatmap(lambda nd: st.lists(st.integers(0, 300), min_size=nd, max_size=nd).map(tuple))
+    .flatmap(
+        lambda shape: (
+            st.just(np.full(shape, 0.5))
+            if np.prod(shape, dtype=int) > 10**5
+            else st.builds(lambda s: np.random.default_rng(0).normal(size=s), st.just(shape))
+        )
+    ),
     st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=261, max_size=261).map(np.array),
 )
 

@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
+from reference import advance_command, observe, to_delta, up_row
 
 from locustjump import controllers as C
 from locustjump import kernels
 from locustjump.backends import UNSTABLE_WARNINGS
 from locustjump.metrics import Trajectory
 from locustjump.rollout import record
-from reference import advance_command, observe, to_delta, up_row
 
 
 def random_state(creature, n, rng):

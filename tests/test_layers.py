@@ -50,7 +50,9 @@ def imports_of(path: Path, source: str | None = None) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:  # relative: from the file's package upward
-                base = ".".join(package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else []))
+                base = ".".join(
+                    package.split(".")[: len(package.split(".")) - node.level + 1] + ([base] if base else [])
+                )
             if base.split(".")[0] != "locustjump":
                 continue
             found |= {resolve(f"{base}.{a.name}") for a in node.names}
@@ -128,9 +130,17 @@ def test_the_checker_sees_lazy_aliased_and_relative_imports():
         "    from . import reference\n    from ..optim import rcga\n"
     )
     got = imports_of(PACKAGE / "backends" / "batch.py", src)  # a real file: its place resolves the relative imports
-    assert got == {"locustjump", "locustjump.config", "locustjump.train", "locustjump.backends.reference", "locustjump.optim.rcga"}
+    assert got == {
+        "locustjump",
+        "locustjump.config",
+        "locustjump.train",
+        "locustjump.backends.reference",
+        "locustjump.optim.rcga",
+    }
 
 
-@pytest.mark.parametrize("line, expect", [("  3. controllers, runs: why", {"controllers": 3, "runs": 3}), ("  7. cli: thin", {"cli": 7})])
+@pytest.mark.parametrize(
+    "line, expect", [("  3. controllers, runs: why", {"controllers": 3, "runs": 3}), ("  7. cli: thin", {"cli": 7})]
+)
 def test_the_docstring_parser(line, expect):
     assert documented_layers(f"Layers\n{line}\n") == expect

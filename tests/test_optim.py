@@ -8,7 +8,9 @@ from locustjump.optim.rcga import RCGA, GAParams
 
 
 def strategy(p=10, g=4, **ga):
-    params = GAParams.from_config(config.load(overrides=[f"ga.population={p}"] + [f"ga.{k}={v}" for k, v in ga.items()]).ga)
+    params = GAParams.from_config(
+        config.load(overrides=[f"ga.population={p}"] + [f"ga.{k}={v}" for k, v in ga.items()]).ga
+    )
     low, high = np.full(g, -1.0), np.full(g, 1.0)
     return RCGA(params, low, high, low / 2, high / 2)
 

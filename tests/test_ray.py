@@ -34,14 +34,21 @@ def test_ray_backend_in_a_private_network_namespace(tmp_path, order):
     inner = str(HERE / "ray_inner.py")
     ids = subprocess.run(
         [sys.executable, "-m", "pytest", "-q", "--collect-only", "-p", "no:cacheprovider", inner],
-        capture_output=True, text=True, cwd=HERE.parent, timeout=300,
+        capture_output=True,
+        text=True,
+        cwd=HERE.parent,
+        timeout=300,
     ).stdout.split()
     ids = [i for i in ids if "::" in i]
     assert len(ids) >= 5, ids
     if order == "reversed":
         ids.reverse()
-    cmd = f"ip link set lo up && exec {sys.executable} -m pytest -q -p no:cacheprovider " + " ".join(map(shlex.quote, ids))
-    res = subprocess.run(["unshare", "--net", "bash", "-c", cmd], capture_output=True, text=True, env=env, cwd=HERE.parent, timeout=900)
+    cmd = f"ip link set lo up && exec {sys.executable} -m pytest -q -p no:cacheprovider " + " ".join(
+        map(shlex.quote, ids)
+    )
+    res = subprocess.run(
+        ["unshare", "--net", "bash", "-c", cmd], capture_output=True, text=True, env=env, cwd=HERE.parent, timeout=900
+    )
     print(res.stdout[-4000:], res.stderr[-2000:])
     assert res.returncode == 0, res.stdout[-4000:]
     assert f"{len(ids)} passed" in res.stdout and "failed" not in res.stdout

@@ -8,10 +8,19 @@ import pytest
 from locustjump.optim import rcga
 
 
-def params(population=10, elite_frac=0.1, crossover_frac=0.3, blx_frac=0.3, mutation_rate=0.001, blx_alpha=0.5,
-           tournament_size=3, mutation_sigma=0.1):
-    return rcga.GAParams(population, elite_frac, crossover_frac, blx_frac, mutation_rate, blx_alpha, tournament_size,
-                         mutation_sigma)
+def params(
+    population=10,
+    elite_frac=0.1,
+    crossover_frac=0.3,
+    blx_frac=0.3,
+    mutation_rate=0.001,
+    blx_alpha=0.5,
+    tournament_size=3,
+    mutation_sigma=0.1,
+):
+    return rcga.GAParams(
+        population, elite_frac, crossover_frac, blx_frac, mutation_rate, blx_alpha, tournament_size, mutation_sigma
+    )
 
 
 def bounds(g, lo=-1.0, hi=1.0):

@@ -12,15 +12,16 @@ import mujoco
 import numpy as np
 import pytest
 
-from locustjump import evaluate
+from locustjump import creature, evaluate
 from locustjump.report import plots, render
-from locustjump import creature
 
 ARTIFACTS = Path(os.environ.get("LOCUSTJUMP_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts"))
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, timeout=900)
+    return subprocess.run(
+        [sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, timeout=900
+    )
 
 
 @pytest.fixture(scope="module")
@@ -91,7 +92,9 @@ def _chromium():
     return None
 
 
-@pytest.mark.skipif(_chromium() is None and not os.environ.get("CI"), reason="Debian chromium not installed (CI installs it)")
+@pytest.mark.skipif(
+    _chromium() is None and not os.environ.get("CI"), reason="Debian chromium not installed (CI installs it)"
+)
 def test_report_in_a_real_headless_browser(reported_run, tmp_path):
     from selenium import webdriver
     from selenium.webdriver.chrome.options import Options
@@ -100,17 +103,33 @@ def test_report_in_a_real_headless_browser(reported_run, tmp_path):
 
     opts = Options()
     opts.binary_location = _chromium()
-    for a in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-              "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'profile'}",
-              "--window-size=1200,2000"):
+    for a in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-dev-shm-usage",
+        f"--user-data-dir={tmp_path / 'profile'}",
+        "--window-size=1200,2000",
+    ):
         opts.add_argument(a)
     driver = webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=opts)
     try:
         driver.get((reported_run / "report.html").resolve().as_uri())
-        WebDriverWait(driver, 60).until(lambda d: d.execute_script("return Array.from(document.images).every(i => i.complete)"))
+        WebDriverWait(driver, 60).until(
+            lambda d: d.execute_script("return Array.from(document.images).every(i => i.complete)")
+        )
         sizes = driver.execute_script("return Array.from(document.images).map(i => [i.naturalWidth, i.naturalHeight])")
         assert len(sizes) >= 7 and all(w > 0 and h > 0 for w, h in sizes)
-        WebDriverWait(driver, 60).until(lambda d: d.execute_script("return Array.from(document.querySelectorAll('video')).every(v => v.readyState >= 1)"))
+        WebDriverWait(driver, 60).until(
+            lambda d: d.execute_script(
+                "return Array.from(document.querySelectorAll('video')).every(v => v.readyState >= 1)"
+            )
+        )
         videos = driver.execute_script(
             "return Array.from(document.querySelectorAll('video')).map(v => [v.querySelector('source').type, "
             "v.canPlayType(v.querySelector('source').type), v.error === null, v.duration, v.videoWidth])"
@@ -119,7 +138,8 @@ def test_report_in_a_real_headless_browser(reported_run, tmp_path):
         for mime, can, ok, duration, width in videos:
             assert mime == "video/mp4" and can in ("maybe", "probably") and ok and duration > 0 and width > 0
         shown = driver.execute_script(
-            "return Object.fromEntries(Array.from(document.querySelectorAll('.metric')).map(e => [e.dataset.key, JSON.parse(e.dataset.value)]))"
+            "return Object.fromEntries(Array.from(document.querySelectorAll('.metric')).map(e => [e.dataset.key, "
+            "JSON.parse(e.dataset.value)]))"
         )
         ARTIFACTS.mkdir(parents=True, exist_ok=True)
         driver.save_screenshot(str(ARTIFACTS / "report.png"))
@@ -128,6 +148,8 @@ def test_report_in_a_real_headless_browser(reported_run, tmp_path):
     metrics = json.loads((reported_run / "render" / "compose_metrics.json").read_text())
     for key in ("n_jumps", "distance_bl", "distance_m", "overturned", "min_up"):
         assert shown[key] == metrics[key], key
-    wall = sum(json.loads((reported_run / s / "result.json").read_text())["wall_s"] for s in ("takeoff", "landing", "compose"))
+    wall = sum(
+        json.loads((reported_run / s / "result.json").read_text())["wall_s"] for s in ("takeoff", "landing", "compose")
+    )
     assert shown["wall_s"] == pytest.approx(wall)
     assert (ARTIFACTS / "report.png").stat().st_size > 10_000

@@ -116,7 +116,7 @@ def measure(cfg, n: int, steps: int, repeats: int, naive: bool = True) -> dict:
     policy = exp.policy(g)
     backend = BatchBackend(cr, nthread=cfg.eval.nthread)
     t_limit, t_closed = paired_times(cr, backend, policy, n, steps, repeats)
-    ratios = [a / b for a, b in zip(t_limit, t_closed)]
+    ratios = [a / b for a, b in zip(t_limit, t_closed, strict=True)]
     out = {
         "population": n,
         "steps": steps,
@@ -193,7 +193,6 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, prog
         exp, rng = _compose_experiment(cfg, cfg.compose.steps)
         opt = train.strategy(cfg, exp)
         backend = backends.make(cfg.eval, cr)
-        state = opt.init(rcga.make_rng(1))
         evaluated = 0
 
         def evaluate(genomes):
@@ -202,8 +201,7 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, prog
             return backend.evaluate(exp, genomes)[0]
 
         t = time.perf_counter()
-        for state, _ in optim.evolve(opt, state, evaluate, check_generations):
-            pass
+        *_, (state, _) = optim.evolve(opt, opt.init(rcga.make_rng(1)), evaluate, check_generations)
         measured = time.perf_counter() - t
         n, steps = cfg.ga.population, cfg.compose.steps
         predicted = evaluated * steps / head["closed_loop_steps_per_s"]
@@ -215,7 +213,7 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, prog
         # Evolved controllers move more than generation 0, and moving costs more
         # physics: is the gap physics, or the loop? (a) against (b) on them.
         t_limit, t_closed = paired_times(cr, backend, exp.policy(state.population), n, steps, 3)
-        out["evolved_ratio_to_limit"] = statistics.median([a / b for a, b in zip(t_limit, t_closed)])
+        out["evolved_ratio_to_limit"] = statistics.median([a / b for a, b in zip(t_limit, t_closed, strict=True)])
         out["evolved_physics_limit_steps_per_s"] = n * steps / statistics.median(t_limit)
         out["paper_estimate_at_check_rate_s"] = total * measured / (evaluated * steps)
         say(f"[bench] evolved population: ratio_to_limit {out['evolved_ratio_to_limit']:.3f}")
@@ -224,7 +222,8 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, prog
 
 def summary_lines(out: dict) -> list[str]:
     lines = [
-        f"cores: {out['cores']}; population {out['population']}, {out['steps']} control steps, median of {out['repeats']}",
+        f"cores: {out['cores']}; population {out['population']}, {out['steps']} control steps, median of "
+        f"{out['repeats']}",
         f"(a) physics limit (open-loop C rollout): {out['physics_limit_steps_per_s']:10.0f} control steps/s",
         f"(b) closed loop (batch backend):         {out['closed_loop_steps_per_s']:10.0f} control steps/s",
         f"(c) naive single-MjData loop:            {out['naive_steps_per_s']:10.0f} control steps/s",
@@ -232,9 +231,14 @@ def summary_lines(out: dict) -> list[str]:
     ]
     for key, what in (("scaling_population", "population"), ("scaling_episode_length", "episode length")):
         s = out[key]
-        pairs = ", ".join(f"{int(x)}: {t:.2f} s" for x, t in zip(s["x"], s["seconds"]))
-        lines.append(f"time per generation vs {what}: {pairs}; cost per unit varies by x{s['per_unit_spread']:.2f} (1.00 = exactly linear)")
-    lines.append(f"paper preset: {out['paper_control_steps']:,} control steps, estimated {out['paper_estimate_s'] / 3600:.2f} h")
+        pairs = ", ".join(f"{int(x)}: {t:.2f} s" for x, t in zip(s["x"], s["seconds"], strict=True))
+        lines.append(
+            f"time per generation vs {what}: {pairs}; cost per unit varies by x{s['per_unit_spread']:.2f} (1.00 = "
+            "exactly linear)"
+        )
+    lines.append(
+        f"paper preset: {out['paper_control_steps']:,} control steps, estimated {out['paper_estimate_s'] / 3600:.2f} h"
+    )
     if "compose_measured_s" in out:
         lines.append(
             f"check: {out['compose_generations_checked']} compose generations took {out['compose_measured_s']:.1f} s, "

@@ -20,7 +20,9 @@ _current_run: list[Path] = []  # the run folder being written, for the interrupt
 def _config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="named preset (default: paper)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file merged over the preset")
-    p.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="dotted override, e.g. ga.generations=20")
+    p.add_argument(
+        "--set", metavar="KEY=VALUE", action="append", default=[], help="dotted override, e.g. ga.generations=20"
+    )
     p.add_argument("--seed", type=int, help="shorthand for --set seed=N")
     p.add_argument("--backend", choices=BACKENDS, help="shorthand for --set eval.backend=NAME")
     p.add_argument("--out", metavar="DIR", help="run folder (default: runs/<kind>-s<seed>-<time>)")
@@ -29,7 +31,9 @@ def _config_args(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="locustjump", description="Evolve a simulated locust that jumps, lands and jumps again.")
+    parser = argparse.ArgumentParser(
+        prog="locustjump", description="Evolve a simulated locust that jumps, lands and jumps again."
+    )
     parser.add_argument("--version", action="version", version=f"locustjump {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -64,14 +68,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="replay a saved controller and print its jump metrics")
     p.add_argument("run", metavar="RUN", nargs="?")
     p.add_argument("--stage", choices=STAGES, help="which stage to replay (default: the last one the run has)")
-    p.add_argument("--pretrained", choices=STAGES, metavar="NAME", help="replay a shipped controller: takeoff, landing or compose")
+    p.add_argument(
+        "--pretrained", choices=STAGES, metavar="NAME", help="replay a shipped controller: takeoff, landing or compose"
+    )
     p.add_argument("--steps", type=int, help="trial length in control steps (default: the stage's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
     p = sub.add_parser("bench", help="measure evaluation speed against the physics limit and the naive loop")
     p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported")
-    p.add_argument("--quick", action="store_true", help="short episodes and fewer sizes (a smoke run, not the reported figures)")
-    p.add_argument("--check-generations", type=int, default=20, help="compose generations run to check the wall-time estimate (0: skip)")
+    p.add_argument(
+        "--quick", action="store_true", help="short episodes and fewer sizes (a smoke run, not the reported figures)"
+    )
+    p.add_argument(
+        "--check-generations",
+        type=int,
+        default=20,
+        help="compose generations run to check the wall-time estimate (0: skip)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
     sub.add_parser("model-table", help="print the creature's parts, sizes and masses (Markdown)")
@@ -170,12 +183,21 @@ def cmd_render(args, argv) -> int:
 
     _source_args(args)
     stages = [args.pretrained] if args.pretrained else args.stage
-    out = Path(args.out) if args.out else (Path(f"render-pretrained-{args.pretrained}") if args.pretrained else Path(args.run) / "render")
+    out = (
+        Path(args.out)
+        if args.out
+        else (Path(f"render-pretrained-{args.pretrained}") if args.pretrained else Path(args.run) / "render")
+    )
     if args.run is not None and not Path(args.run).is_dir():
         raise build.runs.RunError(f"{args.run}: run folder not found")
-    metrics = build.render_all(Path(args.run) if args.run else None, stages, out, pretrained=bool(args.pretrained), progress=_say)
+    metrics = build.render_all(
+        Path(args.run) if args.run else None, stages, out, pretrained=bool(args.pretrained), progress=_say
+    )
     for stage, m in metrics.items():
-        print(f"{stage}: {', '.join(m['render']['files'].values())} in {out} (video rendered in {m['render']['video_s']:.1f} s)")
+        print(
+            f"{stage}: {', '.join(m['render']['files'].values())} in {out} (video rendered in "
+            f"{m['render']['video_s']:.1f} s)"
+        )
     return 0
 
 
@@ -194,7 +216,10 @@ def cmd_view(args, argv) -> int:
 
     _source_args(args)
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
-        print("locustjump: view needs a display (DISPLAY is not set); use 'locustjump render' for a video instead", file=sys.stderr)
+        print(
+            "locustjump: view needs a display (DISPLAY is not set); use 'locustjump render' for a video instead",
+            file=sys.stderr,
+        )
         return EXIT_USAGE
     view.show(Path(args.run) if args.run else None, args.stage or args.pretrained, bool(args.pretrained))
     return 0
@@ -328,7 +353,11 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         where = _current_run[-1] if _current_run else "RUN"
-        print(f"locustjump: interrupted; the last complete generation is checkpointed. Continue with: locustjump resume {where}", file=sys.stderr)
+        print(
+            "locustjump: interrupted; the last complete generation is checkpointed. Continue with: locustjump resume "
+            f"{where}",
+            file=sys.stderr,
+        )
         return 130
 
 

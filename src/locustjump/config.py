@@ -327,7 +327,9 @@ def validate(cfg: Config) -> None:
             "the landing ANN acts after the take-off"
         )
     if not 1 <= cfg.landing.rest_window <= cfg.landing.steps - cfg.takeoff.steps:
-        raise ConfigError(f"landing.rest_window must lie in [1, landing.steps - takeoff.steps], got {cfg.landing.rest_window}")
+        raise ConfigError(
+            f"landing.rest_window must lie in [1, landing.steps - takeoff.steps], got {cfg.landing.rest_window}"
+        )
     if cfg.compose.switch_every < 1:
         raise ConfigError(f"compose.switch_every must be at least 1, got {cfg.compose.switch_every}")
     if not 1 <= cfg.compose.segments <= cfg.compose.steps:
@@ -355,7 +357,11 @@ def dumps_toml(cfg: Config) -> str:
         if isinstance(v, int):
             return str(v)
         if isinstance(v, str):
-            return '"' + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if c < " " or c == "\x7f" else c) for c in v) + '"'
+            return (
+                '"'
+                + "".join(_TOML_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if c < " " or c == "\x7f" else c) for c in v)
+                + '"'
+            )
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(fmt(x) for x in v) + "]"
         raise TypeError(v)

@@ -76,7 +76,7 @@ class MLP:
     inv_t: np.ndarray  # (N, 1), 1 / temperature
 
     @classmethod
-    def from_genomes(cls, genomes: np.ndarray, layout: Layout) -> "MLP":
+    def from_genomes(cls, genomes: np.ndarray, layout: Layout) -> MLP:
         g = layout.check(genomes)
         n, i, h, o = g.shape[0], layout.n_in, layout.n_hidden, layout.n_out
         a = i * h
@@ -91,7 +91,7 @@ class MLP:
     def __len__(self) -> int:
         return self.w1.shape[0]
 
-    def take(self, idx) -> "MLP":
+    def take(self, idx) -> MLP:
         return MLP(self.w1[idx], self.w2[idx], self.b2[idx], self.inv_t[idx])
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -117,10 +117,15 @@ class MLP:
         kernels.output_preact(hidden, self.w2, self.b2, self.inv_t, out)
         return np.tanh(out, out=out)
 
-    def select(self, use_other: np.ndarray, other: "MLP") -> "MLP":
+    def select(self, use_other: np.ndarray, other: MLP) -> MLP:
         """Per individual, this network's parameters, or other's where use_other."""
         m = use_other[:, None, None]
-        return MLP(np.where(m, other.w1, self.w1), np.where(m, other.w2, self.w2), np.where(m[:, 0], other.b2, self.b2), np.where(m[:, 0], other.inv_t, self.inv_t))
+        return MLP(
+            np.where(m, other.w1, self.w1),
+            np.where(m, other.w2, self.w2),
+            np.where(m[:, 0], other.b2, self.b2),
+            np.where(m[:, 0], other.inv_t, self.inv_t),
+        )
 
 
 # ----- policies: what drives the joints at each control step --------------------------------
@@ -177,7 +182,9 @@ class Composed:
         return (out[:, 1] > out[:, 0]).astype(np.int8)  # a tie picks take-off
 
     def take(self, idx):
-        return Composed(self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.switch_every, self.max_delta)
+        return Composed(
+            self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.switch_every, self.max_delta
+        )
 
 
 def active_net(policy, choice: np.ndarray) -> MLP:

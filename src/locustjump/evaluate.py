@@ -97,13 +97,16 @@ def summary_lines(m: dict) -> list[str]:
     bl = m["body_length_m"]
     overturned = f"yes, at {m['overturned_at_s']:.2f} s" if m["overturned"] else "no"
     lines = [
-        f"stage {m['stage']}: {m['steps']} steps ({m['duration_s']:.2f} s), fitness {m['fitness']:.5g} ({m['fitness_kind']})",
-        f"jumps: {m['n_jumps']}   total distance {m['distance_m']:.3f} m = {m['distance_bl']:.2f} body lengths (body {bl * 1000:.1f} mm)",
+        f"stage {m['stage']}: {m['steps']} steps ({m['duration_s']:.2f} s), fitness {m['fitness']:.5g} "
+        f"({m['fitness_kind']})",
+        f"jumps: {m['n_jumps']}   total distance {m['distance_m']:.3f} m = {m['distance_bl']:.2f} body lengths (body "
+        f"{bl * 1000:.1f} mm)",
         f"min S_y {m['min_up']:.3f}   final S_y {m['final_up']:.3f}   overturned: {overturned}",
     ]
     for k, j in enumerate(m["jumps"]):
         lines.append(
-            f"  jump {k + 1:2d} at {j['takeoff_s']:6.2f} s: {j['distance_m'] * 100:6.1f} cm ({j['distance_bl']:.2f} BL), "
+            f"  jump {k + 1:2d} at {j['takeoff_s']:6.2f} s: {j['distance_m'] * 100:6.1f} cm ({j['distance_bl']:.2f} "
+            "BL), "
             f"apex {j['apex_m'] * 100:5.1f} cm, flight {j['flight_s'] * 1000:4.0f} ms"
         )
     if m.get("last3_over_first3") is not None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -33,7 +33,7 @@ class Stage:
     """Stages whose best genomes this one runs, frozen."""
     layout: Callable[[int], ctl.Layout]
     """hidden units -> the layout of the genome this stage evolves."""
-    policy: Callable[["Experiment", ctl.MLP, dict], object]
+    policy: Callable[[Experiment, ctl.MLP, dict], object]
     """(experiment, evolved nets, frozen nets by stage) -> the policy of the trials."""
     fitness: dict[str, Callable[[Config], FitnessFn]]
     """fitness kind -> config -> the fitness function of a trajectory."""
@@ -62,7 +62,9 @@ REGISTRY: dict[str, Stage] = {
     "compose": Stage(
         needs=("takeoff", "landing"),
         layout=ctl.upper_layout,
-        policy=lambda exp, net, frozen: ctl.Composed(frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta),
+        policy=lambda exp, net, frozen: ctl.Composed(
+            frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta
+        ),
         fitness={
             "paper": lambda cfg: fit.compose_paper,
             "robust": lambda cfg: functools.partial(fit.compose_robust, segments=cfg.compose.segments),
@@ -103,7 +105,10 @@ class Experiment:
         """The policy that drives N trials, one per genome."""
         g = self.layout.check(genomes, f"{self.stage} genomes")
         n = g.shape[0]
-        frozen = {s: ctl.MLP.from_genomes(np.repeat(self.frozen[s][None], n, axis=0), self.frozen_layouts[s]) for s in self.frozen}
+        frozen = {
+            s: ctl.MLP.from_genomes(np.repeat(self.frozen[s][None], n, axis=0), self.frozen_layouts[s])
+            for s in self.frozen
+        }
         return REGISTRY[self.stage].policy(self, ctl.MLP.from_genomes(g, self.layout), frozen)
 
     def bounds(self, cfg: Config):

@@ -27,7 +27,7 @@ class Trajectory:
     dt: float  # control step, s
 
     @classmethod
-    def empty(cls, n: int, steps: int, dt: float) -> "Trajectory":
+    def empty(cls, n: int, steps: int, dt: float) -> Trajectory:
         return cls(
             pos=np.zeros((n, steps + 1, 3)),
             vel=np.zeros((n, steps + 1, 3)),
@@ -40,7 +40,7 @@ class Trajectory:
         )
 
     @classmethod
-    def concat(cls, parts: list["Trajectory"]) -> "Trajectory":
+    def concat(cls, parts: list[Trajectory]) -> Trajectory:
         """Trajectories of disjoint groups of individuals, stacked in order."""
         if len(parts) == 1:
             return parts[0]
@@ -51,10 +51,17 @@ class Trajectory:
     def steps(self) -> int:
         return self.choice.shape[1]
 
-    def take(self, i: int) -> "Trajectory":
+    def take(self, i: int) -> Trajectory:
         s = slice(i, i + 1)
         return Trajectory(
-            self.pos[s], self.vel[s], self.up[s], self.angles[s], self.contacts[s], self.choice[s], self.failed[s], self.dt
+            self.pos[s],
+            self.vel[s],
+            self.up[s],
+            self.angles[s],
+            self.contacts[s],
+            self.choice[s],
+            self.failed[s],
+            self.dt,
         )
 
 
@@ -64,7 +71,7 @@ def flights(airborne: np.ndarray, min_steps: int) -> list[tuple[int, int]]:
     a = np.asarray(airborne, dtype=bool)
     edges = np.diff(np.concatenate([[0], a.astype(np.int8), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return [(s, e) for s, e in zip(starts, ends) if s > 0 and e < a.size and e - s >= min_steps]
+    return [(s, e) for s, e in zip(starts, ends, strict=True) if s > 0 and e < a.size and e - s >= min_steps]
 
 
 def min_flight_steps(dt: float) -> int:

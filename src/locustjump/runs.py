@@ -1,14 +1,14 @@
 """Run folders: resolved config, per-generation metrics, genomes, atomic checkpoints.
 
-  RUN/config.toml            the resolved config
-  RUN/run.json               command, version, where frozen genomes came from
-  RUN/inputs/<stage>.npy     frozen genomes copied from earlier runs
-  RUN/<stage>/metrics.csv    per generation: best, mean, worst, diversity, failures
-  RUN/<stage>/timing.csv     per generation: evaluation and wall seconds (kept
-                             apart so that metrics.csv is reproducible byte for byte)
-  RUN/<stage>/checkpoint.ckpt  GA state after the last complete generation
-  RUN/<stage>/best_genome.npy  best genome of the stage, once it has finished
-  RUN/<stage>/result.json    summary, written last: its presence means "done"
+RUN/config.toml            the resolved config
+RUN/run.json               command, version, where frozen genomes came from
+RUN/inputs/<stage>.npy     frozen genomes copied from earlier runs
+RUN/<stage>/metrics.csv    per generation: best, mean, worst, diversity, failures
+RUN/<stage>/timing.csv     per generation: evaluation and wall seconds (kept
+                           apart so that metrics.csv is reproducible byte for byte)
+RUN/<stage>/checkpoint.ckpt  GA state after the last complete generation
+RUN/<stage>/best_genome.npy  best genome of the stage, once it has finished
+RUN/<stage>/result.json    summary, written last: its presence means "done"
 """
 
 from __future__ import annotations
@@ -140,7 +140,12 @@ def load_checkpoint(path: Path) -> GAState:
     head, sep, payload = raw.partition(b"\n")
     try:
         meta = json.loads(head)
-        ok = bool(sep) and isinstance(meta, dict) and meta.get("format") == CHECKPOINT_FORMAT and isinstance(meta.get("sha256"), str)
+        ok = (
+            bool(sep)
+            and isinstance(meta, dict)
+            and meta.get("format") == CHECKPOINT_FORMAT
+            and isinstance(meta.get("sha256"), str)
+        )
     except (json.JSONDecodeError, UnicodeDecodeError):
         ok = False
     if not ok:
@@ -150,7 +155,14 @@ def load_checkpoint(path: Path) -> GAState:
     try:
         arrays = np.load(io.BytesIO(payload), allow_pickle=False)
         known = arrays["known_fitness"] if "known_fitness" in arrays.files else None
-        return GAState(arrays["population"], int(meta["generation"]), meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]), known)
+        return GAState(
+            arrays["population"],
+            int(meta["generation"]),
+            meta["rng_state"],
+            arrays["best_genome"],
+            float(meta["best_fitness"]),
+            known,
+        )
     except Exception as err:  # checksummed yet unreadable: written by another version
         raise RunError(f"{path}: checkpoint cannot be read ({type(err).__name__}: {err})") from None
 
@@ -225,7 +237,9 @@ class RunLock:
             holder = os.pread(self.fd, 32, 0).decode(errors="replace").strip() or "?"
             os.close(self.fd)
             self.fd = None
-            raise RunError(f"{self.path.parent}: in use by another locustjump process (pid {holder}); wait for it or stop it") from None
+            raise RunError(
+                f"{self.path.parent}: in use by another locustjump process (pid {holder}); wait for it or stop it"
+            ) from None
         os.ftruncate(self.fd, 0)
         os.pwrite(self.fd, str(os.getpid()).encode(), 0)
         return self

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -40,7 +40,9 @@ def _row(m: dict) -> str:
     return ",".join([str(m["generation"]), *values, str(m["n_failed"])]) + "\n"
 
 
-def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, progress: Progress | None = None) -> np.ndarray:
+def train_stage(
+    cfg: Config, stage: str, run: Path, frozen: dict, backend, progress: Progress | None = None
+) -> np.ndarray:
     """Evolve `stage` in run/<stage>, resuming from its checkpoint if there is one."""
     say = progress or (lambda event: None)
     exp = experiments.make(cfg, stage, frozen)
@@ -50,14 +52,14 @@ def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, progr
     ckpt = folder / "checkpoint.ckpt"
     metrics, timing = folder / "metrics.csv", folder / "timing.csv"
     if ckpt.exists() or runs.previous_path(ckpt).exists():
-        state = runs.load_latest_checkpoint(ckpt)
-        runs.truncate_rows(metrics, state.generation)
-        runs.truncate_rows(timing, state.generation)
+        start_state = runs.load_latest_checkpoint(ckpt)
+        runs.truncate_rows(metrics, start_state.generation)
+        runs.truncate_rows(timing, start_state.generation)
         prior = runs.read_metrics(timing)
         wall0 = prior[-1]["wall_s"] if prior else 0.0
-        say({"event": "resume", "stage": stage, "generation": state.generation})
+        say({"event": "resume", "stage": stage, "generation": start_state.generation})
     else:
-        state = opt.init(stage_rng(cfg.seed, stage))
+        start_state = opt.init(stage_rng(cfg.seed, stage))
         wall0 = 0.0
     total = cfg.generations(stage)
     start = time.perf_counter()
@@ -67,7 +69,8 @@ def train_stage(cfg: Config, stage: str, run: Path, frozen: dict, backend, progr
         runs.fault_point("eval")
         return backend.evaluate(exp, genomes)[0]
 
-    for state, m in optim.evolve(opt, state, evaluate, total):
+    state = start_state
+    for state, m in optim.evolve(opt, start_state, evaluate, total):
         runs.append_line(metrics, runs.METRICS_HEADER, _row(m))
         wall = wall0 + time.perf_counter() - start
         runs.append_line(timing, runs.TIMING_HEADER, f"{m['generation']},{m['eval_s']:.4f},{wall:.3f}\n")
@@ -137,7 +140,9 @@ def check_compatible(other: Config, cfg: Config, where: Path) -> None:
         if getattr(other, key) != getattr(cfg, key):
             raise runs.RunError(f"{where}: its [{key}] differs from this run's; the genomes would not mean the same")
     if other.takeoff.steps != cfg.takeoff.steps:
-        raise runs.RunError(f"{where}: its takeoff.steps={other.takeoff.steps} differs from this run's {cfg.takeoff.steps}")
+        raise runs.RunError(
+            f"{where}: its takeoff.steps={other.takeoff.steps} differs from this run's {cfg.takeoff.steps}"
+        )
 
 
 def run_info(command: list[str], extra: dict | None = None) -> dict:

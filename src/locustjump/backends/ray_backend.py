@@ -40,7 +40,9 @@ def ensure_token() -> str:
     path = os.environ.get("RAY_AUTH_TOKEN_PATH")
     if path:
         if not os.path.isfile(path) or not open(path).read().strip():
-            raise RuntimeError(f"RAY_AUTH_TOKEN_PATH={path}: no token there (create one: ray get-auth-token --generate)")
+            raise RuntimeError(
+                f"RAY_AUTH_TOKEN_PATH={path}: no token there (create one: ray get-auth-token --generate)"
+            )
         return path
     subprocess.run(["ray", "get-auth-token", "--generate"], check=True, capture_output=True)
     return os.path.expanduser("~/.ray/auth_token")
@@ -81,7 +83,9 @@ class RayBackend(Backend):
         ready, waiting = ray.wait([w.pid.remote() for w in self.workers], num_returns=n, timeout=300)
         if waiting:
             self.close()
-            raise RuntimeError(f"ray: only {len(ready)} of {n} workers started within 300 s; is the cluster short of CPUs?")
+            raise RuntimeError(
+                f"ray: only {len(ready)} of {n} workers started within 300 s; is the cluster short of CPUs?"
+            )
 
     def evaluate(self, experiment, genomes):
         ray = _ray()
@@ -90,7 +94,10 @@ class RayBackend(Backend):
         sizes = split_sizes(len(genomes), len(self.workers))
         bounds = np.cumsum([0] + sizes)
         g_ref, e_ref = ray.put(genomes), ray.put(experiment)  # once per generation, shared
-        pending = {k: self.workers[k].evaluate.remote(e_ref, g_ref, int(bounds[k]), int(bounds[k + 1])) for k in range(len(sizes))}
+        pending = {
+            k: self.workers[k].evaluate.remote(e_ref, g_ref, int(bounds[k]), int(bounds[k + 1]))
+            for k in range(len(sizes))
+        }
         results: dict[int, tuple] = {}
         tries = dict.fromkeys(pending, 0)
         while pending:
@@ -98,7 +105,11 @@ class RayBackend(Backend):
             try:
                 results[k] = ray.get(ref)
                 del pending[k]
-            except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError, ray.exceptions.ActorUnavailableError):
+            except (
+                ray.exceptions.RayActorError,
+                ray.exceptions.WorkerCrashedError,
+                ray.exceptions.ActorUnavailableError,
+            ):
                 tries[k] += 1
                 if tries[k] > self.max_retries:
                     raise RuntimeError(f"ray worker {k} died {tries[k]} times; giving up") from None

@@ -50,7 +50,7 @@ def load_model(timestep: float, xml_path: str | None = None) -> mujoco.MjModel:
     return model
 
 
-def build(physics: PhysicsConfig) -> "Creature":
+def build(physics: PhysicsConfig) -> Creature:
     """The creature the physics config describes: the packaged locust, or
     physics.model_file. Any failure is a one-line ModelError naming the file."""
     path = physics.model_file
@@ -82,7 +82,7 @@ class Creature:
     body_length: float
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel) -> "Creature":
+    def from_model(cls, model: mujoco.MjModel) -> Creature:
         qpos = np.array([[model.jnt_qposadr[model.joint(f"{j}_{s}").id] for s in SIDES] for j in JOINTS])
         ctrl = np.array([[model.actuator(f"{j}_{s}").id for s in SIDES] for j in JOINTS])
         rng = np.array([model.jnt_range[model.joint(f"{j}_left").id] for j in JOINTS])

@@ -61,7 +61,8 @@ def markdown(model: mujoco.MjModel | None = None) -> str:
         f"Total mass: **{mass * 1e3:.2f} g** (density {DENSITY:g} kg/m^3 x {total_v * 1e6:.3f} cm^3 of geoms). "
         f"Body length (head tip to abdomen tip): **{cr.body_length * 1e3:.1f} mm**.",
         "",
-        "| joint pair | range (deg) | max change per step (deg) | actuator kp (N m/rad) | force limit (N m) | armature (kg m^2) |",
+        "| joint pair | range (deg) | max change per step (deg) | actuator kp (N m/rad) | force limit (N m) | "
+        "armature (kg m^2) |",
         "|---|---|---:|---:|---:|---:|",
     ]
     for j, name in enumerate(JOINTS):

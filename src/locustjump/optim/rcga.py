@@ -33,7 +33,7 @@ class GAParams:
     mutation_sigma: float
 
     @classmethod
-    def from_config(cls, ga) -> "GAParams":
+    def from_config(cls, ga) -> GAParams:
         """From any object with these fields by name (config.GAConfig has them all)."""
         return cls(**{f.name: getattr(ga, f.name) for f in dataclasses.fields(cls)})
 
@@ -98,7 +98,9 @@ def ask(state: GAState) -> np.ndarray:
     return state.population[state.unknown()]
 
 
-def tell(state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray, high: np.ndarray) -> tuple[GAState, dict]:
+def tell(
+    state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray, high: np.ndarray
+) -> tuple[GAState, dict]:
     """Rank the population, given the fitness of ask(state) in order, and breed the
     next one; returns the new state and the evaluated generation's metrics."""
     full = state.complete(np.asarray(fitness, dtype=float))

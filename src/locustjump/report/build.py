@@ -14,7 +14,16 @@ from locustjump import creature, evaluate, runs
 from locustjump.config import CONTROL_DT, STAGES
 from locustjump.report import plots, render
 
-JUMP_FIELDS = ("takeoff_s", "distance_m", "distance_bl", "apex_m", "apex_bl", "flight_s", "takeoff_speed_mps", "takeoff_angle_deg")
+JUMP_FIELDS = (
+    "takeoff_s",
+    "distance_m",
+    "distance_bl",
+    "apex_m",
+    "apex_bl",
+    "flight_s",
+    "takeoff_speed_mps",
+    "takeoff_angle_deg",
+)
 
 
 def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: bool = True, progress=None) -> dict:
@@ -62,7 +71,11 @@ def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, pr
         raise runs.RunError(f"{run}: has no finished stage to render")
     result = {s: render_stage(cfg, s, genomes, out, label, progress=progress) for s in stages}
     if run is not None and not pretrained:
-        rows = {s: runs.read_metrics(Path(run) / s / "metrics.csv") for s in STAGES if (Path(run) / s / "metrics.csv").exists()}
+        rows = {
+            s: runs.read_metrics(Path(run) / s / "metrics.csv")
+            for s in STAGES
+            if (Path(run) / s / "metrics.csv").exists()
+        }
         if rows:
             plots.fitness_curves(out / "fitness.png", rows)
     return result
@@ -105,8 +118,14 @@ def write_report(run: Path, progress=None) -> Path:
     for key, name, fmt in HEADLINE:
         val = m[key]
         shown = ("yes" if val else "no") if isinstance(val, bool) else fmt.format(val)
-        parts.append(f"<tr><th>{e(name)}</th><td class='metric' data-key='{key}' data-value='{json.dumps(val)}'>{e(shown)}</td></tr>")
-    parts.append(f"<tr><th>training wall time (s)</th><td class='metric' data-key='wall_s' data-value='{wall}'>{wall:.1f}</td></tr></table>")
+        parts.append(
+            f"<tr><th>{e(name)}</th><td class='metric' data-key='{key}' "
+            f"data-value='{json.dumps(val)}'>{e(shown)}</td></tr>"
+        )
+    parts.append(
+        "<tr><th>training wall time (s)</th><td class='metric' data-key='wall_s' "
+        f"data-value='{wall}'>{wall:.1f}</td></tr></table>"
+    )
     for stage, sm in metrics.items():
         files = sm["render"]["files"]
         parts.append(f"<h2>{e(stage)}</h2>")
@@ -114,19 +133,29 @@ def write_report(run: Path, progress=None) -> Path:
             vid = out / files["video"]
             mime = "video/mp4" if vid.suffix == ".mp4" else "image/gif"
             if mime == "video/mp4":
-                parts.append(f"<video id='video-{stage}' controls loop muted preload='auto' width='480'><source src='{_data_uri(vid, mime)}' type='video/mp4'></video>")
+                parts.append(
+                    f"<video id='video-{stage}' controls loop muted preload='auto' width='480'><source "
+                    f"src='{_data_uri(vid, mime)}' type='video/mp4'></video>"
+                )
             else:
                 parts.append(f"<img alt='{stage} animation' src='{_data_uri(vid, mime)}'>")
         for key in ("filmstrip", "trajectory"):
             parts.append(f"<p><img alt='{stage} {key}' src='{_data_uri(out / files[key], 'image/png')}'></p>")
-        parts.append(f"<p>{sm['n_jumps']} jumps, {sm['distance_bl']:.2f} body lengths, fitness {sm['fitness']:.5g} ({e(sm['fitness_kind'])})</p>")
+        parts.append(
+            f"<p>{sm['n_jumps']} jumps, {sm['distance_bl']:.2f} body lengths, fitness {sm['fitness']:.5g} "
+            f"({e(sm['fitness_kind'])})</p>"
+        )
         if sm["jumps"]:
-            parts.append("<table class='jumps'><tr><th>#</th>" + "".join(f"<th>{e(k)}</th>" for k in JUMP_FIELDS) + "</tr>")
+            parts.append(
+                "<table class='jumps'><tr><th>#</th>" + "".join(f"<th>{e(k)}</th>" for k in JUMP_FIELDS) + "</tr>"
+            )
             for k, j in enumerate(sm["jumps"], 1):
                 parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{j[f]:.3g}</td>" for f in JUMP_FIELDS) + "</tr>")
             parts.append("</table>")
     if (out / "fitness.png").exists():
-        parts.append(f"<h2>Fitness</h2><p><img alt='fitness curves' src='{_data_uri(out / 'fitness.png', 'image/png')}'></p>")
+        parts.append(
+            f"<h2>Fitness</h2><p><img alt='fitness curves' src='{_data_uri(out / 'fitness.png', 'image/png')}'></p>"
+        )
     parts.append(f"<h2>Config</h2><pre>{e(config_mod.dumps_toml(cfg))}</pre></body></html>")
     page = run / "report.html"
     runs.atomic_write(page, "\n".join(parts).encode())

@@ -16,7 +16,7 @@ from locustjump.metrics import Trajectory, flights, min_flight_steps  # noqa: E4
 def filmstrip(path: Path, images: list, times: list[float], title: str) -> None:
     n = len(images)
     fig, axes = plt.subplots(1, n, figsize=(2.2 * n, 2.3))
-    for ax, img, t in zip(np.atleast_1d(axes), images, times):
+    for ax, img, t in zip(np.atleast_1d(axes), images, times, strict=True):
         ax.imshow(img)
         ax.set_xticks([])
         ax.set_yticks([])
@@ -52,9 +52,18 @@ def trajectory(path: Path, traj: Trajectory, title: str, i: int = 0) -> dict:
     if d["touchdowns"].size:
         ax.plot(d["x"][d["touchdowns"]], d["z"][d["touchdowns"]], "o", ms=4, color="tab:red", label="touchdown")
     if d["to_takeoff"].size:
-        ax.plot(d["x"][d["to_takeoff"]], d["z"][d["to_takeoff"]], "^", ms=6, color="tab:green", label="switch to take-off ANN")
+        ax.plot(
+            d["x"][d["to_takeoff"]],
+            d["z"][d["to_takeoff"]],
+            "^",
+            ms=6,
+            color="tab:green",
+            label="switch to take-off ANN",
+        )
     if d["to_landing"].size:
-        ax.plot(d["x"][d["to_landing"]], d["z"][d["to_landing"]], "v", ms=6, color="tab:blue", label="switch to landing ANN")
+        ax.plot(
+            d["x"][d["to_landing"]], d["z"][d["to_landing"]], "v", ms=6, color="tab:blue", label="switch to landing ANN"
+        )
     ax.set_xlabel("distance travelled, forward (m)")
     ax.set_ylabel("torso height (m)")
     ax.set_title(title)
@@ -71,7 +80,7 @@ def trajectory(path: Path, traj: Trajectory, title: str, i: int = 0) -> dict:
 def fitness_curves(path: Path, metrics_by_stage: dict) -> None:
     stages = [s for s, rows in metrics_by_stage.items() if rows]
     fig, axes = plt.subplots(1, len(stages), figsize=(4.2 * len(stages), 3.2), squeeze=False)
-    for ax, stage in zip(axes[0], stages):
+    for ax, stage in zip(axes[0], stages, strict=True):
         rows = metrics_by_stage[stage]
         g = [r["generation"] for r in rows]
         for key, color in (("best", "tab:red"), ("mean", "tab:blue"), ("worst", "0.6")):

@@ -55,7 +55,9 @@ def write_video(path: Path, model, qpos: np.ndarray, fps: int = VIDEO_FPS) -> Pa
     try:
         import imageio_ffmpeg  # noqa: F401  (the maintained ffmpeg binary)
 
-        writer = imageio.get_writer(path.with_suffix(".mp4"), fps=fps, codec="libx264", pixelformat="yuv420p", macro_block_size=8)
+        writer = imageio.get_writer(
+            path.with_suffix(".mp4"), fps=fps, codec="libx264", pixelformat="yuv420p", macro_block_size=8
+        )
         out = path.with_suffix(".mp4")
     except ImportError:
         writer = imageio.get_writer(path.with_suffix(".gif"), duration=1.0 / fps, loop=0)
