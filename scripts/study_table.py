@@ -11,6 +11,7 @@ from pathlib import Path
 
 from locustjump import evaluate, runs
 from locustjump.config import STAGES
+from locustjump.creature import ModelError
 
 
 def row(run: Path) -> dict:
@@ -79,5 +80,5 @@ def main(paths: list[str]) -> None:
 if __name__ == "__main__":
     try:
         main(sys.argv[1:])
-    except runs.RunError as err:
+    except (runs.RunError, ModelError) as err:
         sys.exit(f"study_table: {err}")

@@ -133,6 +133,13 @@ def test_stages_chain_across_runs(tmp_path, tiny_run):
     res = cli("train", "compose", "--preset", "tiny", "--takeoff", tiny_run, "--landing", a, "--out", b, "--quiet")
     assert res.returncode == 0, res.stderr
     assert json.loads(cli("evaluate", b, "--json").stdout)["stage"] == "compose"
+    # a landing run evolved after another take-off does not pair with this one
+    other = tmp_path / "other_takeoff"
+    assert cli("train", "takeoff", "--preset", "tiny", "--seed", "9", "--out", other, "--quiet").returncode == 0
+    mixed = tmp_path / "mixed"
+    res = cli("train", "compose", "--preset", "tiny", "--takeoff", other, "--landing", a, "--out", mixed)
+    assert_clean_error(res, str(a), "different takeoff genome", str(other))
+    assert not mixed.exists()
 
 
 def test_missing_or_mismatched_earlier_stage(tmp_path, tiny_run):

@@ -1,6 +1,7 @@
 """The optimiser seam: init / ask / tell on the RCGA strategy, and the one loop over it."""
 
 import numpy as np
+import pytest
 
 from locustjump import config, optim
 from locustjump.optim import rcga
@@ -31,6 +32,13 @@ def test_ask_returns_only_the_individuals_still_to_evaluate():
     assert len(asked) == 9  # the one elite keeps its fitness
     assert np.array_equal(asked, st.population[1:])
     assert st.known_fitness[0] == 9.0
+
+
+def test_tell_refuses_fitness_of_the_wrong_length():
+    opt = strategy(10)
+    st, _ = opt.tell(opt.init(rcga.make_rng(0)), np.arange(10.0))
+    with pytest.raises(ValueError, match="fitness of the 9 individuals"):
+        opt.tell(st, np.arange(10.0))  # the whole population: the elite's is already known
 
 
 def test_tell_reports_the_generation_metrics():

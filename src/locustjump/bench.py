@@ -11,6 +11,7 @@ then hit both sides of a ratio alike.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import os
 import statistics
@@ -201,7 +202,8 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, prog
             return backend.evaluate(exp, genomes)[0]
 
         t = time.perf_counter()
-        *_, (state, _) = optim.evolve(opt, opt.init(rcga.make_rng(1)), evaluate, check_generations)
+        generations = optim.evolve(opt, opt.init(rcga.make_rng(1)), evaluate, check_generations)
+        state, _ = collections.deque(generations, maxlen=1)[0]  # run them all; keep the last
         measured = time.perf_counter() - t
         n, steps = cfg.ga.population, cfg.compose.steps
         predicted = evaluated * steps / head["closed_loop_steps_per_s"]

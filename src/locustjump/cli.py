@@ -14,7 +14,11 @@ from locustjump.config import BACKENDS, PRESETS, STAGES, ConfigError
 
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
-_current_run: list[Path] = []  # the run folder being written, for the interrupt message
+_interrupt_hint: list[str] = []  # what a Ctrl-C at this moment should tell the user
+
+
+def _training(run: Path) -> None:
+    _interrupt_hint[:] = [f"the last complete generation is checkpointed. Continue with: locustjump resume {run}"]
 
 
 def _config_args(p: argparse.ArgumentParser) -> None:
@@ -141,7 +145,7 @@ def cmd_train(args, argv) -> int:
     creature.build(cfg.physics)
     run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)
     runs.prepare_run_dir(run, args.force)
-    _current_run.append(run)
+    _training(run)
     inputs = train.import_frozen(run, found)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": [args.stage], "inputs": inputs}))
     print(f"run folder: {run}", file=sys.stderr)
@@ -157,7 +161,7 @@ def cmd_reproduce(args, argv) -> int:
     creature.build(cfg.physics)  # a model that does not compile fails here, before any write
     run = Path(args.out) if args.out else runs.default_run_dir(f"reproduce-{args.preset or 'paper'}", cfg)
     runs.prepare_run_dir(run, args.force)
-    _current_run.append(run)
+    _training(run)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": list(STAGES)}))
     print(f"run folder: {run}", file=sys.stderr)
     result = train.run_stages(cfg, run, list(STAGES), _training_progress(args))
@@ -165,6 +169,7 @@ def cmd_reproduce(args, argv) -> int:
     if not args.no_report:
         from locustjump.report import build
 
+        _interrupt_hint[:] = [f"training is complete; write the report with: locustjump report {run}"]
         try:
             build.write_report(run, progress=None if args.quiet else _say)
         except RuntimeError as err:  # no OpenGL here: the training itself is complete
@@ -230,7 +235,7 @@ def cmd_resume(args, argv) -> int:
 
     run = Path(args.run)
     cfg = runs.read_config(run)
-    _current_run.append(run)
+    _training(run)
     stages = runs.read_info(run).get("stages", list(STAGES))
     result = train.run_stages(cfg, run, stages, _training_progress(args))
     print(json.dumps(result, indent=2))
@@ -328,9 +333,11 @@ def _log_warnings_to_stderr() -> None:
         handler.setFormatter(_OneLine())
         logger.addHandler(handler)
     logger.setLevel(logging.WARNING)
+    logger.propagate = False  # shown once, here, whatever the root logger does
 
 
 def main(argv: list[str] | None = None) -> int:
+    from locustjump.backends.base import BackendError
     from locustjump.creature import ModelError
     from locustjump.runs import RunError
 
@@ -348,16 +355,11 @@ def main(argv: list[str] | None = None) -> int:
         # shell tools do, and keep the interpreter's last flush off the closed pipe
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except (ConfigError, RunError, ModelError) as err:
+    except (ConfigError, RunError, ModelError, BackendError) as err:
         print(f"locustjump: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        where = _current_run[-1] if _current_run else "RUN"
-        print(
-            "locustjump: interrupted; the last complete generation is checkpointed. Continue with: locustjump resume "
-            f"{where}",
-            file=sys.stderr,
-        )
+        print("; ".join(["locustjump: interrupted", *_interrupt_hint]), file=sys.stderr)
         return 130
 
 

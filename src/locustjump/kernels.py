@@ -2,9 +2,9 @@
 
 Each kernel does, for every simulation at once, what a handful of numpy calls
 would do, in the same floating-point operations and the same order (no fused
-multiply-adds), so results are bit-identical to the numpy definitions
-(creature.observe and up_row, controllers.to_delta and advance_command, the
-broadcast sums the shipped genomes were evolved with; tested). The one exception
+multiply-adds), so results are bit-identical to the numpy definitions the
+shipped genomes were evolved with (tests/reference.py: observe, up_row,
+to_delta, advance_command, and the ANN's broadcast sums; tested). The one exception
 is tanh: numpy's vectorised tanh rounds differently from the C library's, so
 callers run np.tanh between kernels rather than tanh inside them.
 

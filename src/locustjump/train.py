@@ -96,13 +96,13 @@ def frozen_for(stage: str, run: Path, cfg: Config) -> dict:
 
 def run_stages(cfg: Config, run: Path, stages, progress: Progress | None = None) -> dict:
     """Train the given stages in order in one run folder, skipping finished ones."""
+    say = progress or (lambda event: None)
     backend = backends_mod.make(cfg.eval, creature.build(cfg.physics))
     with runs.RunLock(run):
         try:
             for stage in stages:
                 if runs.stage_done(run, stage):
-                    if progress:
-                        progress({"event": "skip", "stage": stage})
+                    say({"event": "skip", "stage": stage})
                     continue
                 train_stage(cfg, stage, run, frozen_for(stage, run, cfg), backend, progress)
                 runs.fault_point("stage")
@@ -114,7 +114,7 @@ def run_stages(cfg: Config, run: Path, stages, progress: Progress | None = None)
 def check_sources(stage: str, sources: dict, cfg: Config) -> dict:
     """The earlier stages' genomes that `train stage` takes from other runs, read
     and checked against this config before anything is written: need -> (genome, run)."""
-    extra = [s for s, v in sources.items() if v and s not in experiments.needs(stage)]
+    extra = [s for s, v in sources.items() if v is not None and s not in experiments.needs(stage)]
     if extra:
         raise ConfigError(f"train {stage} takes no --{extra[0]} run")
     found = {}
@@ -124,6 +124,15 @@ def check_sources(stage: str, sources: dict, cfg: Config) -> dict:
             raise runs.RunError(f"train {stage} needs --{need} RUN (a run with a finished {need} stage)")
         check_compatible(runs.read_config(src), cfg, Path(src))
         found[need] = (runs.stage_genome(Path(src), need, experiments.genome_size(cfg, need)), str(src))
+    for need, (_, src) in found.items():  # e.g. compose: the landing run must have used this take-off
+        for earlier in experiments.needs(need):
+            if earlier in found:
+                used = runs.stage_genome(Path(src), earlier, experiments.genome_size(cfg, earlier))
+                if not np.array_equal(used, found[earlier][0]):
+                    raise runs.RunError(
+                        f"{src}: its {need} stage was evolved after a different {earlier} genome than "
+                        f"{found[earlier][1]}'s; pass the {earlier} run it was trained with"
+                    )
     return found
 
 

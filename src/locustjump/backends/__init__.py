@@ -12,11 +12,11 @@ backend only says how MuJoCo is stepped.
 
 from __future__ import annotations
 
-from locustjump.backends.base import UNSTABLE_WARNINGS, Backend
+from locustjump.backends.base import UNSTABLE_WARNINGS, Backend, BackendError
 from locustjump.config import BACKENDS, EvalConfig
 from locustjump.creature import Creature
 
-__all__ = ["UNSTABLE_WARNINGS", "Backend", "make"]
+__all__ = ["UNSTABLE_WARNINGS", "Backend", "BackendError", "make"]
 
 
 def make(cfg: EvalConfig, creature: Creature) -> Backend:

@@ -9,6 +9,12 @@ import numpy as np
 from locustjump.creature import Creature
 from locustjump.rollout import INTERRUPT
 
+
+class BackendError(RuntimeError):
+    """A backend cannot run (a missing optional package, a cluster that will not
+    start or keeps losing workers); the message says what to do."""
+
+
 # Warnings after which a simulation's state cannot be trusted.
 UNSTABLE_WARNINGS = np.array(
     [

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from locustjump.backends.base import Backend
+from locustjump.backends.base import Backend, BackendError
 from locustjump.backends.batch import split_sizes
 from locustjump.metrics import Trajectory
 from locustjump.rollout import INTERRUPT
@@ -24,7 +24,7 @@ def _ray():
     try:
         import ray
     except ImportError:
-        raise RuntimeError("the ray backend needs Ray: pip install 'locustjump[ray]'") from None
+        raise BackendError("the ray backend needs Ray: pip install 'locustjump[ray]'") from None
     return ray
 
 
@@ -40,7 +40,7 @@ def ensure_token() -> str:
     path = os.environ.get("RAY_AUTH_TOKEN_PATH")
     if path:
         if not os.path.isfile(path) or not open(path).read().strip():
-            raise RuntimeError(
+            raise BackendError(
                 f"RAY_AUTH_TOKEN_PATH={path}: no token there (create one: ray get-auth-token --generate)"
             )
         return path
@@ -83,7 +83,7 @@ class RayBackend(Backend):
         ready, waiting = ray.wait([w.pid.remote() for w in self.workers], num_returns=n, timeout=300)
         if waiting:
             self.close()
-            raise RuntimeError(
+            raise BackendError(
                 f"ray: only {len(ready)} of {n} workers started within 300 s; is the cluster short of CPUs?"
             )
 
@@ -112,7 +112,7 @@ class RayBackend(Backend):
             ):
                 tries[k] += 1
                 if tries[k] > self.max_retries:
-                    raise RuntimeError(f"ray worker {k} died {tries[k]} times; giving up") from None
+                    raise BackendError(f"ray worker {k} died {tries[k]} times; giving up") from None
                 self.workers[k] = self._actor_cls.remote(self._creature_ref)  # a fresh actor re-runs the share
                 self.restarts += 1
                 pending[k] = self.workers[k].evaluate.remote(e_ref, g_ref, int(bounds[k]), int(bounds[k + 1]))

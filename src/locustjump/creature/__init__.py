@@ -1,4 +1,4 @@
-"""The creature: the MJCF asset, its named physical accessors and the observation.
+"""The creature: the MJCF asset, built from the physics config, and its index maps.
 
 The MJCF file beside this module is the single source of truth for sizes,
 masses, joint ranges and actuator gains. Everything else reads them from the

@@ -8,8 +8,8 @@ generator's state included, so a checkpoint of the state resumes a run exactly:
   genomes = strategy.ask(state)               # only those still to be evaluated
   state, metrics = strategy.tell(state, fitness_of_those_genomes)
 
-metrics has best, mean, worst (of the generation's finite fitness), best_ever,
-diversity and n_failed. evolve() is the one loop over a strategy: training and
+metrics has generation, best, mean, worst (of the generation's finite fitness),
+best_ever, diversity and n_failed. evolve() is the one loop over a strategy: training and
 the benchmark both run it.
 """
 

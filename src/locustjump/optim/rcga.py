@@ -39,7 +39,8 @@ class GAParams:
 
     def evaluations(self, generations: int) -> int:
         """Evaluations a run of `generations` makes: the whole first generation,
-        then all but the elites, whose fitness is known (a failed elite is re-run)."""
+        then all but the elites, whose fitness is known. A failed elite is re-run,
+        so with failures this is a lower bound."""
         return self.population + (generations - 1) * (self.population - self.counts()[0])
 
     def counts(self) -> tuple[int, int, int, int]:
@@ -103,7 +104,13 @@ def tell(
 ) -> tuple[GAState, dict]:
     """Rank the population, given the fitness of ask(state) in order, and breed the
     next one; returns the new state and the evaluated generation's metrics."""
-    full = state.complete(np.asarray(fitness, dtype=float))
+    fitness = np.asarray(fitness, dtype=float)
+    expected = len(state.unknown())
+    if fitness.shape != (expected,):
+        raise ValueError(
+            f"tell: expected the fitness of the {expected} individuals ask() gave, got shape {fitness.shape}"
+        )
+    full = state.complete(fitness)
     fit = clean_fitness(full)
     order = rank(fit)
     best_genome, best_fitness = state.best_genome, state.best_fitness
