@@ -18,7 +18,7 @@ def main(run: Path) -> None:
         raise runs.RunError(f"{run}: no finished {', '.join(missing)} stage")
     info = runs.read_info(run)
     provenance = {"command": info.get("command"), "seed": cfg.seed, "version": info.get("version"), "run": run.name}
-    evaluate.save_pretrained(evaluate.pretrained_path(), cfg, genomes, provenance)
+    evaluate.save_controllers(evaluate.pretrained_path(), cfg, genomes, provenance)
     print(f"wrote {evaluate.pretrained_path()} from {run}: {' '.join(provenance['command'])}")
 
 

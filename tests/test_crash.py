@@ -85,6 +85,28 @@ def test_sigkill_then_resume_is_exact(tmp_path, reference, fault):
     resume_and_compare(folder, reference)
 
 
+CMA_ARGS = ARGS + ["--set", 'optimizer.kind="cmaes"']
+
+
+@pytest.fixture(scope="module")
+def cma_reference(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cma_ref") / "run"
+    rc, _, err = run(CMA_ARGS + ["--out", folder])
+    assert rc == 0, err
+    return final_state(folder)
+
+
+@pytest.mark.parametrize("fault", ["eval:3", "checkpoint:6", "eval:11"])
+def test_cmaes_sigkill_then_resume_is_exact(tmp_path, cma_reference, reference, fault):
+    """CMA-ES keeps numpy's global generator in its own state: a resume continues the
+    same samples, bit for bit, and the run differs from the RCGA's."""
+    folder = tmp_path / "run"
+    rc, _, _ = run(CMA_ARGS + ["--out", folder], {"LOCUSTJUMP_FAULT": fault})
+    assert rc == -signal.SIGKILL
+    resume_and_compare(folder, cma_reference)
+    assert cma_reference["takeoff/metrics"] != reference["takeoff/metrics"]
+
+
 def test_sigkill_at_a_random_moment_then_resume_is_exact(tmp_path, reference):
     folder = tmp_path / "run"
     p = start(ARGS + ["--out", folder])

@@ -5,6 +5,7 @@ import pytest
 
 from locustjump import config, optim
 from locustjump.optim import rcga
+from locustjump.optim.cmaes import CMAES
 from locustjump.optim.rcga import RCGA, GAParams
 
 
@@ -100,3 +101,60 @@ def test_the_rcga_improves_a_smooth_problem():
     best = [m["best_ever"] for _, m in optim.evolve(opt, opt.init(rcga.make_rng(5)), sphere, 30)]
     assert best == sorted(best)  # elitism: never worse
     assert best[-1] > 0.5 * best[0] and best[-1] > -0.05
+
+
+# ----- CMA-ES ----------------------------------------------------------------------------------
+
+
+def cmaes(p=12, g=4):
+    low, high = np.full(g, -1.0), np.full(g, 1.0)
+    low[-1], high[-1] = 0.2, 5.0  # a temperature gene, as in a genome
+    return CMAES(p, 0.5, low, high, np.r_[np.full(g - 1, -0.5), 0.5], np.r_[np.full(g - 1, 0.5), 2.0])
+
+
+def test_cmaes_samples_inside_the_bounds_and_improves():
+    opt = cmaes(16, 5)
+    runs = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), lambda g: -np.sum((g[:, :4] - 0.9) ** 2, axis=1), 40))
+    for st, _ in runs:
+        assert st.population.shape == (16, 5)
+        assert np.all(st.population >= opt.low) and np.all(st.population <= opt.high)
+    best = [m["best_ever"] for _, m in runs]
+    assert best == sorted(best) and best[-1] > -0.01  # the optimum at 0.9 lies inside the bounds
+    assert np.allclose(runs[-1][0].best_genome[:4], 0.9, atol=0.1)
+
+
+def test_cmaes_neither_reads_nor_moves_numpys_global_generator():
+    opt = cmaes()
+    np.random.seed(1)
+    a = [m["best"] for _, m in optim.evolve(opt, opt.init(rcga.make_rng(2)), sphere, 5)]
+    after = np.random.get_state()
+    assert np.array_equal(after[1], np.random.RandomState(1).get_state()[1]) and after[2] == 624
+    np.random.seed(99)  # a different caller state changes nothing
+    b = [m["best"] for _, m in optim.evolve(opt, opt.init(rcga.make_rng(2)), sphere, 5)]
+    assert a == b
+    c = [m["best"] for _, m in optim.evolve(opt, opt.init(rcga.make_rng(3)), sphere, 5)]
+    assert a != c  # the seed is ours
+
+
+def test_cmaes_resumes_exactly_from_a_state_and_its_checkpoint(tmp_path):
+    from locustjump import runs
+
+    opt = cmaes()
+    whole = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), sphere, 6))
+    part = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), sphere, 3))
+    runs.save_checkpoint(tmp_path / "c.ckpt", part[-1][0])
+    back = runs.load_checkpoint(tmp_path / "c.ckpt")
+    assert runs.checkpoint_kind(back) == "cmaes" and back.generation == 3
+    rest = list(optim.evolve(opt, back, sphere, 6))
+    assert np.array_equal(rest[-1][0].population, whole[-1][0].population)
+    assert [m["best"] for _, m in part + rest] == [m["best"] for _, m in whole]
+
+
+def test_cmaes_ranks_a_failed_sample_last():
+    opt = cmaes(6)
+    st = opt.init(rcga.make_rng(5))
+    fit = np.array([np.nan, 1.0, 2.0, 3.0, 4.0, np.nan])
+    st2, m = opt.tell(st, fit)
+    assert m["n_failed"] == 2 and m["best"] == 4.0 and np.array_equal(st2.best_genome, st.population[4])
+    with pytest.raises(ValueError, match="6 samples"):
+        opt.tell(st2, fit[:5])

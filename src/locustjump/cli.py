@@ -78,6 +78,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, help="trial length in control steps (default: the stage's)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
+    p = sub.add_parser(
+        "fidelity",
+        help="replay controllers at the training timestep and finer ones; fail if a gait depends on it",
+        description="Exit status 0 when every controller holds its gait at the finer timesteps, 1 when one does not.",
+    )
+    p.add_argument("runs", metavar="RUN", nargs="*", help="run folders (every stage each has)")
+    p.add_argument("--controllers", metavar="FILE.npz", action="append", default=[], help="a controllers file")
+    p.add_argument("--pretrained", action="store_true", help="the shipped controllers")
+    p.add_argument("--stage", choices=STAGES, action="append", help="stage(s) to check (default: all there are)")
+    p.add_argument("--factors", type=int, nargs="+", default=None, help="timestep divisors (default: 1 2 4)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
     p = sub.add_parser("bench", help="measure evaluation speed against the physics limit and the naive loop")
     p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported")
     p.add_argument(
@@ -265,6 +277,33 @@ def cmd_evaluate(args, argv) -> int:
     return 0
 
 
+def cmd_fidelity(args, argv) -> int:
+    from locustjump import evaluate, fidelity
+
+    factors = tuple(args.factors or fidelity.FACTORS)
+    if len(factors) < 2 or any(f < 1 for f in factors) or 1 not in factors:
+        raise ConfigError(f"--factors needs 1 and at least one finer divisor, all >= 1, got {list(factors)}")
+    sources = [(str(r), *evaluate.load_run(Path(r))) for r in args.runs]
+    sources += [(str(c), *evaluate.load_controllers(Path(c))[:2]) for c in args.controllers]
+    if args.pretrained:
+        sources.append(("pretrained", *evaluate.load_pretrained()[:2]))
+    if not sources:
+        raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
+    results = []
+    for name, cfg, genomes in sources:
+        for stage in [s for s in (args.stage or STAGES) if s in genomes]:
+            rows = fidelity.replays(cfg, stage, genomes, factors)
+            results.append({"name": name, "stage": stage, "rows": rows, "failures": fidelity.failures(stage, rows)})
+    if args.json:
+        print(json.dumps(results))
+    else:
+        print(fidelity.table(results))
+        for r in results:
+            for line in r["failures"]:
+                print(f"{r['name']} {r['stage']}: {line}")
+    return 1 if any(r["failures"] for r in results) else 0
+
+
 def cmd_bench(args, argv) -> int:
     from locustjump import bench
 
@@ -300,6 +339,7 @@ COMMANDS = {
     "render": cmd_render,
     "report": cmd_report,
     "view": cmd_view,
+    "fidelity": cmd_fidelity,
     "bench": cmd_bench,
     "model-table": cmd_model_table,
     "config": cmd_config,

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 FITNESS_KINDS = ("paper", "robust")
 BACKENDS = ("batch", "reference", "ray")
+OPTIMIZERS = ("rcga", "cmaes")
 STAGES = ("takeoff", "landing", "compose")
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
 
@@ -75,6 +76,15 @@ class GAConfig:
 
 
 @dataclass(frozen=True)
+class OptimizerConfig:
+    kind: str = "rcga"
+    """rcga (the paper's GA, settings in [ga]) or cmaes (pycma's CMA-ES). Both take
+    ga.population and the generations, and evaluate within the same bounds."""
+    sigma0: float = 0.5
+    """CMA-ES: initial step size, in units of each gene's initial half-range."""
+
+
+@dataclass(frozen=True)
 class TakeoffConfig:
     steps: int = 100
     fitness: str = "paper"
@@ -115,6 +125,7 @@ class Config:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     ga: GAConfig = field(default_factory=GAConfig)
+    optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
     takeoff: TakeoffConfig = field(default_factory=TakeoffConfig)
     landing: LandingConfig = field(default_factory=LandingConfig)
     compose: ComposeConfig = field(default_factory=ComposeConfig)
@@ -303,6 +314,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"ga.tournament_size must lie in [1, ga.population], got {g.tournament_size}")
     if g.mutation_sigma <= 0:
         raise ConfigError(f"ga.mutation_sigma must be > 0, got {g.mutation_sigma}")
+    if cfg.optimizer.kind not in OPTIMIZERS:
+        raise ConfigError(f"optimizer.kind must be one of {', '.join(OPTIMIZERS)}, got '{cfg.optimizer.kind}'")
+    if not cfg.optimizer.sigma0 > 0:
+        raise ConfigError(f"optimizer.sigma0 must be > 0, got {cfg.optimizer.sigma0}")
     c = cfg.controller
     if c.hidden < 1:
         raise ConfigError(f"controller.hidden must be at least 1, got {c.hidden}")

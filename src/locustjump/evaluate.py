@@ -20,10 +20,6 @@ from locustjump.metrics import jump_metrics
 PRETRAINED_FILE = "pretrained.npz"
 
 
-def genome_sizes(cfg: Config) -> dict:
-    return {s: experiments.genome_size(cfg, s) for s in STAGES}
-
-
 def load_run(run: Path) -> tuple[Config, dict]:
     """The config and every stage genome a run has (its own or frozen inputs)."""
     run = Path(run)
@@ -31,9 +27,10 @@ def load_run(run: Path) -> tuple[Config, dict]:
         raise runs.RunError(f"{run}: run folder not found")
     cfg = runs.read_config(run)
     genomes = {}
-    for stage, size in genome_sizes(cfg).items():
+    for stage in STAGES:
         if runs.stage_done(run, stage) or (run / "inputs" / f"{stage}.npy").exists():
-            genomes[stage] = runs.stage_genome(run, stage, size)  # a bad file is an error, not a gap
+            # a bad file is an error, not a gap
+            genomes[stage] = runs.stage_genome(run, stage, experiments.genome_size(cfg, stage))
     return cfg, genomes
 
 
@@ -45,17 +42,34 @@ def load_pretrained() -> tuple[Config, dict, dict]:
     path = pretrained_path()
     if not path.exists():
         raise runs.RunError(f"{path}: no pretrained controllers are installed")
-    with np.load(path, allow_pickle=False) as z:
-        cfg = config_mod.loads_toml(str(z["config"]))
-        provenance = json.loads(str(z["provenance"]))
-        genomes = {s: z[s] for s in STAGES}
-    for stage, size in genome_sizes(cfg).items():
-        if genomes[stage].shape != (size,):
-            raise runs.RunError(f"{path}: {stage} genome has shape {genomes[stage].shape}, expected ({size},)")
+    cfg, genomes, provenance = load_controllers(path)
+    missing = [s for s in STAGES if s not in genomes]
+    if missing:
+        raise runs.RunError(f"{path}: lacks the {', '.join(missing)} genome")
     return cfg, genomes, provenance
 
 
-def save_pretrained(path: Path, cfg: Config, genomes: dict, provenance: dict) -> None:
+def load_controllers(path: Path) -> tuple[Config, dict, dict]:
+    """A controllers file (.npz): the config they were evolved in, their provenance,
+    and the genome of each stage it holds. The pretrained file is one."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            cfg = config_mod.loads_toml(str(z["config"]))
+            provenance = json.loads(str(z["provenance"]))
+            genomes = {s: z[s] for s in STAGES if s in z.files}
+    except FileNotFoundError:
+        raise runs.RunError(f"{path}: controllers file not found") from None
+    except (OSError, ValueError, KeyError, EOFError) as err:  # ConfigError is a ValueError
+        raise runs.RunError(f"{path}: not a controllers file ({err})") from None
+    for stage, genome in genomes.items():
+        size = experiments.genome_size(cfg, stage)
+        if genome.shape != (size,) or not np.all(np.isfinite(genome)):
+            raise runs.RunError(f"{path}: {stage} genome has shape {genome.shape}, expected ({size},) and finite")
+    return cfg, genomes, provenance
+
+
+def save_controllers(path: Path, cfg: Config, genomes: dict, provenance: dict) -> None:
     import io
 
     buf = io.BytesIO()
@@ -63,7 +77,7 @@ def save_pretrained(path: Path, cfg: Config, genomes: dict, provenance: dict) ->
         buf,
         config=np.array(config_mod.dumps_toml(cfg)),
         provenance=np.array(json.dumps(provenance, sort_keys=True)),
-        **{s: np.asarray(genomes[s], dtype=float) for s in STAGES},
+        **{s: np.asarray(genomes[s], dtype=float) for s in STAGES if s in genomes},
     )
     runs.atomic_write(Path(path), buf.getvalue())
 

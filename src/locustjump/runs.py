@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from locustjump import config as config_mod
+from locustjump.optim.cmaes import CMAState
 from locustjump.optim.rcga import GAState
 
 log = logging.getLogger(__name__)
@@ -114,16 +115,44 @@ def _digest(meta: dict, payload: bytes) -> str:
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode() + payload).hexdigest()
 
 
-def save_checkpoint(path: Path, state: GAState) -> None:
-    buf = io.BytesIO()
+def _checkpoint_parts(state) -> tuple[dict, dict]:
+    """The header fields and the arrays of an optimiser state. An RCGA state has no
+    "kind" field, as in the checkpoints written before there were two optimisers."""
+    if isinstance(state, CMAState):
+        name, keys, pos, has_gauss, cached = state.np_state
+        meta = {"kind": "cmaes", "np_state": [name, int(pos), int(has_gauss), float(cached)]}
+        es = np.frombuffer(state.es, dtype=np.uint8)
+        return meta, {"population": state.population, "best_genome": state.best_genome, "es": es, "np_keys": keys}
     known = state.known_fitness if state.known_fitness is not None else np.full(len(state.population), np.nan)
-    np.savez(buf, population=state.population, best_genome=state.best_genome, known_fitness=known)
+    meta = {"rng_state": state.rng_state}
+    return meta, {"population": state.population, "best_genome": state.best_genome, "known_fitness": known}
+
+
+def _state_from(meta: dict, arrays) -> GAState | CMAState:
+    common = (arrays["population"], int(meta["generation"]))
+    if meta.get("kind", "rcga") == "cmaes":
+        name, pos, has_gauss, cached = meta["np_state"]
+        np_state = (name, arrays["np_keys"], pos, has_gauss, cached)
+        es = arrays["es"].tobytes()
+        return CMAState(*common, es, np_state, arrays["best_genome"], float(meta["best_fitness"]))
+    known = arrays["known_fitness"] if "known_fitness" in arrays.files else None
+    return GAState(*common, meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]), known)
+
+
+def checkpoint_kind(state) -> str:
+    return "cmaes" if isinstance(state, CMAState) else "rcga"
+
+
+def save_checkpoint(path: Path, state: GAState | CMAState) -> None:
+    fields, arrays = _checkpoint_parts(state)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
     payload = buf.getvalue()
     meta = {
         "format": CHECKPOINT_FORMAT,
         "generation": state.generation,
         "best_fitness": state.best_fitness,
-        "rng_state": state.rng_state,
+        **fields,
         "payload_bytes": len(payload),
     }
     meta["sha256"] = _digest(meta, payload)
@@ -131,7 +160,7 @@ def save_checkpoint(path: Path, state: GAState) -> None:
     atomic_write(path, header + payload, keep_previous=previous_path(path))
 
 
-def load_checkpoint(path: Path) -> GAState:
+def load_checkpoint(path: Path) -> GAState | CMAState:
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -153,16 +182,7 @@ def load_checkpoint(path: Path) -> GAState:
     if _digest(meta, payload) != meta["sha256"]:
         raise RunError(f"{path}: checkpoint is truncated or corrupted (checksum mismatch)")
     try:
-        arrays = np.load(io.BytesIO(payload), allow_pickle=False)
-        known = arrays["known_fitness"] if "known_fitness" in arrays.files else None
-        return GAState(
-            arrays["population"],
-            int(meta["generation"]),
-            meta["rng_state"],
-            arrays["best_genome"],
-            float(meta["best_fitness"]),
-            known,
-        )
+        return _state_from(meta, np.load(io.BytesIO(payload), allow_pickle=False))
     except Exception as err:  # checksummed yet unreadable: written by another version
         raise RunError(f"{path}: checkpoint cannot be read ({type(err).__name__}: {err})") from None
 

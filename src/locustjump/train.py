@@ -21,6 +21,7 @@ import numpy as np
 from locustjump import __version__, creature, experiments, optim, runs
 from locustjump import backends as backends_mod
 from locustjump.config import STAGES, Config, ConfigError
+from locustjump.optim.cmaes import CMAES
 from locustjump.optim.rcga import RCGA, GAParams
 
 Progress = Callable[[dict], None]
@@ -30,8 +31,10 @@ def stage_rng(seed: int, stage: str) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(STAGES.index(stage),))))
 
 
-def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA:
+def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
     """The optimiser of a stage's experiment, from the config."""
+    if cfg.optimizer.kind == "cmaes":
+        return CMAES(cfg.ga.population, cfg.optimizer.sigma0, *exp.bounds(cfg), *exp.init_bounds(cfg))
     return RCGA(GAParams.from_config(cfg.ga), *exp.bounds(cfg), *exp.init_bounds(cfg))
 
 
@@ -53,6 +56,10 @@ def train_stage(
     metrics, timing = folder / "metrics.csv", folder / "timing.csv"
     if ckpt.exists() or runs.previous_path(ckpt).exists():
         start_state = runs.load_latest_checkpoint(ckpt)
+        if runs.checkpoint_kind(start_state) != cfg.optimizer.kind:
+            raise runs.RunError(
+                f"{ckpt}: written by {runs.checkpoint_kind(start_state)}, but the config asks for {cfg.optimizer.kind}"
+            )
         runs.truncate_rows(metrics, start_state.generation)
         runs.truncate_rows(timing, start_state.generation)
         prior = runs.read_metrics(timing)

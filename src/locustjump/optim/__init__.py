@@ -32,3 +32,22 @@ def evolve(strategy, state, evaluate: Callable[[np.ndarray], np.ndarray], genera
         eval_s = time.perf_counter() - t0
         state, metrics = strategy.tell(state, fitness)
         yield state, dict(metrics, eval_s=eval_s)
+
+
+def generation_metrics(generation: int, fitness: np.ndarray, best_ever: float, diversity: float) -> dict:
+    """What one generation's metrics row holds; NaN where no individual had a finite fitness."""
+    fin = fitness[np.isfinite(fitness)]
+    return {
+        "generation": generation,
+        "best": float(fin.max()) if fin.size else np.nan,
+        "mean": float(fin.mean()) if fin.size else np.nan,
+        "worst": float(fin.min()) if fin.size else np.nan,
+        "best_ever": best_ever,
+        "diversity": diversity,
+        "n_failed": int((~np.isfinite(fitness)).sum()),
+    }
+
+
+def diversity(pop: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """Mean per-gene standard deviation, as a fraction of each gene's range."""
+    return float(np.mean(pop.std(axis=0) / (high - low)))

@@ -20,6 +20,10 @@ import dataclasses
 
 import numpy as np
 
+from locustjump.optim import diversity, generation_metrics
+
+__all__ = ["GAParams", "GAState", "RCGA", "diversity", "generation_metrics", "init", "ask", "tell"]
+
 
 @dataclasses.dataclass(frozen=True)
 class GAParams:
@@ -126,20 +130,6 @@ def tell(
     return new_state, generation_metrics(state.generation, full, best_fitness, diversity(state.population, low, high))
 
 
-def generation_metrics(generation: int, fitness: np.ndarray, best_ever: float, diversity: float) -> dict:
-    """What one generation's metrics row holds; NaN where no individual had a finite fitness."""
-    fin = fitness[np.isfinite(fitness)]
-    return {
-        "generation": generation,
-        "best": float(fin.max()) if fin.size else np.nan,
-        "mean": float(fin.mean()) if fin.size else np.nan,
-        "worst": float(fin.min()) if fin.size else np.nan,
-        "best_ever": best_ever,
-        "diversity": diversity,
-        "n_failed": int((~np.isfinite(fitness)).sum()),
-    }
-
-
 @dataclasses.dataclass(frozen=True)
 class RCGA:
     """The strategy object: parameters and gene bounds, fixed for a run."""
@@ -216,8 +206,3 @@ def next_generation(rng, pop, fitness, order, params: GAParams, low, high) -> np
     surv = pop[tournament(rng, fitness, k, n_surv)]
     rest = mutate(rng, np.concatenate([cross, blx, surv]), params.mutation_rate, params.mutation_sigma, low, high)
     return np.concatenate([elites, rest])
-
-
-def diversity(pop: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
-    """Mean per-gene standard deviation, as a fraction of each gene's range."""
-    return float(np.mean(pop.std(axis=0) / (high - low)))

@@ -1,0 +1,108 @@
+"""The fidelity gate: does a controller's gait survive a finer physics timestep?
+
+Each controller is replayed at the training timestep and at finer ones (the
+timestep divided by each factor), and its jump metrics are compared with the
+finest replay, which stands in for converged physics. A gait whose numbers move
+with the timestep is an artefact of the integrator, not a gait.
+
+The bars (one source of truth, used by `locustjump fidelity` and the tests); the
+training timestep's figures are judged against the finest's; those between are
+shown, not judged:
+  take-off  take-off speed and first-jump distance within TAKEOFF_TOL of the finest
+  landing   the same for its first jump (the frozen take-off), and the same
+            overturned verdict at every timestep
+  compose   jump count and mean jump distance within COMPOSE_TOL of the finest, and
+            the same overturned verdict at every timestep
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from locustjump import evaluate
+from locustjump.config import Config
+
+FACTORS = (1, 2, 4)  # timestep divisors: the training step, half and a quarter of it
+TAKEOFF_TOL = 0.10
+COMPOSE_TOL = 0.15
+COLUMNS = ("takeoff_speed_mps", "first_jump_bl", "apex_bl", "n_jumps", "mean_jump_bl", "min_up", "overturned")
+
+
+def summary(m: dict) -> dict:
+    """The gate's columns from a replay's jump metrics (evaluate.replay)."""
+    jumps = m["jumps"]
+    first = jumps[0] if jumps else None
+    return {
+        "takeoff_speed_mps": first["takeoff_speed_mps"] if first else 0.0,
+        "first_jump_bl": first["distance_bl"] if first else 0.0,
+        "apex_bl": max((j["apex_bl"] for j in jumps), default=0.0),
+        "n_jumps": m["n_jumps"],
+        "mean_jump_bl": float(np.mean([j["distance_bl"] for j in jumps])) if jumps else 0.0,
+        "min_up": m["min_up"],
+        "overturned": m["overturned"],
+    }
+
+
+def at_factor(cfg: Config, factor: int) -> Config:
+    """cfg with its physics timestep divided by factor."""
+    return dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / factor))
+
+
+def replays(cfg: Config, stage: str, genomes: dict, factors=FACTORS) -> dict[int, dict]:
+    """{factor: summary} of one controller replayed at each timestep."""
+    return {f: summary(evaluate.replay(at_factor(cfg, f), stage, genomes)[0]) for f in factors}
+
+
+def _off_by(value: float, reference: float) -> float:
+    """Relative difference; two zeros agree, a zero against a value is 100% off."""
+    if reference == value:
+        return 0.0
+    return abs(value - reference) / max(abs(reference), 1e-12)
+
+
+def failures(stage: str, rows: dict[int, dict]) -> list[str]:
+    """What breaks the stage's bars, one line each; empty when the gait holds."""
+    finest = max(rows)
+    ref = rows[finest]
+    out = []
+
+    def within(key: str, tol: float) -> None:  # the training timestep against the finest
+        f = min(rows)
+        off = _off_by(rows[f][key], ref[key])
+        if off > tol:
+            out.append(
+                f"{key} at dt/{f}: {rows[f][key]:.4g} vs {ref[key]:.4g} at dt/{finest} ({100 * off:.0f}% > {tol:.0%})"
+            )
+
+    def same_verdict() -> None:
+        verdicts = {f: row["overturned"] for f, row in rows.items()}
+        if len(set(verdicts.values())) > 1:
+            out.append(
+                "overturned differs: " + ", ".join(f"dt/{f} {'yes' if v else 'no'}" for f, v in verdicts.items())
+            )
+
+    if stage in ("takeoff", "landing"):
+        within("takeoff_speed_mps", TAKEOFF_TOL)
+        within("first_jump_bl", TAKEOFF_TOL)
+    if stage == "compose":
+        within("n_jumps", COMPOSE_TOL)
+        within("mean_jump_bl", COMPOSE_TOL)
+    if stage in ("landing", "compose"):
+        same_verdict()
+    return out
+
+
+def table(results: list[dict]) -> str:
+    """Markdown: one row per controller and timestep, then the verdict."""
+    lines = ["| controller | stage | dt | " + " | ".join(COLUMNS) + " | gate |", "|---" * (len(COLUMNS) + 4) + "|"]
+    for r in results:
+        for f, row in r["rows"].items():
+            cells = [
+                f"{v:.3f}" if isinstance(v, float) else ("yes" if v is True else "no" if v is False else str(v))
+                for v in (row[c] for c in COLUMNS)
+            ]
+            verdict = ("pass" if not r["failures"] else "FAIL") if f == max(r["rows"]) else ""
+            lines.append(f"| {r['name']} | {r['stage']} | dt/{f} | " + " | ".join(cells) + f" | {verdict} |")
+    return "\n".join(lines)

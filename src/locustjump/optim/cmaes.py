@@ -1,0 +1,109 @@
+"""CMA-ES behind the optimiser seam, from the maintained pycma package (`cma`).
+
+pycma draws from numpy's global generator unless told otherwise, and seeds it.
+Here it samples from a generator of its own (a RandomState seeded from the run's
+generator, pickled with the pycma object), and each pycma call runs with numpy's
+global generator set to the state this optimiser saved, which is saved again
+after the call, and the caller's state put back. So a run draws nothing from, and
+leaks nothing into, numpy's global generator, and a checkpoint (the pickled
+pycma object plus that saved state) resumes bit for bit.
+
+Gene bounds are pycma's own (its boundary transformation, so every sample lies
+inside them). pycma minimises; fitness here is maximised, and a failed (NaN)
+individual ranks below every real value, as in the RCGA.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import pickle
+
+import numpy as np
+
+from locustjump.optim import diversity, generation_metrics
+
+
+@dataclasses.dataclass(frozen=True)
+class CMAState:
+    population: np.ndarray  # (P, G), the generation to evaluate next
+    generation: int  # how many generations have been told
+    es: bytes  # the pickled cma.CMAEvolutionStrategy, after it sampled `population`
+    np_state: tuple  # numpy's global generator (MT19937) as pycma left it
+    best_genome: np.ndarray  # (G,), best ever seen
+    best_fitness: float
+
+
+@contextlib.contextmanager
+def _global_rng(state):
+    """numpy's global generator set to `state` for the block; the block's result
+    state is in out[0]; the caller's generator is restored afterwards."""
+    caller = np.random.get_state()
+    out = [None]
+    try:
+        np.random.set_state(state)
+        yield out
+        out[0] = np.random.get_state()
+    finally:
+        np.random.set_state(caller)
+
+
+def _sample(es, n_genes: int) -> np.ndarray:
+    return np.asarray(es.ask(), dtype=float).reshape(-1, n_genes)
+
+
+@dataclasses.dataclass(frozen=True)
+class CMAES:
+    """The strategy object: population size, sigma0 and the genes' bounds."""
+
+    population: int
+    sigma0: float  # initial step size, in units of each gene's initial half-range
+    low: np.ndarray  # (G,) gene bounds
+    high: np.ndarray
+    init_low: np.ndarray  # (G,) where the initial mean is drawn
+    init_high: np.ndarray
+
+    def init(self, rng: np.random.Generator) -> CMAState:
+        import cma  # imported here (it takes a second): only this optimiser needs it
+
+        from locustjump.optim.cma_archive import StableArchive
+
+        x0 = rng.uniform(self.init_low, self.init_high)
+        seed = int(rng.integers(1, 2**31 - 1))
+        opts = {
+            "popsize": self.population,
+            "bounds": [self.low.tolist(), self.high.tolist()],
+            "CMA_stds": ((self.init_high - self.init_low) / 2).tolist(),
+            "seed": seed,  # pycma seeds numpy's global generator with it: inside _global_rng
+            "randn": np.random.RandomState(seed).randn,  # its samples, from its own generator
+            "verbose": -9,  # silent; and pycma's stop criteria are never consulted: the budget decides
+        }
+        with _global_rng(np.random.RandomState(seed).get_state()) as after:
+            es = cma.CMAEvolutionStrategy(x0, self.sigma0, opts)
+            es.sent_solutions = StableArchive()  # still empty: nothing sampled yet
+            pop = _sample(es, x0.size)
+            es_bytes = pickle.dumps(es)
+        return CMAState(pop, 0, es_bytes, after[0], pop[0].copy(), -np.inf)
+
+    def ask(self, state: CMAState) -> np.ndarray:
+        return state.population
+
+    def tell(self, state: CMAState, fitness: np.ndarray) -> tuple[CMAState, dict]:
+        fitness = np.asarray(fitness, dtype=float)
+        if fitness.shape != (len(state.population),):
+            raise ValueError(f"tell: expected the fitness of the {len(state.population)} samples, got {fitness.shape}")
+        best_genome, best_fitness = state.best_genome, state.best_fitness
+        ok = np.isfinite(fitness)
+        if ok.any() and fitness[ok].max() > best_fitness:
+            i = int(np.flatnonzero(ok)[np.argmax(fitness[ok])])
+            best_genome, best_fitness = state.population[i].copy(), float(fitness[i])
+        cost = np.where(np.isnan(fitness), np.inf, -fitness)  # minimised; NaN is the worst
+        es = pickle.loads(state.es)
+        with _global_rng(state.np_state) as after:
+            es.tell(list(state.population), cost.tolist())
+            pop = _sample(es, state.population.shape[1])
+            es_bytes = pickle.dumps(es)
+        metrics = generation_metrics(
+            state.generation, fitness, best_fitness, diversity(state.population, self.low, self.high)
+        )
+        return CMAState(pop, state.generation + 1, es_bytes, after[0], best_genome, best_fitness), metrics

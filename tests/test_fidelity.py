@@ -1,0 +1,90 @@
+"""The fidelity gate: its bars on hand-made replays, and its replays against evaluate's."""
+
+import numpy as np
+import pytest
+
+from locustjump import config, evaluate, fidelity
+
+
+def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up=0.9):
+    return {
+        "takeoff_speed_mps": speed,
+        "first_jump_bl": first,
+        "apex_bl": apex,
+        "n_jumps": n,
+        "mean_jump_bl": mean,
+        "min_up": min_up,
+        "overturned": overturned,
+    }
+
+
+def test_a_converged_takeoff_passes_and_an_integrator_artefact_fails():
+    steady = {1: row(1.02, 0.98), 2: row(1.0, 1.0), 4: row(1.0, 1.0)}
+    assert fidelity.failures("takeoff", steady) == []
+    # the shipped take-off of issue 13: 1.07 BL at 1.22 m/s at dt, 0.75 BL at 0.97 m/s at dt/4
+    artefact = {1: row(1.22, 1.07), 2: row(0.93, 0.63), 4: row(0.97, 0.75)}
+    lines = fidelity.failures("takeoff", artefact)
+    assert any(line.startswith("takeoff_speed_mps at dt/1") for line in lines)
+    assert any(line.startswith("first_jump_bl at dt/1") for line in lines)
+    assert not any(line.startswith("first_jump_bl at dt/2") for line in lines)  # dt/2 is shown, not judged
+
+
+def test_the_bars_sit_at_the_documented_tolerances():
+    just_in = {1: row(1.0 + fidelity.TAKEOFF_TOL - 1e-9), 4: row(1.0)}
+    just_out = {1: row(1.0 + fidelity.TAKEOFF_TOL + 1e-6), 4: row(1.0)}
+    assert fidelity.failures("takeoff", just_in) == []
+    assert len(fidelity.failures("takeoff", just_out)) == 1
+    assert fidelity.failures("compose", {1: row(n=23), 4: row(n=20)}) == []  # 15%
+    assert len(fidelity.failures("compose", {1: row(n=24), 4: row(n=20)})) == 1  # 20%
+
+
+def test_compose_needs_the_same_overturned_verdict_at_every_timestep():
+    rows = {1: row(), 2: row(overturned=True), 4: row()}
+    assert fidelity.failures("compose", rows) == ["overturned differs: dt/1 no, dt/2 yes, dt/4 no"]
+    assert fidelity.failures("takeoff", rows) == []  # take-off's bar is speed and distance
+
+
+def test_no_jump_at_all_is_a_consistent_zero_and_a_lost_jump_is_not():
+    assert fidelity.failures("takeoff", {1: row(0.0, 0.0), 4: row(0.0, 0.0)}) == []
+    assert len(fidelity.failures("takeoff", {1: row(1.0, 1.0), 4: row(0.0, 0.0)})) == 2
+
+
+def test_summary_of_a_replay():
+    m = {
+        "jumps": [
+            {"takeoff_speed_mps": 1.5, "distance_bl": 1.2, "apex_bl": 0.4},
+            {"takeoff_speed_mps": 0.5, "distance_bl": 0.4, "apex_bl": 0.6},
+        ],
+        "n_jumps": 2,
+        "min_up": 0.7,
+        "overturned": False,
+    }
+    s = fidelity.summary(m)
+    assert s == row(1.5, 1.2, 2, pytest.approx(0.8), False, 0.6, 0.7)
+    assert fidelity.summary({"jumps": [], "n_jumps": 0, "min_up": 1.0, "overturned": False})["first_jump_bl"] == 0.0
+
+
+def test_replays_at_factor_one_are_evaluates_own_and_finer_ones_use_finer_physics():
+    cfg, genomes, _ = evaluate.load_pretrained()
+    rows = fidelity.replays(cfg, "takeoff", genomes, (1, 2))
+    own = fidelity.summary(evaluate.replay(cfg, "takeoff", genomes)[0])
+    assert rows[1] == own
+    assert fidelity.at_factor(cfg, 2).physics.timestep == cfg.physics.timestep / 2
+    assert rows[2] != rows[1]  # a chaotic gait: any change of the integration shows
+
+
+def test_controllers_files_round_trip_and_bad_ones_are_refused(tmp_path):
+    cfg = config.load("tiny")
+    g = np.linspace(-1, 1, 261)
+    evaluate.save_controllers(tmp_path / "c.npz", cfg, {"takeoff": g}, {"why": "test"})
+    back, genomes, prov = evaluate.load_controllers(tmp_path / "c.npz")
+    assert back == cfg and list(genomes) == ["takeoff"] and np.array_equal(genomes["takeoff"], g)
+    assert prov == {"why": "test"}
+    with pytest.raises(evaluate.runs.RunError, match="not found"):
+        evaluate.load_controllers(tmp_path / "none.npz")
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(evaluate.runs.RunError, match="not a controllers file"):
+        evaluate.load_controllers(tmp_path / "bad.npz")
+    evaluate.save_controllers(tmp_path / "short.npz", cfg, {"takeoff": g[:100]}, {})
+    with pytest.raises(evaluate.runs.RunError, match=r"\(261,\)"):
+        evaluate.load_controllers(tmp_path / "short.npz")
