@@ -37,7 +37,11 @@ def _set_option(text: str, **attrs) -> str:
     def repl(m):
         tag = m.group(0)
         for k, v in attrs.items():
-            tag = re.sub(rf'{k}="[^"]*"', f'{k}="{v}"', tag) if f'{k}="' in tag else tag.replace("<option", f'<option {k}="{v}"')
+            tag = (
+                re.sub(rf'{k}="[^"]*"', f'{k}="{v}"', tag)
+                if f'{k}="' in tag
+                else tag.replace("<option", f'<option {k}="{v}"')
+            )
         return tag
 
     return re.sub(r"<option[^>]*/>", repl, text, count=1)
