@@ -355,3 +355,54 @@ def test_failed_individuals_score_nan(fn):
     assert np.isnan(e[1])
     assert np.all(np.isfinite(e[[0, 2]]))
     assert e[0] == e[2]
+
+
+# ----- robust fitness: a somersault is not a jump ---------------------------------------------
+
+
+def somersault(tr, i, start, end):
+    """Individual i's S_y dips through -1 and back to 1 over samples [start, end)."""
+    tr.up[i, start:end] = np.cos(np.linspace(0.0, 2 * np.pi, end - start))
+
+
+def test_takeoff_robust_pays_nothing_for_a_somersault_that_lands_upright():
+    tr = flight_trajectory(3)
+    somersault(tr, 1, 6, 12)  # a full turn in the air; upright (0.9) again at the end
+    tr.up[2, 8] = 0.49  # tips just past the bar once
+    assert tr.up[1, -1] == 0.9 and tr.up[1].min() < -0.8
+    e = fitness.takeoff_robust(tr)
+    assert e[0] > 0 and e[1] == 0.0 and e[2] == 0.0
+    tr.up[2, 8] = 0.5  # at the bar: credited
+    assert fitness.takeoff_robust(tr)[2] == e[0]
+    assert fitness.takeoff_paper(tr)[1] == fitness.takeoff_paper(tr)[0]  # the paper's formula cannot tell
+
+
+def test_landing_robust_costs_every_step_after_an_overturn_as_lying_on_the_back():
+    tr = grounded(2, 20)
+    somersault(tr, 1, 3, 9)  # flips early, then rests upright and still
+    assert tr.up[1, -5:].min() == 1.0
+    robust = fitness.landing_robust(tr, rest_window=5)
+    assert robust[0] == pytest.approx(0.0, abs=1e-15)
+    assert robust[1] == pytest.approx(-fitness.UPSIDE_DOWN_TILT / 0.05, **EXACT)  # -40, as if on its back
+    assert fitness.landing_paper(tr)[1] == fitness.landing_paper(tr)[0]
+
+
+def test_compose_robust_pays_nothing_after_an_overturn():
+    tr = grounded(2, 40)
+    tr.vel[:, 1:] = [1.0, 0.0, 1.0]
+    tr.contacts[:, 1:] = 0  # airborne and moving the whole time
+    somersault(tr, 1, 10, 16)  # individual 1 flips once, at samples 10..15
+    e = fitness.compose_robust(tr, segments=1)
+    assert e[0] == pytest.approx(1.0, **EXACT)
+    first = int(np.flatnonzero(tr.up[1] < 0)[0])  # sample 12: S_y = cos(0.8 pi) < 0
+    assert first == 12
+    # steps before it earn S_y each (|v_x| |v_z| = 1); from it on nothing, upright again or not
+    assert e[1] == pytest.approx(tr.up[1, 1:first].sum() / 40, **EXACT)
+    assert e[1] < 0.3 * e[0]
+
+
+def test_overturned_since():
+    up = np.array([[1.0, 0.2, -0.1, 0.5, 1.0], [1.0, 1.0, 0.0, 1.0, 1.0]])
+    np.testing.assert_array_equal(
+        fitness.overturned_since(up), [[False, False, True, True, True], [False, False, False, False, False]]
+    )

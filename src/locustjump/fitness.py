@@ -15,6 +15,15 @@ import numpy as np
 from locustjump.metrics import Trajectory, flights, min_flight_steps
 
 _TINY = 1e-9
+TAKEOFF_UPRIGHT = 0.5  # robust take-off: S_y must stay at least this high for the whole trial
+UPSIDE_DOWN_TILT = 2.0  # robust landing: the tilt term 1 - S_y of lying on the back (S_y = -1)
+
+
+def overturned_since(up: np.ndarray) -> np.ndarray:
+    """(N, T+1) bool: True at every sample from the first with S_y < 0 on. A robust
+    fitness pays nothing for those samples, even once the torso is upright again:
+    a somersault is not a jump."""
+    return np.logical_or.accumulate(up < 0.0, axis=1)
 
 
 def _finish(e: np.ndarray, traj: Trajectory) -> np.ndarray:
@@ -34,12 +43,13 @@ def takeoff_paper(traj: Trajectory) -> np.ndarray:
 
 
 def takeoff_robust(traj: Trajectory) -> np.ndarray:
-    """Credit only the first real jump, forward, landed upright.
+    """Credit only the first real jump, forward, landed upright, never tumbling.
 
     D: forward (x) distance of the first flight; H: its apex above the start
     height; times max(S_y, 0) at the last step. Without a flight, forward
     displacement and height gain at the last step count a tenth, so that
-    generation 0 still has a gradient.
+    generation 0 still has a gradient. Nothing at all if S_y fell below
+    TAKEOFF_UPRIGHT at any sample: a somersault that lands upright earns 0.
     """
     n = traj.pos.shape[0]
     e = np.zeros(n)
@@ -56,7 +66,8 @@ def takeoff_robust(traj: Trajectory) -> np.ndarray:
             d = traj.pos[i, -1, 0] - traj.pos[i, 0, 0]
             h = traj.pos[i, :, 2].max() - z0[i]
             e[i] = 0.1 * max(d, 0.0) * max(h, 0.0)
-    return _finish(e * np.maximum(traj.up[:, -1], 0.0), traj)
+    upright = traj.up.min(axis=1) >= TAKEOFF_UPRIGHT
+    return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
 
 # ----- landing ---------------------------------------------------------------------------
@@ -78,10 +89,14 @@ def landing_paper(traj: Trajectory) -> np.ndarray:
 def landing_robust(traj: Trajectory, rest_window: int) -> np.ndarray:
     """As the paper, but averaged over the last rest_window steps, with a tilt term
     (1 - S_y) added to the cost, and divided by max(S_y, 0.05) rather than |S_y|:
-    resting upside down, even perfectly still, costs 2 / 0.05 = 40."""
+    resting upside down, even perfectly still, costs 2 / 0.05 = 40. Every sample
+    from the first overturn on (overturned_since) is costed as lying on the back,
+    however upright it is again."""
     sl = slice(-rest_window, None)
     up = traj.up[:, sl]
-    cost = (_rest_cost(traj, sl) + (1.0 - up)) / np.maximum(up, 0.05)
+    over = overturned_since(traj.up)[:, sl]
+    tilt = np.where(over, UPSIDE_DOWN_TILT, 1.0 - up)
+    cost = (_rest_cost(traj, sl) + tilt) / np.where(over, 0.05, np.maximum(up, 0.05))
     return _finish(-cost.mean(axis=1), traj)
 
 
@@ -98,7 +113,8 @@ def compose_paper(traj: Trajectory) -> np.ndarray:
 def compose_robust(traj: Trajectory, segments: int) -> np.ndarray:
     """Forward, airborne, upright speed, sustained over the whole trial.
 
-    Per step: max(v_x, 0) * |v_z| * max(S_y, 0), counted only while airborne.
+    Per step: max(v_x, 0) * |v_z| * max(S_y, 0), counted only while airborne,
+    and not at all from the first overturn on (overturned_since).
     The trial is cut into `segments` equal parts; E is the mean of the overall
     average and the worst segment's average, so fading late costs as much as
     failing early.
@@ -106,6 +122,7 @@ def compose_robust(traj: Trajectory, segments: int) -> np.ndarray:
     v = traj.vel[:, 1:, :]
     air = traj.contacts[:, 1:] == 0
     r = np.maximum(v[..., 0], 0.0) * np.abs(v[..., 2]) * np.maximum(traj.up[:, 1:], 0.0) * air
+    r = r * ~overturned_since(traj.up)[:, 1:]
     parts = np.array_split(r, segments, axis=1)
     worst = np.min(np.stack([p.mean(axis=1) for p in parts], axis=1), axis=1)
     return _finish(0.5 * r.mean(axis=1) + 0.5 * worst, traj)
