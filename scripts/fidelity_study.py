@@ -61,6 +61,8 @@ VARIANTS = {
     "dt960": (BASE_DT / 2, None),
     "dt1920": (BASE_DT / 4, None),
     "rk4": (BASE_DT, lambda: _xml(lambda t: _set_option(t, integrator="RK4"))),
+    "rk4_240": (BASE_DT * 2, lambda: _xml(lambda t: _set_option(t, integrator="RK4"))),
+    "rk4_kp_half": (BASE_DT, lambda: _xml(lambda t: _scale_kp(_set_option(t, integrator="RK4"), 0.5))),
     "implicit": (BASE_DT, lambda: _xml(lambda t: _set_option(t, integrator="implicit"))),
     "armature4": (BASE_DT, lambda: _xml(lambda t: _scale_armature(t, 4.0))),
     "kp_half": (BASE_DT, lambda: _xml(lambda t: _scale_kp(t, 0.5))),
