@@ -55,25 +55,27 @@ def _scale_kp(text: str, k: float) -> str:
     return re.sub(r'<position kp="([0-9.e-]+)"', lambda m: f'<position kp="{float(m.group(1)) * k:g}"', text)
 
 
-# name -> (timestep, model text or None for the packaged one)
+# name -> (timestep, integrator, model text or None for the packaged one)
 VARIANTS = {
-    "base": (BASE_DT, None),
-    "dt960": (BASE_DT / 2, None),
-    "dt1920": (BASE_DT / 4, None),
-    "rk4": (BASE_DT, lambda: _xml(lambda t: _set_option(t, integrator="RK4"))),
-    "rk4_240": (BASE_DT * 2, lambda: _xml(lambda t: _set_option(t, integrator="RK4"))),
-    "rk4_kp_half": (BASE_DT, lambda: _xml(lambda t: _scale_kp(_set_option(t, integrator="RK4"), 0.5))),
-    "implicit": (BASE_DT, lambda: _xml(lambda t: _set_option(t, integrator="implicit"))),
-    "armature4": (BASE_DT, lambda: _xml(lambda t: _scale_armature(t, 4.0))),
-    "kp_half": (BASE_DT, lambda: _xml(lambda t: _scale_kp(t, 0.5))),
-    "solref4ms": (BASE_DT, lambda: _xml(lambda t: t.replace('solref="0.02 1"', 'solref="0.004 1"'))),
-    "pyramidal": (BASE_DT, lambda: _xml(lambda t: _set_option(t, cone="pyramidal"))),
+    "base": (BASE_DT, "implicitfast", None),
+    "dt960": (BASE_DT / 2, "implicitfast", None),
+    "dt1920": (BASE_DT / 4, "implicitfast", None),
+    "rk4": (BASE_DT, "RK4", None),
+    "rk4_720": (1.0 / 720.0, "RK4", None),
+    "rk4_960": (BASE_DT / 2, "RK4", None),
+    "rk4_240": (BASE_DT * 2, "RK4", None),
+    "rk4_kp_half": (BASE_DT, "RK4", lambda: _xml(lambda t: _scale_kp(t, 0.5))),
+    "implicit": (BASE_DT, "implicit", None),
+    "armature4": (BASE_DT, "implicitfast", lambda: _xml(lambda t: _scale_armature(t, 4.0))),
+    "kp_half": (BASE_DT, "implicitfast", lambda: _xml(lambda t: _scale_kp(t, 0.5))),
+    "solref4ms": (BASE_DT, "implicitfast", lambda: _xml(lambda t: t.replace('solref="0.02 1"', 'solref="0.004 1"'))),
+    "pyramidal": (BASE_DT, "implicitfast", lambda: _xml(lambda t: _set_option(t, cone="pyramidal"))),
 }
 
 
 def variant_sets(name: str, out: Path) -> list[str]:
-    dt, text = VARIANTS[name]
-    sets = [f"physics.timestep={dt!r}"]
+    dt, integrator, text = VARIANTS[name]
+    sets = [f"physics.timestep={dt!r}", f'physics.integrator="{integrator}"']
     if text is not None:
         path = out / "models" / f"{name}.xml"
         path.parent.mkdir(parents=True, exist_ok=True)

@@ -41,7 +41,7 @@ def test_paper_preset_is_the_spec():
     assert cfg.compose.switch_every == 10
     assert cfg.controller.hidden == 15
     assert cfg.controller.max_delta_deg == (2.0, 2.0, 2.0, 10.0, 10.0)
-    assert cfg.physics.timestep == 1.0 / 480.0
+    assert cfg.physics.timestep == 1.0 / 960.0 and cfg.physics.integrator == "RK4"  # converged (docs/model.md)
 
 
 def test_robust_and_quick_presets():
@@ -283,3 +283,18 @@ def test_strings_with_control_characters_survive_the_toml_round_trip(text):
     cfg = config.load(overrides=[f"physics.model_file={json.dumps(text)}"])
     assert cfg.physics.model_file == text
     assert config.loads_toml(config.dumps_toml(cfg)) == cfg
+
+
+def test_a_stored_config_from_before_the_integrator_key_keeps_its_physics():
+    """Runs and controllers files written before physics.integrator existed were
+    trained in implicitfast; they must replay in it, not in today's default."""
+    text = config.dumps_toml(config.load("tiny"))
+    old = "\n".join(line for line in text.splitlines() if not line.startswith("integrator"))
+    assert "integrator" not in old
+    assert config.loads_toml(old).physics.integrator == "implicitfast"
+    assert config.loads_toml(text).physics.integrator == config.PhysicsConfig().integrator
+
+
+def test_an_unknown_integrator_is_named():
+    with pytest.raises(config.ConfigError, match="physics.integrator must be one of .*got 'leapfrog'"):
+        config.load("tiny", overrides=['physics.integrator="leapfrog"'])

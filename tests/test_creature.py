@@ -6,7 +6,7 @@ import pytest
 from conftest import scripted_extension
 from reference import observe, up_row
 
-from locustjump.config import CONTROL_DT, substeps_for
+from locustjump.config import CONTROL_DT, PhysicsConfig, substeps_for
 from locustjump.creature import load_model
 from locustjump.creature.table import DENSITY, creature_geoms, geom_volume
 from locustjump.metrics import jump_metrics
@@ -78,8 +78,9 @@ def test_sensors_and_camera(creature):
     assert m.camera("track").mode == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
 
 
-def test_free_fall_matches_g():
-    m = load_model(CONTROL_DT / 4)
+@pytest.mark.parametrize("integrator", ["RK4", "implicitfast"])
+def test_free_fall_matches_g(integrator):
+    m = load_model(CONTROL_DT / 4, integrator=integrator)
     d = mujoco.MjData(m)
     d.qpos[2] = 1.0  # one metre up, nothing touching
     mujoco.mj_forward(m, d)
@@ -89,10 +90,12 @@ def test_free_fall_matches_g():
         mujoco.mj_step(m, d)
     assert d.ncon == 0
     assert d.qvel[2] == pytest.approx(-9.81 * t, rel=1e-6)
-    # semi-implicit Euler: z = z0 - g dt^2 n(n+1)/2
     n = round(t / m.opt.timestep)
-    assert d.qpos[2] == pytest.approx(z0 - 9.81 * m.opt.timestep**2 * n * (n + 1) / 2, rel=1e-9)
-    assert z0 - d.qpos[2] == pytest.approx(0.5 * 9.81 * t * t, rel=0.01)
+    if integrator == "RK4":  # exact for constant acceleration
+        assert d.qpos[2] == pytest.approx(z0 - 0.5 * 9.81 * t * t, rel=1e-9)
+    else:  # semi-implicit Euler: z = z0 - g dt^2 n(n+1)/2
+        assert d.qpos[2] == pytest.approx(z0 - 9.81 * m.opt.timestep**2 * n * (n + 1) / 2, rel=1e-9)
+        assert z0 - d.qpos[2] == pytest.approx(0.5 * 9.81 * t * t, rel=0.01)
 
 
 def test_feet_sink_less_than_1mm_at_rest(creature):
@@ -138,15 +141,36 @@ def test_scripted_hind_leg_extension_jumps():
     assert not m["overturned"]
 
 
-def test_timestep_convergence():
-    """The jump distance of a fixed controller at our timestep (1/480 s) is within 5%
-    of the same at a 4x smaller one. See docs/model.md: other scripted gaits are
-    less well conditioned."""
-    d = {}
-    for sub in (4, 16):
-        traj, cr = scripted_extension(sub, 10, 150)
-        d[sub] = jump_metrics(traj, cr.body_length)["jumps"][0]["distance_m"]
-    assert d[4] == pytest.approx(d[16], rel=0.05)
+SCRIPTED_TAKEOFFS = ((10, 150), (20, 150), (30, 160), (40, 170), (0, 100))  # (phi1, phi2) targets, degrees
+
+
+def _scripted_jump(integrator, sub, target):
+    m = load_model(CONTROL_DT / sub, integrator=integrator)
+    traj, cr = scripted_extension(sub, *target, model=m)
+    return jump_metrics(traj, cr.body_length, gravity=m.opt.gravity)["jumps"][0]
+
+
+def test_default_physics_is_converged_for_scripted_takeoffs():
+    """At the default physics (RK4, 1/960 s), scripted take-offs jump within 5% of the
+    same at a quarter of the timestep, in distance and launch speed (measured: 3%)."""
+    phys = PhysicsConfig()
+    sub = substeps_for(phys.timestep)
+    for target in SCRIPTED_TAKEOFFS:
+        here, fine = _scripted_jump(phys.integrator, sub, target), _scripted_jump(phys.integrator, 4 * sub, target)
+        assert here["distance_m"] == pytest.approx(fine["distance_m"], rel=0.05), target
+        assert here["takeoff_speed_mps"] == pytest.approx(fine["takeoff_speed_mps"], rel=0.05), target
+
+
+def test_the_old_physics_is_not_converged():
+    """Why the default changed: implicitfast at 1/480 s jumps 45% short of 1/3840 s on
+    one of these scripts (4.9 against 9.0 cm), and RK4 at 1/960 s does not (docs/model.md)."""
+    worst = max(
+        abs(
+            _scripted_jump("implicitfast", 4, t)["distance_m"] / _scripted_jump("implicitfast", 32, t)["distance_m"] - 1
+        )
+        for t in SCRIPTED_TAKEOFFS
+    )
+    assert worst > 0.3
 
 
 def _obs_in_pose(creature, pos, quat, angles=None):

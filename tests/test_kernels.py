@@ -30,6 +30,7 @@ def test_record_and_observe_match_numpy(creature, n):
     record(traj, 2, creature, qpos, qvel, sens, tilt)
     assert np.array_equal(tilt, up_row(qpos[:, 3:7]))
     assert np.array_equal(traj.pos[:, 2], qpos[:, 0:3]) and np.array_equal(traj.vel[:, 2], qvel[:, 0:3])
+    assert np.array_equal(traj.com_vel[:, 2], sens[:, creature.com_adr : creature.com_adr + 3])
     assert np.array_equal(traj.up[:, 2], tilt[:, 2])
     want_angles = (qpos[:, creature.qpos_joint[:, 0]] + qpos[:, creature.qpos_joint[:, 1]]) * 0.5
     assert np.array_equal(traj.angles[:, 2], want_angles)

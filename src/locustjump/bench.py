@@ -4,6 +4,9 @@
     controls the closed loop produced, same substeps, every core;
 (b) closed loop: the project's batch backend (ANN + physics);
 (c) naive: one MjData, one ANN call per individual per step (the reference backend).
+(d) profile: MuJoCo's own timers (MjData.timer) over one shipped compose trial, in
+    the default physics and in the old one (implicitfast at 1/480 s), per physics
+    step and per control step.
 Each is repeated and the median reported. (a) and (b) alternate, back to back, and
 ratio_to_limit is the median of the per-pair ratios: a shared machine's slow spells
 then hit both sides of a ratio alike.
@@ -17,13 +20,14 @@ import os
 import statistics
 import time
 
+import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from locustjump import backends, creature, experiments, optim, train
+from locustjump import backends, creature, evaluate, experiments, optim, train
 from locustjump import config as config_mod
 from locustjump.backends.batch import BatchBackend, BatchPhysics
-from locustjump.backends.reference import ReferenceBackend
+from locustjump.backends.reference import ReferenceBackend, SinglePhysics
 from locustjump.config import STAGES
 from locustjump.optim import rcga
 from locustjump.optim.rcga import GAParams
@@ -161,6 +165,36 @@ def linearity(xs, ts) -> dict:
     }
 
 
+OLD_PHYSICS = config_mod.PhysicsConfig(timestep=1.0 / 480.0, integrator="implicitfast")  # before issue 13
+PROFILED = ("STEP", "FORWARD", "POSITION", "POS_COLLISION", "VELOCITY", "ACTUATION", "CONSTRAINT", "ADVANCE")
+
+
+def physics_profile(physics, steps: int = 600) -> dict:
+    """MuJoCo's timers over the first `steps` control steps of the shipped compose
+    trial in `physics`: microseconds per physics step of each timer (RK4 runs four
+    forward passes per step), and of the whole step per control step."""
+    cfg, genomes, _ = evaluate.load_pretrained()
+    cfg = dataclasses.replace(cfg, physics=physics)
+    cr = creature.build(physics)
+    exp = experiments.make(cfg, "compose", {s: genomes[s] for s in experiments.needs("compose")})
+    phys = SinglePhysics(cr)
+    phys.reset()
+    for t in phys.data.timer:  # reset() runs a forward pass: count only the trial
+        t.duration, t.number = 0.0, 0
+    run_loop(phys, cr, exp.policy(genomes["compose"][None]), 1, steps)
+    n_step = phys.data.timer[mujoco.mjtTimer.mjTIMER_STEP].number
+    per = {
+        name: phys.data.timer[getattr(mujoco.mjtTimer, f"mjTIMER_{name}")].duration * 1e6 / n_step for name in PROFILED
+    }
+    return {
+        "timestep": physics.timestep,
+        "integrator": physics.integrator,
+        "substeps": cr.substeps,
+        "us_per_physics_step": per,
+        "us_per_control_step": per["STEP"] * cr.substeps,
+    }
+
+
 def paper_control_steps(cfg) -> int:
     """Control steps a run of cfg evaluates: every stage, every generation, the
     elites only once (the optimiser knows their fitness)."""
@@ -189,6 +223,19 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, prog
     out["scaling_episode_length"] = linearity(lengths, len_t)
     out["paper_control_steps"] = total
     out["paper_estimate_s"] = estimate
+    # alternated, so that slow spells of a shared machine hit both alike
+    runs_ = [(physics_profile(cfg.physics), physics_profile(OLD_PHYSICS)) for _ in range(3)]
+    new = min((r[0] for r in runs_), key=lambda r: r["us_per_control_step"])  # the least disturbed run
+    old = min((r[1] for r in runs_), key=lambda r: r["us_per_control_step"])
+    out["profile"] = {
+        "default": new,
+        "old": old,
+        "cost_ratio": statistics.median([a["us_per_control_step"] / b["us_per_control_step"] for a, b in runs_]),
+    }
+    say(
+        f"[bench] profile: {new['us_per_control_step']:.0f} us per control step, "
+        f"old physics {old['us_per_control_step']:.0f}"
+    )
     if check_generations:
         cr = creature.build(cfg.physics)
         exp, rng = _compose_experiment(cfg, cfg.compose.steps)
@@ -241,6 +288,16 @@ def summary_lines(out: dict) -> list[str]:
     lines.append(
         f"paper preset: {out['paper_control_steps']:,} control steps, estimated {out['paper_estimate_s'] / 3600:.2f} h"
     )
+    if "profile" in out:
+        pr = out["profile"]
+        for key in ("default", "old"):
+            p = pr[key]
+            parts = ", ".join(f"{k.lower()} {v:.1f}" for k, v in p["us_per_physics_step"].items())
+            lines.append(
+                f"profile, {key} physics ({p['integrator']}, 1/{round(1 / p['timestep'])} s): "
+                f"{p['us_per_control_step']:.0f} us per control step; per physics step, us: {parts}"
+            )
+        lines.append(f"physics cost per control step, default / old: x{pr['cost_ratio']:.2f} (median of 3 pairs)")
     if "compose_measured_s" in out:
         lines.append(
             f"check: {out['compose_generations_checked']} compose generations took {out['compose_measured_s']:.1f} s, "

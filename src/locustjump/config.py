@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 FITNESS_KINDS = ("paper", "robust")
 BACKENDS = ("batch", "reference", "ray")
 OPTIMIZERS = ("rcga", "cmaes")
+INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
 STAGES = ("takeoff", "landing", "compose")
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
 
@@ -39,8 +40,13 @@ class ConfigError(ValueError):
 
 @dataclass(frozen=True)
 class PhysicsConfig:
-    timestep: float = 1.0 / 480.0
+    timestep: float = 1.0 / 960.0
     """Physics step in seconds; must divide the 1/120 s control step."""
+    integrator: str = "RK4"
+    """MuJoCo's integrator (implicitfast, RK4, implicit, Euler); set here, not in
+    the model file. RK4 at 1/960 s because implicitfast at 1/480 s leaves the stiff
+    servos under-resolved and evolution exploits the error (docs/model.md,
+    "Convergence under evolution")."""
     model_file: str = ""
     """An MJCF file to use instead of the packaged locust (same joint, actuator and sensor names)."""
 
@@ -294,6 +300,8 @@ def validate(cfg: Config) -> None:
         substeps_for(cfg.physics.timestep)
     except ValueError as err:
         raise ConfigError(str(err)) from None
+    if cfg.physics.integrator not in INTEGRATORS:
+        raise ConfigError(f"physics.integrator must be one of {', '.join(INTEGRATORS)}, got '{cfg.physics.integrator}'")
     g = cfg.ga
     if g.population < 4:
         raise ConfigError(f"ga.population must be at least 4, got {g.population}")
@@ -389,5 +397,11 @@ def dumps_toml(cfg: Config) -> str:
     return "\n".join(lines) + "\n"
 
 
+# What a stored config (a run folder's, a controllers file's) meant by a key that
+# did not exist when it was written: the physics it was trained in.
+STORED_DEFAULTS = {"physics": {"integrator": "implicitfast"}}
+
+
 def loads_toml(text: str) -> Config:
-    return from_dict(tomllib.loads(text))
+    """A stored, resolved config; keys added since it was written keep their old meaning."""
+    return from_dict(merge(STORED_DEFAULTS, tomllib.loads(text)))

@@ -100,7 +100,7 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
     else:  # one trial: a single-threaded batch, whatever the run trained with
         fitness, traj = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])
     out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}
-    out.update(jump_metrics(traj, creature.body_length))
+    out.update(jump_metrics(traj, creature.body_length, gravity=creature.model.opt.gravity))
     out["switches_to_takeoff"] = int(((traj.choice[0, 1:] == 0) & (traj.choice[0, :-1] == 1)).sum())
     if with_qpos:
         return out, traj, qpos

@@ -91,7 +91,7 @@ def act(t_out, max_delta, low, high, cmd, ctrl, ctrl_joint):
 
 
 @_jit
-def record(k, qpos, qvel, sens, qpos_joint, ground_adr, tilt, pos, vel, up, angles, contacts):
+def record(k, qpos, qvel, sens, qpos_joint, ground_adr, com_adr, tilt, pos, vel, com_vel, up, angles, contacts):
     """tilt <- up_row of the torso; sample k of the trajectory <- the state."""
     n = qpos.shape[0]
     for s in range(n):
@@ -102,6 +102,7 @@ def record(k, qpos, qvel, sens, qpos_joint, ground_adr, tilt, pos, vel, up, angl
         for d in range(3):
             pos[s, k, d] = qpos[s, d]
             vel[s, k, d] = qvel[s, d]
+            com_vel[s, k, d] = sens[s, com_adr + d]
         up[s, k] = tilt[s, 2]
         for j in range(qpos_joint.shape[0]):
             angles[s, k, j] = (qpos[s, qpos_joint[j, 0]] + qpos[s, qpos_joint[j, 1]]) * 0.5

@@ -13,12 +13,14 @@ import dataclasses
 import numpy as np
 
 MIN_FLIGHT_S = 0.050
+STANDARD_GRAVITY = (0.0, 0.0, -9.81)  # for hand-made trajectories; replays pass the model's
 
 
 @dataclasses.dataclass
 class Trajectory:
     pos: np.ndarray  # (N, T+1, 3) torso position, m
     vel: np.ndarray  # (N, T+1, 3) torso linear velocity, m/s
+    com_vel: np.ndarray  # (N, T+1, 3) the whole creature's centre-of-mass velocity, m/s
     up: np.ndarray  # (N, T+1) S_y: vertical component of the torso's up axis
     angles: np.ndarray  # (N, T+1, 5) joint angles (mean of left and right), rad
     contacts: np.ndarray  # (N, T+1) number of creature-floor contacts
@@ -31,6 +33,7 @@ class Trajectory:
         return cls(
             pos=np.zeros((n, steps + 1, 3)),
             vel=np.zeros((n, steps + 1, 3)),
+            com_vel=np.zeros((n, steps + 1, 3)),
             up=np.zeros((n, steps + 1)),
             angles=np.zeros((n, steps + 1, 5)),
             contacts=np.zeros((n, steps + 1), dtype=np.int32),
@@ -56,6 +59,7 @@ class Trajectory:
         return Trajectory(
             self.pos[s],
             self.vel[s],
+            self.com_vel[s],
             self.up[s],
             self.angles[s],
             self.contacts[s],
@@ -78,15 +82,25 @@ def min_flight_steps(dt: float) -> int:
     return int(np.ceil(MIN_FLIGHT_S / dt - 1e-9))
 
 
-def jump_metrics(traj: Trajectory, body_length: float, i: int = 0) -> dict:
-    """Jump metrics of individual i, in metres and body lengths."""
+def launch_velocity(com_vel: np.ndarray, start: int, end: int, dt: float, gravity) -> np.ndarray:
+    """The take-off velocity of the flight com_vel[start:end]: the centre of mass's
+    mid-flight velocity, less what gravity added since sample `start`. In free flight
+    this is com_vel[start] exactly; it does not depend on where inside a control
+    step the feet left, nor on a foot grazing the ground between two samples."""
+    mid = start + (end - start) // 2
+    return com_vel[mid] - np.asarray(gravity, dtype=float) * ((mid - start) * dt)
+
+
+def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STANDARD_GRAVITY) -> dict:
+    """Jump metrics of individual i, in metres and body lengths; gravity is the
+    model's (m/s^2), for the launch velocity."""
     pos, up = traj.pos[i], traj.up[i]
     airborne = traj.contacts[i] == 0
     jumps = []
     for s, e in flights(airborne, min_flight_steps(traj.dt)):
         d = float(np.linalg.norm(pos[e, :2] - pos[s - 1, :2]))
         apex = float(pos[s:e, 2].max())
-        v = traj.vel[i, s]  # first airborne sample: the take-off velocity
+        v = launch_velocity(traj.com_vel[i], s, e, traj.dt, gravity)
         vh = float(np.linalg.norm(v[:2]))
         jumps.append(
             {

@@ -26,7 +26,20 @@ INTERRUPT = threading.Event()
 def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> None:
     """Store sample k of the state in traj, and the torso's up_row in tilt (N, 3)."""
     kernels.record(
-        k, qpos, qvel, sens, cr.qpos_joint, cr.ground_adr, tilt, traj.pos, traj.vel, traj.up, traj.angles, traj.contacts
+        k,
+        qpos,
+        qvel,
+        sens,
+        cr.qpos_joint,
+        cr.ground_adr,
+        cr.com_adr,
+        tilt,
+        traj.pos,
+        traj.vel,
+        traj.com_vel,
+        traj.up,
+        traj.angles,
+        traj.contacts,
     )
 
 

@@ -27,6 +27,7 @@ TORSO = "torso"
 TORSO_GEOMS = ("head", "thorax", "abdomen")
 TOUCH_SENSORS = (("touch_front_left", "touch_front_right"), ("touch_hind_left", "touch_hind_right"))
 GROUND_SENSOR = "ground_contacts"
+COM_SENSOR = "com_velocity"
 N_OBS = 12
 
 
@@ -38,15 +39,30 @@ def model_path() -> str:
     return str(resources.files(__package__).joinpath(MODEL_FILE))
 
 
-def load_model(timestep: float, xml_path: str | None = None) -> mujoco.MjModel:
-    """Compile the locust; the timestep comes from the config, not the file."""
+def load_model(
+    timestep: float, xml_path: str | None = None, integrator: str = PhysicsConfig.integrator
+) -> mujoco.MjModel:
+    """Compile the locust; the timestep and integrator come from the config, not the file."""
     substeps_for(timestep)
     path = xml_path or model_path()
     try:
-        model = mujoco.MjModel.from_xml_path(path)
+        spec = mujoco.MjSpec.from_file(path)
+        has_torso = TORSO in [b.name for b in spec.bodies]  # if not, from_model names what is missing
+        if has_torso and COM_SENSOR not in [s.name for s in spec.sensors]:
+            # The whole creature's centre-of-mass velocity: in flight only gravity changes
+            # it, so it gives the launch velocity however the legs still swing. Added
+            # here, so that model files written before it existed still load.
+            spec.add_sensor(
+                name=COM_SENSOR,
+                type=mujoco.mjtSensor.mjSENS_SUBTREELINVEL,
+                objtype=mujoco.mjtObj.mjOBJ_BODY,
+                objname=TORSO,
+            )
+        model = spec.compile()
     except ValueError as err:
         raise ModelError(f"{path}: {err}") from None
     model.opt.timestep = timestep
+    model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
     return model
 
 
@@ -57,7 +73,7 @@ def build(physics: PhysicsConfig) -> Creature:
     if path and not os.path.isfile(path):
         raise ModelError(f"physics.model_file: {path}: file not found")
     try:
-        return Creature.from_model(load_model(physics.timestep, path or None))
+        return Creature.from_model(load_model(physics.timestep, path or None, physics.integrator))
     except (ValueError, KeyError) as err:
         msg = str(err).strip().replace("\n", " ")
         if isinstance(err, KeyError):  # compiled, but not a locust: a named part is missing
@@ -79,6 +95,7 @@ class Creature:
     joint_high: np.ndarray
     touch_adr: np.ndarray  # (2, 2) sensordata addresses, [front/hind, side]
     ground_adr: int
+    com_adr: int  # first of the 3 sensordata values of the centre-of-mass velocity
     body_length: float
 
     @classmethod
@@ -99,6 +116,7 @@ class Creature:
             joint_high=rng[:, 1].copy(),
             touch_adr=touch,
             ground_adr=int(model.sensor_adr[model.sensor(GROUND_SENSOR).id]),
+            com_adr=int(model.sensor_adr[model.sensor(COM_SENSOR).id]),
             body_length=body_length(model),
         )
 

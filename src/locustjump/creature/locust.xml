@@ -9,9 +9,10 @@
      conaffinity 0 on the creature): leg segments pass through each other. -->
 <mujoco model="locust">
   <compiler angle="degree" autolimits="true"/>
-  <!-- The timestep is set from the config (physics.timestep), which must
-       divide the 1/120 s control step; this is the default, 1/480 s. -->
-  <option timestep="0.0020833333333333333" integrator="implicitfast" cone="elliptic" gravity="0 0 -9.81"/>
+  <!-- The timestep and integrator are set from the config (physics.timestep,
+       physics.integrator); the timestep must divide the 1/120 s control step.
+       These are the defaults, for viewing the file on its own. -->
+  <option timestep="0.0010416666666666667" integrator="RK4" cone="elliptic" gravity="0 0 -9.81"/>
   <size memory="1M"/>
 
   <visual>
@@ -142,5 +143,6 @@
     <touch name="touch_hind_right" site="hind_foot_right"/>
     <!-- Number of creature-floor contacts: zero means airborne. -->
     <contact name="ground_contacts" subtree1="torso" geom2="floor" data="found" reduce="netforce" num="1"/>
+    <!-- load_model adds com_velocity, the centre-of-mass velocity, to any model. -->
   </sensor>
 </mujoco>
