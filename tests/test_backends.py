@@ -121,3 +121,30 @@ def test_unstable_simulation_is_contained(cfg, creature):
     assert np.isnan(fit[2]) and np.all(np.isfinite(fit[keep]))
     assert np.array_equal(fit[keep], exp.fitness(ref)[keep])
     assert rcga.rank(rcga.clean_fitness(fit))[-1] == 2  # ranked worst
+
+
+@pytest.mark.parametrize("stage", ["takeoff", "compose"])
+def test_several_worlds_score_the_worst_and_return_the_nominal_trajectory(cfg, creature, frozen, stage):
+    import dataclasses
+
+    from locustjump import config
+
+    worlds = dataclasses.replace(cfg, worlds=config.WorldsConfig(count=3, hind_start_offset=0.02))
+    exp1, exp3 = experiments.make(cfg, stage, frozen), experiments.make(worlds, stage, frozen)
+    assert exp3.start_offsets == (0.0, 0.02, 0.04)
+    g = _genomes(exp1, cfg, 4, 21)
+    f1, t1 = BatchBackend(creature, nthread=2).evaluate(exp1, g)
+    f3, t3 = BatchBackend(creature, nthread=2).evaluate(exp3, g)
+    fr, tr = ReferenceBackend(creature).evaluate(exp3, g)
+    assert np.array_equal(f3, fr) and np.array_equal(t3.pos, tr.pos)  # batch and reference agree
+    assert np.array_equal(t3.pos, t1.pos)  # the trajectory is the nominal world's
+    # each world by itself: the hind joints start displaced, and the fitness is the worst
+    per_world = []
+    for off in exp3.start_offsets:
+        tk = BatchBackend(creature).rollout(exp1.policy(g), 4, exp1.steps, np.full(4, off))
+        hind = [experiments.ctl.N_JOINTS - 2, experiments.ctl.N_JOINTS - 1]
+        assert np.allclose(tk.angles[:, 0, hind], off)
+        per_world.append(exp1.fitness(tk))
+    assert np.array_equal(per_world[0], f1)
+    assert np.array_equal(f3, np.min(per_world, axis=0))
+    assert not np.array_equal(per_world[0], per_world[2])  # the worlds differ

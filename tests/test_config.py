@@ -298,3 +298,12 @@ def test_a_stored_config_from_before_the_integrator_key_keeps_its_physics():
 def test_an_unknown_integrator_is_named():
     with pytest.raises(config.ConfigError, match="physics.integrator must be one of .*got 'leapfrog'"):
         config.load("tiny", overrides=['physics.integrator="leapfrog"'])
+
+
+def test_worlds_are_validated_and_the_robust_preset_scores_two():
+    assert config.load("paper").worlds.count == 1
+    assert config.load("robust").worlds.count == 2
+    with pytest.raises(config.ConfigError, match="worlds.count must be at least 1, got 0"):
+        config.load("tiny", overrides=["worlds.count=0"])
+    with pytest.raises(config.ConfigError, match=r"worlds.hind_start_offset must be > 0 \(rad\), got -0.1"):
+        config.load("tiny", overrides=["worlds.hind_start_offset=-0.1"])

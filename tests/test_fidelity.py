@@ -6,7 +6,7 @@ import pytest
 from locustjump import config, evaluate, fidelity
 
 
-def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up=0.9):
+def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up=0.9, fade=None):
     return {
         "takeoff_speed_mps": speed,
         "first_jump_bl": first,
@@ -15,6 +15,7 @@ def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up
         "mean_jump_bl": mean,
         "min_up": min_up,
         "overturned": overturned,
+        "last3_over_first3": fade,
     }
 
 
@@ -41,7 +42,19 @@ def test_the_bars_sit_at_the_documented_tolerances():
 def test_compose_needs_the_same_overturned_verdict_at_every_timestep():
     rows = {1: row(), 2: row(overturned=True), 4: row()}
     assert fidelity.failures("compose", rows) == ["overturned differs: dt/1 no, dt/2 yes, dt/4 no"]
-    assert fidelity.failures("takeoff", rows) == []  # take-off's bar is speed and distance
+    assert fidelity.failures("takeoff", rows) == ["overturned differs: dt/1 no, dt/2 yes, dt/4 no"]
+
+
+def test_a_takeoff_upright_only_at_the_training_step_fails():
+    """CMA-ES's seed-1 take-off in the RK4 physics: the same jump at every timestep,
+    but it stays upright (min S_y 0.68) only at dt and lands on its back at dt/4."""
+    rows = {1: row(1.247, 0.921, min_up=0.68), 2: row(1.239, 0.923, min_up=0.70), 4: row(1.253, 0.943, min_up=-0.91)}
+    rows[4]["overturned"] = True
+    lines = fidelity.failures("takeoff", rows)
+    assert len(lines) == 2 and lines[0].startswith("min_up at dt/1: 0.680 vs -0.910") and "overturned" in lines[1]
+    near = {1: row(min_up=0.51), 4: row(min_up=0.51 - fidelity.MIN_UP_TOL + 1e-6)}
+    assert fidelity.failures("takeoff", near) == []
+    assert len(fidelity.failures("takeoff", {1: row(min_up=0.6), 4: row(min_up=0.45)})) == 1
 
 
 def test_no_jump_at_all_is_a_consistent_zero_and_a_lost_jump_is_not():
@@ -61,6 +74,7 @@ def test_summary_of_a_replay():
     }
     s = fidelity.summary(m)
     assert s == row(1.5, 1.2, 2, pytest.approx(0.8), False, 0.6, 0.7)
+    assert fidelity.summary({**m, "last3_over_first3": 0.9})["last3_over_first3"] == 0.9
     assert fidelity.summary({"jumps": [], "n_jumps": 0, "min_up": 1.0, "overturned": False})["first_jump_bl"] == 0.0
 
 
@@ -88,3 +102,21 @@ def test_controllers_files_round_trip_and_bad_ones_are_refused(tmp_path):
     evaluate.save_controllers(tmp_path / "short.npz", cfg, {"takeoff": g[:100]}, {})
     with pytest.raises(evaluate.runs.RunError, match=r"\(261,\)"):
         evaluate.load_controllers(tmp_path / "short.npz")
+
+
+def test_the_shipped_bar():
+    good_takeoff = {1: row(first=1.05, min_up=0.6), 4: row(first=1.0, min_up=0.55)}
+    assert fidelity.shipped_shortfalls("takeoff", good_takeoff) == []
+    short = {1: row(first=1.05), 4: row(first=0.95, min_up=0.45)}
+    assert fidelity.shipped_shortfalls("takeoff", short) == [
+        "dt/4: first jump 0.950 BL < 1.0",
+        "dt/4: min S_y 0.450 < 0.5",
+    ]
+    good = {1: row(n=15, fade=0.5), 2: row(n=16, fade=0.7), 4: row(n=17, fade=0.9)}
+    assert fidelity.shipped_shortfalls("compose", good) == []
+    bad = {1: row(n=14, fade=0.8), 2: row(n=20, overturned=True, fade=0.8), 4: row(n=20)}
+    assert fidelity.shipped_shortfalls("compose", bad) == [
+        "dt/1: 14 jumps < 15",
+        "dt/2: overturned",
+        "dt/4: last three / first three None < 0.5",
+    ]

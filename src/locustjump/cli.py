@@ -293,7 +293,15 @@ def cmd_fidelity(args, argv) -> int:
     for name, cfg, genomes in sources:
         for stage in [s for s in (args.stage or STAGES) if s in genomes]:
             rows = fidelity.replays(cfg, stage, genomes, factors)
-            results.append({"name": name, "stage": stage, "rows": rows, "failures": fidelity.failures(stage, rows)})
+            results.append(
+                {
+                    "name": name,
+                    "stage": stage,
+                    "rows": rows,
+                    "failures": fidelity.failures(stage, rows),
+                    "below_shipped_bar": fidelity.shipped_shortfalls(stage, rows),  # shown; the status is the gate's
+                }
+            )
     if args.json:
         print(json.dumps(results))
     else:
@@ -301,6 +309,8 @@ def cmd_fidelity(args, argv) -> int:
         for r in results:
             for line in r["failures"]:
                 print(f"{r['name']} {r['stage']}: {line}")
+            for line in r["below_shipped_bar"]:
+                print(f"{r['name']} {r['stage']}: below the shipped bar: {line}")
     return 1 if any(r["failures"] for r in results) else 0
 
 

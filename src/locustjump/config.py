@@ -118,6 +118,17 @@ class ComposeConfig:
 
 
 @dataclass(frozen=True)
+class WorldsConfig:
+    count: int = 1
+    """Worlds each genome is scored in; its fitness is the worst of them. 1: the
+    nominal world only (the paper's protocol)."""
+    hind_start_offset: float = 1e-3
+    """World k starts with both hind joints (phi1, phi2) k times this far (rad) from
+    the crouch. A gait that holds only on one side of a branch point (a contact one
+    control sample early or late, S_y just over a bar) loses in one of the worlds."""
+
+
+@dataclass(frozen=True)
 class EvalConfig:
     backend: str = "batch"
     nthread: int = 0
@@ -135,6 +146,7 @@ class Config:
     takeoff: TakeoffConfig = field(default_factory=TakeoffConfig)
     landing: LandingConfig = field(default_factory=LandingConfig)
     compose: ComposeConfig = field(default_factory=ComposeConfig)
+    worlds: WorldsConfig = field(default_factory=WorldsConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
 
     def generations(self, stage: str) -> int:
@@ -145,8 +157,14 @@ class Config:
 PRESETS: dict[str, dict] = {
     # The paper's protocol and formulas, as written.
     "paper": {},
-    # The paper's protocol with the loophole-closing fitness variants.
-    "robust": {"takeoff": {"fitness": "robust"}, "landing": {"fitness": "robust"}, "compose": {"fitness": "robust"}},
+    # The paper's protocol with the loophole-closing fitness variants, each genome
+    # scored in two worlds (the worse counts), so that knife-edge gaits do not pay.
+    "robust": {
+        "takeoff": {"fitness": "robust"},
+        "landing": {"fitness": "robust"},
+        "compose": {"fitness": "robust"},
+        "worlds": {"count": 2},
+    },
     # A few minutes on 2 cores; the README's default main job.
     "quick": {
         "ga": {"population": 32},
@@ -357,6 +375,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"compose.switch_every must be at least 1, got {cfg.compose.switch_every}")
     if not 1 <= cfg.compose.segments <= cfg.compose.steps:
         raise ConfigError(f"compose.segments must lie in [1, compose.steps], got {cfg.compose.segments}")
+    if cfg.worlds.count < 1:
+        raise ConfigError(f"worlds.count must be at least 1, got {cfg.worlds.count}")
+    if not cfg.worlds.hind_start_offset > 0:
+        raise ConfigError(f"worlds.hind_start_offset must be > 0 (rad), got {cfg.worlds.hind_start_offset}")
     if cfg.eval.backend not in BACKENDS:
         raise ConfigError(f"eval.backend must be one of {', '.join(BACKENDS)}, got '{cfg.eval.backend}'")
     if cfg.eval.nthread < 0:

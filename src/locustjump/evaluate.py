@@ -97,6 +97,8 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
         if rollout.INTERRUPT.is_set():  # cut short by Ctrl-C: not a whole trial
             raise KeyboardInterrupt
         fitness = exp.fitness(traj)
+        if exp.worlds > 1:  # the worst world's, as training scored it
+            fitness = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])[0]
     else:  # one trial: a single-threaded batch, whatever the run trained with
         fitness, traj = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])
     out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}

@@ -100,6 +100,11 @@ class Experiment:
     max_delta: np.ndarray  # (5,) rad: the largest angle change per control step
     handover_step: int  # the step the landing ANN takes over (landing)
     switch_every: int  # the upper ANN chooses every this many steps (compose)
+    start_offsets: tuple[float, ...] = (0.0,)  # per world: the hind joints' start angle, rad
+
+    @property
+    def worlds(self) -> int:
+        return len(self.start_offsets)
 
     def policy(self, genomes: np.ndarray):
         """The policy that drives N trials, one per genome."""
@@ -141,4 +146,5 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         max_delta=np.deg2rad(np.asarray(cfg.controller.max_delta_deg, dtype=float)),
         handover_step=cfg.takeoff.steps,
         switch_every=cfg.compose.switch_every,
+        start_offsets=tuple(k * cfg.worlds.hind_start_offset for k in range(cfg.worlds.count)),
     )

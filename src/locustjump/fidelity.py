@@ -8,9 +8,11 @@ with the timestep is an artefact of the integrator, not a gait.
 The bars (one source of truth, used by `locustjump fidelity` and the tests); the
 training timestep's figures are judged against the finest's; those between are
 shown, not judged:
-  take-off  take-off speed and first-jump distance within TAKEOFF_TOL of the finest
-  landing   the same for its first jump (the frozen take-off), and the same
-            overturned verdict at every timestep
+  take-off  take-off speed and first-jump distance within TAKEOFF_TOL of the finest;
+            min S_y within MIN_UP_TOL of the finest's, and the same overturned
+            verdict at every timestep (the robust fitness reads S_y all trial long,
+            so a gait upright only at the training step is an exploit too)
+  landing   the same as take-off, for its first jump (the frozen take-off)
   compose   jump count and mean jump distance within COMPOSE_TOL of the finest, and
             the same overturned verdict at every timestep
 """
@@ -23,11 +25,19 @@ import numpy as np
 
 from locustjump import evaluate
 from locustjump.config import Config
+from locustjump.fitness import TAKEOFF_UPRIGHT
 
 FACTORS = (1, 2, 4)  # timestep divisors: the training step, half and a quarter of it
 TAKEOFF_TOL = 0.10
 COMPOSE_TOL = 0.15
+MIN_UP_TOL = 0.10  # absolute: S_y is a cosine, and 0 is a meaningful value
 COLUMNS = ("takeoff_speed_mps", "first_jump_bl", "apex_bl", "n_jumps", "mean_jump_bl", "min_up", "overturned")
+
+# The bar a shipped controller must clear, beyond the gate (issue 13), at every
+# timestep the gate replays. One definition: the pretrained tests use it.
+SHIPPED_TAKEOFF_MIN_BL = 1.0  # first jump, body lengths
+SHIPPED_COMPOSE_MIN_JUMPS = 15  # in the 3000-step trial
+SHIPPED_COMPOSE_MIN_FADE = 0.5  # last three jumps / first three
 
 
 def summary(m: dict) -> dict:
@@ -42,6 +52,7 @@ def summary(m: dict) -> dict:
         "mean_jump_bl": float(np.mean([j["distance_bl"] for j in jumps])) if jumps else 0.0,
         "min_up": m["min_up"],
         "overturned": m["overturned"],
+        "last3_over_first3": m.get("last3_over_first3"),
     }
 
 
@@ -86,11 +97,16 @@ def failures(stage: str, rows: dict[int, dict]) -> list[str]:
     if stage in ("takeoff", "landing"):
         within("takeoff_speed_mps", TAKEOFF_TOL)
         within("first_jump_bl", TAKEOFF_TOL)
+        f = min(rows)
+        if abs(rows[f]["min_up"] - ref["min_up"]) > MIN_UP_TOL:
+            out.append(
+                f"min_up at dt/{f}: {rows[f]['min_up']:.3f} vs {ref['min_up']:.3f} at dt/{finest} "
+                f"(differs by more than {MIN_UP_TOL})"
+            )
     if stage == "compose":
         within("n_jumps", COMPOSE_TOL)
         within("mean_jump_bl", COMPOSE_TOL)
-    if stage in ("landing", "compose"):
-        same_verdict()
+    same_verdict()
     return out
 
 
@@ -106,3 +122,24 @@ def table(results: list[dict]) -> str:
             verdict = ("pass" if not r["failures"] else "FAIL") if f == max(r["rows"]) else ""
             lines.append(f"| {r['name']} | {r['stage']} | dt/{f} | " + " | ".join(cells) + f" | {verdict} |")
     return "\n".join(lines)
+
+
+def shipped_shortfalls(stage: str, rows: dict[int, dict]) -> list[str]:
+    """Where a controller misses the shipped bar at any of the replayed timesteps,
+    one line each; the gate's own failures are not repeated here."""
+    out = []
+    for f, r in rows.items():
+        if stage == "takeoff":
+            if r["first_jump_bl"] < SHIPPED_TAKEOFF_MIN_BL:
+                out.append(f"dt/{f}: first jump {r['first_jump_bl']:.3f} BL < {SHIPPED_TAKEOFF_MIN_BL}")
+            if r["min_up"] < TAKEOFF_UPRIGHT:
+                out.append(f"dt/{f}: min S_y {r['min_up']:.3f} < {TAKEOFF_UPRIGHT}")
+        if stage == "compose":
+            if r["n_jumps"] < SHIPPED_COMPOSE_MIN_JUMPS:
+                out.append(f"dt/{f}: {r['n_jumps']} jumps < {SHIPPED_COMPOSE_MIN_JUMPS}")
+            if r["overturned"]:
+                out.append(f"dt/{f}: overturned")
+            fade = r["last3_over_first3"]
+            if fade is None or fade < SHIPPED_COMPOSE_MIN_FADE:
+                out.append(f"dt/{f}: last three / first three {fade} < {SHIPPED_COMPOSE_MIN_FADE}")
+    return out

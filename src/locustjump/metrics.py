@@ -55,18 +55,12 @@ class Trajectory:
         return self.choice.shape[1]
 
     def take(self, i: int) -> Trajectory:
-        s = slice(i, i + 1)
-        return Trajectory(
-            self.pos[s],
-            self.vel[s],
-            self.com_vel[s],
-            self.up[s],
-            self.angles[s],
-            self.contacts[s],
-            self.choice[s],
-            self.failed[s],
-            self.dt,
-        )
+        return self.select(slice(i, i + 1))
+
+    def select(self, rows) -> Trajectory:
+        """The trajectories of the individuals `rows` (a slice or index array)."""
+        arrays = [f.name for f in dataclasses.fields(self) if f.name != "dt"]
+        return Trajectory(*(getattr(self, name)[rows] for name in arrays), dt=self.dt)
 
 
 def flights(airborne: np.ndarray, min_steps: int) -> list[tuple[int, int]]:

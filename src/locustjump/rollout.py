@@ -14,7 +14,7 @@ import numpy as np
 from locustjump import controllers as ctl
 from locustjump import kernels
 from locustjump.config import CONTROL_DT
-from locustjump.creature import N_OBS, Creature
+from locustjump.creature import HIND_JOINTS, JOINTS, N_OBS, Creature
 from locustjump.metrics import Trajectory
 
 # Set by the CLI's SIGINT handler: every running control loop stops at its next
@@ -43,7 +43,7 @@ def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> No
     )
 
 
-def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None) -> Trajectory:
+def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None) -> Trajectory:
     """Drive n simulations for `steps` control steps with `policy`; their trajectory.
 
     phys has live arrays qpos, qvel, ctrl, sensordata (n rows), step(ids) which
@@ -52,13 +52,18 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None) -> Traje
     a simulation that must stop (arrays the adapter may reuse: read them before
     the next step). A failed or unstable simulation is no longer stepped, and is
     marked in traj.failed. The policy carries its output scaling, max_delta. A
-    set `stop` event (threading.Event), or INTERRUPT, ends the loop early.
+    set `stop` event (threading.Event), or INTERRUPT, ends the loop early. start
+    (n,), if given, moves each simulation's hind joints (phi1, phi2, both sides)
+    that far from the reset state (rad) before the first sample: its world.
     """
     max_delta = np.asarray(policy.max_delta, dtype=float)
     if max_delta.shape != (ctl.N_JOINTS,):  # the kernels do not check bounds
         raise ValueError(f"max_delta: expected {ctl.N_JOINTS} values, got shape {max_delta.shape}")
     traj = Trajectory.empty(n, steps, CONTROL_DT)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
+    if start is not None and np.any(start):
+        hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
+        qpos[:, hind] += np.asarray(start, dtype=float)[:, None]
     tilt = np.empty((n, 3))
     hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout
     out = np.empty((n, ctl.N_JOINTS))

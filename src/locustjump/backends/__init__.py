@@ -1,6 +1,6 @@
 """Evaluation backends: physics adapters that run an experiment over a population.
 
-Every backend has rollout(policy, n, steps) -> Trajectory and therefore
+Every backend has rollout(policy, n, steps, start=None) -> Trajectory and therefore
 evaluate(experiment, genomes) -> (fitness, trajectory); the GA never knows
 which one ran. The control loop itself is locustjump.rollout.run_loop; a
 backend only says how MuJoCo is stepped.

@@ -32,16 +32,29 @@ class Backend:
     def __init__(self, creature: Creature):
         self.creature = creature
 
-    def rollout(self, policy, n: int, steps: int):
+    def rollout(self, policy, n: int, steps: int, start=None):
+        """n trials of policy; start (n,) as in rollout.run_loop."""
         raise NotImplementedError
 
     def evaluate(self, experiment, genomes: np.ndarray):
+        """(fitness (N,), trajectory of the nominal world) of N genomes. With several
+        worlds (experiment.start_offsets) every genome runs in each, in one rollout,
+        and its fitness is the worst; a failed world (NaN) fails the genome."""
         genomes = np.asarray(genomes, dtype=float)
+        n, worlds = genomes.shape[0], experiment.worlds
+        start = None
+        if worlds > 1:
+            start = np.repeat(np.asarray(experiment.start_offsets, dtype=float), n)
+            genomes = np.tile(genomes, (worlds, 1))
         policy = experiment.policy(genomes)
-        traj = self.rollout(policy, genomes.shape[0], experiment.steps)
+        traj = self.rollout(policy, genomes.shape[0], experiment.steps, start)
         if INTERRUPT.is_set():  # the rollout stopped early: its result is not a generation
             raise KeyboardInterrupt
-        return experiment.fitness(traj), traj
+        fitness = experiment.fitness(traj)
+        if worlds > 1:
+            fitness = np.min(fitness.reshape(worlds, n), axis=0)  # np.min keeps NaN
+            traj = traj.select(np.arange(n))
+        return fitness, traj
 
     def close(self) -> None:
         pass

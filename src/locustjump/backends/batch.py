@@ -69,7 +69,7 @@ class BatchBackend(Backend):
             self._physics[key] = BatchPhysics(self.creature, n, 1)
         return self._physics[key]
 
-    def rollout(self, policy, n: int, steps: int) -> Trajectory:
+    def rollout(self, policy, n: int, steps: int, start=None) -> Trajectory:
         sizes = split_sizes(n, self.nthread)
         starts = np.cumsum([0] + sizes[:-1])
         results: list[Trajectory | None] = [None] * len(sizes)
@@ -82,7 +82,8 @@ class BatchBackend(Backend):
                 phys = self.physics(sizes[k], k)
                 phys.reset()
                 part = policy if len(sizes) == 1 else policy.take(idx)
-                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, stop)
+                part_start = None if start is None else np.asarray(start)[idx]
+                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, stop, part_start)
             except BaseException as err:  # re-raised in the caller's thread
                 errors.append(err)
 

@@ -42,12 +42,13 @@ class SinglePhysics:
 
 
 class ReferenceBackend(Backend):
-    def rollout(self, policy, n: int, steps: int) -> Trajectory:
+    def rollout(self, policy, n: int, steps: int, start=None) -> Trajectory:
         phys = SinglePhysics(self.creature)
         parts = []
         for i in range(n):
             phys.reset()
-            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps))
+            s = None if start is None else np.asarray(start)[i : i + 1]
+            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, start=s))
         return Trajectory.concat(parts)
 
 

@@ -22,6 +22,7 @@ from locustjump.config import PhysicsConfig, substeps_for
 MODEL_FILE = "locust.xml"
 # The five driven joints, in the paper's order; each drives a left/right pair.
 JOINTS = ("theta1", "theta2", "theta3", "phi1", "phi2")
+HIND_JOINTS = ("phi1", "phi2")
 SIDES = ("left", "right")
 TORSO = "torso"
 TORSO_GEOMS = ("head", "thorax", "abdomen")
