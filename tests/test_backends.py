@@ -148,3 +148,10 @@ def test_several_worlds_score_the_worst_and_return_the_nominal_trajectory(cfg, c
     assert np.array_equal(per_world[0], f1)
     assert np.array_equal(f3, np.min(per_world, axis=0))
     assert not np.array_equal(per_world[0], per_world[2])  # the worlds differ
+
+
+def test_start_offsets_must_match_the_simulations(cfg, creature):
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 3, 1)
+    with pytest.raises(ValueError, match=r"start: expected 3 offsets, got shape \(1,\)"):
+        BatchBackend(creature, nthread=1).rollout(exp.policy(g), 3, 5, np.array([0.01]))

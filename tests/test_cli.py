@@ -253,3 +253,10 @@ def test_a_closed_output_pipe_stops_quietly():
     err = proc.stderr.read()
     assert proc.wait(timeout=600) == 141, err
     assert "Traceback" not in err and "BrokenPipeError" not in err, err
+
+
+def test_a_corrupt_run_config_is_a_clean_error(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.toml").write_text("seed = [unclosed\n")
+    assert_clean_error(cli("evaluate", run), "config.toml", "not valid TOML")

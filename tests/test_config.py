@@ -307,3 +307,14 @@ def test_worlds_are_validated_and_the_robust_preset_scores_two():
         config.load("tiny", overrides=["worlds.count=0"])
     with pytest.raises(config.ConfigError, match=r"worlds.hind_start_offset must be > 0 \(rad\), got -0.1"):
         config.load("tiny", overrides=["worlds.hind_start_offset=-0.1"])
+
+
+def test_a_stored_config_with_a_model_file_keeps_the_files_integrator():
+    text = config.dumps_toml(config.load("tiny", overrides=['physics.model_file="/some/locust.xml"']))
+    old = "\n".join(line for line in text.splitlines() if not line.startswith("integrator"))
+    assert config.loads_toml(old).physics.integrator == config.MODEL_INTEGRATOR
+
+
+def test_worlds_must_stay_near_the_crouch():
+    with pytest.raises(config.ConfigError, match=r"worlds: the last world starts 0.2 rad from the crouch"):
+        config.load("tiny", overrides=["worlds.count=3", "worlds.hind_start_offset=0.1"])

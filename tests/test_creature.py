@@ -258,3 +258,29 @@ def test_build_names_what_is_wrong_with_a_model_file(tmp_path):
     not_a_locust.write_text("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
     with pytest.raises(creature.ModelError, match="ball.xml: lacks a part the locust model names"):
         creature.build(config.PhysicsConfig(model_file=str(not_a_locust)))
+
+
+def test_a_model_files_own_integrator_is_kept_when_asked(tmp_path):
+    from locustjump import config, creature
+
+    text = open(creature.model_path()).read().replace('integrator="RK4"', 'integrator="Euler"')
+    p = tmp_path / "euler.xml"
+    p.write_text(text)
+    kept = creature.build(config.PhysicsConfig(model_file=str(p), integrator=config.MODEL_INTEGRATOR))
+    assert kept.model.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    assert (
+        creature.build(config.PhysicsConfig(model_file=str(p))).model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4
+    )
+    with pytest.raises(creature.ModelError, match="unknown integrator 'leapfrog'"):
+        creature.build(config.PhysicsConfig(integrator="leapfrog"))
+
+
+def test_a_com_velocity_sensor_of_the_wrong_kind_is_refused(tmp_path):
+    from locustjump import config, creature
+
+    text = open(creature.model_path()).read()
+    text = text.replace("</sensor>", '<touch name="com_velocity" site="front_foot_left"/></sensor>')
+    p = tmp_path / "odd.xml"
+    p.write_text(text)
+    with pytest.raises(creature.ModelError, match="com_velocity must be a subtreelinvel"):
+        creature.build(config.PhysicsConfig(model_file=str(p)))

@@ -118,5 +118,5 @@ def test_the_shipped_bar():
     assert fidelity.shipped_shortfalls("compose", bad) == [
         "dt/1: 14 jumps < 15",
         "dt/2: overturned",
-        "dt/4: last three / first three None < 0.5",
+        "dt/4: fewer than 6 jumps, so no last three / first three",
     ]

@@ -406,3 +406,22 @@ def test_overturned_since():
     np.testing.assert_array_equal(
         fitness.overturned_since(up), [[False, False, True, True, True], [False, False, False, False, False]]
     )
+
+
+@pytest.mark.parametrize("lag", [0.0, 1 / 960, 1 / 3840])
+def test_takeoff_speed_is_the_ballistic_launch_velocity_at_the_first_airborne_sample(lag):
+    """The centre of mass flies ballistically from t0 (the first airborne sample) with
+    v0; its sensor reads the velocity `lag` s before each sample. The torso's own
+    velocity (legs still swinging) is deliberately wrong: it must not be used."""
+    g = np.array([0.0, 0.0, -9.81])
+    v0 = np.array([0.8, 0.1, 1.1])
+    tr = grounded(1, 40)
+    s, e = 10, 30
+    tr.contacts[0, s:e] = 0
+    t = (np.arange(41) - s) * DT - lag
+    tr.com_vel[0] = v0 + g * t[:, None]
+    tr.vel[0] = 5.0
+    tr.sensor_lag = lag
+    (jump,) = jump_metrics(tr, body_length=0.1, gravity=g)["jumps"]
+    assert jump["takeoff_speed_mps"] == pytest.approx(np.linalg.norm(v0), rel=1e-12)
+    assert jump["takeoff_angle_deg"] == pytest.approx(np.degrees(np.arctan2(1.1, np.hypot(0.8, 0.1))), rel=1e-12)

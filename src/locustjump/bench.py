@@ -165,7 +165,7 @@ def linearity(xs, ts) -> dict:
     }
 
 
-OLD_PHYSICS = config_mod.PhysicsConfig(timestep=1.0 / 480.0, integrator="implicitfast")  # before issue 13
+OLD_PHYSICS = {"timestep": 1.0 / 480.0, "integrator": "implicitfast"}  # before issue 13
 PROFILED = ("STEP", "FORWARD", "POSITION", "POS_COLLISION", "VELOCITY", "ACTUATION", "CONSTRAINT", "ADVANCE")
 
 
@@ -224,7 +224,8 @@ def run(repeats: int = 5, quick: bool = False, check_generations: int = 20, prog
     out["paper_control_steps"] = total
     out["paper_estimate_s"] = estimate
     # alternated, so that slow spells of a shared machine hit both alike
-    runs_ = [(physics_profile(cfg.physics), physics_profile(OLD_PHYSICS)) for _ in range(3)]
+    old_physics = dataclasses.replace(cfg.physics, **OLD_PHYSICS)
+    runs_ = [(physics_profile(cfg.physics), physics_profile(old_physics)) for _ in range(3)]
     new = min((r[0] for r in runs_), key=lambda r: r["us_per_control_step"])  # the least disturbed run
     old = min((r[1] for r in runs_), key=lambda r: r["us_per_control_step"])
     out["profile"] = {

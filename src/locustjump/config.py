@@ -17,6 +17,8 @@ FITNESS_KINDS = ("paper", "robust")
 BACKENDS = ("batch", "reference", "ray")
 OPTIMIZERS = ("rcga", "cmaes")
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
+MAX_WORLD_OFFSET = 0.1  # rad: worlds are small perturbations of the crouch, not other postures
+MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
 STAGES = ("takeoff", "landing", "compose")
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
 
@@ -43,8 +45,8 @@ class PhysicsConfig:
     timestep: float = 1.0 / 960.0
     """Physics step in seconds; must divide the 1/120 s control step."""
     integrator: str = "RK4"
-    """MuJoCo's integrator (implicitfast, RK4, implicit, Euler); set here, not in
-    the model file. RK4 at 1/960 s because implicitfast at 1/480 s leaves the stiff
+    """MuJoCo's integrator (implicitfast, RK4, implicit, Euler), set here over the
+    model file's; "model" keeps the model file's own. RK4 at 1/960 s because implicitfast at 1/480 s leaves the stiff
     servos under-resolved and evolution exploits the error (docs/model.md,
     "Convergence under evolution")."""
     model_file: str = ""
@@ -318,8 +320,15 @@ def validate(cfg: Config) -> None:
         substeps_for(cfg.physics.timestep)
     except ValueError as err:
         raise ConfigError(str(err)) from None
-    if cfg.physics.integrator not in INTEGRATORS:
-        raise ConfigError(f"physics.integrator must be one of {', '.join(INTEGRATORS)}, got '{cfg.physics.integrator}'")
+    if cfg.physics.integrator not in (*INTEGRATORS, MODEL_INTEGRATOR):
+        known = ", ".join((*INTEGRATORS, MODEL_INTEGRATOR))
+        raise ConfigError(f"physics.integrator must be one of {known}, got '{cfg.physics.integrator}'")
+    w = cfg.worlds
+    if (w.count - 1) * w.hind_start_offset > MAX_WORLD_OFFSET:
+        raise ConfigError(
+            f"worlds: the last world starts {(w.count - 1) * w.hind_start_offset:g} rad from the crouch "
+            f"((count - 1) x hind_start_offset); at most {MAX_WORLD_OFFSET} is a small perturbation"
+        )
     g = cfg.ga
     if g.population < 4:
         raise ConfigError(f"ga.population must be at least 4, got {g.population}")
@@ -419,11 +428,12 @@ def dumps_toml(cfg: Config) -> str:
     return "\n".join(lines) + "\n"
 
 
-# What a stored config (a run folder's, a controllers file's) meant by a key that
-# did not exist when it was written: the physics it was trained in.
-STORED_DEFAULTS = {"physics": {"integrator": "implicitfast"}}
-
-
 def loads_toml(text: str) -> Config:
-    """A stored, resolved config; keys added since it was written keep their old meaning."""
-    return from_dict(merge(STORED_DEFAULTS, tomllib.loads(text)))
+    """A stored, resolved config; keys added since it was written keep their old
+    meaning. Before physics.integrator existed, the packaged model integrated with
+    implicitfast and a model file with its own <option>: so they replay."""
+    data = tomllib.loads(text)
+    physics = data.get("physics")
+    if isinstance(physics, dict) and "integrator" not in physics:
+        physics["integrator"] = MODEL_INTEGRATOR if physics.get("model_file") else "implicitfast"
+    return from_dict(data)

@@ -140,6 +140,8 @@ def shipped_shortfalls(stage: str, rows: dict[int, dict]) -> list[str]:
             if r["overturned"]:
                 out.append(f"dt/{f}: overturned")
             fade = r["last3_over_first3"]
-            if fade is None or fade < SHIPPED_COMPOSE_MIN_FADE:
-                out.append(f"dt/{f}: last three / first three {fade} < {SHIPPED_COMPOSE_MIN_FADE}")
+            if fade is None:
+                out.append(f"dt/{f}: fewer than 6 jumps, so no last three / first three")
+            elif fade < SHIPPED_COMPOSE_MIN_FADE:
+                out.append(f"dt/{f}: last three / first three {fade:.3f} < {SHIPPED_COMPOSE_MIN_FADE}")
     return out

@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 MIN_FLIGHT_S = 0.050
+SCALARS = ("dt", "sensor_lag")  # the Trajectory fields that are not per-individual arrays
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)  # for hand-made trajectories; replays pass the model's
 
 
@@ -27,9 +28,10 @@ class Trajectory:
     choice: np.ndarray  # (N, T) lower ANN in charge at each step (0 take-off, 1 landing)
     failed: np.ndarray  # (N,) simulation went non-finite or unstable
     dt: float  # control step, s
+    sensor_lag: float = 0.0  # s: sensors (contacts, com_vel) are from the start of a sample's last physics step
 
     @classmethod
-    def empty(cls, n: int, steps: int, dt: float) -> Trajectory:
+    def empty(cls, n: int, steps: int, dt: float, sensor_lag: float = 0.0) -> Trajectory:
         return cls(
             pos=np.zeros((n, steps + 1, 3)),
             vel=np.zeros((n, steps + 1, 3)),
@@ -40,6 +42,7 @@ class Trajectory:
             choice=np.zeros((n, steps), dtype=np.int8),
             failed=np.zeros(n, dtype=bool),
             dt=dt,
+            sensor_lag=sensor_lag,
         )
 
     @classmethod
@@ -47,8 +50,12 @@ class Trajectory:
         """Trajectories of disjoint groups of individuals, stacked in order."""
         if len(parts) == 1:
             return parts[0]
-        arrays = [f.name for f in dataclasses.fields(cls) if f.name != "dt"]
-        return cls(*(np.concatenate([getattr(p, name) for p in parts]) for name in arrays), dt=parts[0].dt)
+        arrays = [f.name for f in dataclasses.fields(cls) if f.name not in SCALARS]
+        return cls(
+            *(np.concatenate([getattr(p, name) for p in parts]) for name in arrays),
+            dt=parts[0].dt,
+            sensor_lag=parts[0].sensor_lag,
+        )
 
     @property
     def steps(self) -> int:
@@ -59,8 +66,8 @@ class Trajectory:
 
     def select(self, rows) -> Trajectory:
         """The trajectories of the individuals `rows` (a slice or index array)."""
-        arrays = [f.name for f in dataclasses.fields(self) if f.name != "dt"]
-        return Trajectory(*(getattr(self, name)[rows] for name in arrays), dt=self.dt)
+        arrays = [f.name for f in dataclasses.fields(self) if f.name not in SCALARS]
+        return Trajectory(*(getattr(self, name)[rows] for name in arrays), dt=self.dt, sensor_lag=self.sensor_lag)
 
 
 def flights(airborne: np.ndarray, min_steps: int) -> list[tuple[int, int]]:
@@ -76,13 +83,14 @@ def min_flight_steps(dt: float) -> int:
     return int(np.ceil(MIN_FLIGHT_S / dt - 1e-9))
 
 
-def launch_velocity(com_vel: np.ndarray, start: int, end: int, dt: float, gravity) -> np.ndarray:
-    """The take-off velocity of the flight com_vel[start:end]: the centre of mass's
-    mid-flight velocity, less what gravity added since sample `start`. In free flight
-    this is com_vel[start] exactly; it does not depend on where inside a control
-    step the feet left, nor on a foot grazing the ground between two samples."""
+def launch_velocity(com_vel: np.ndarray, start: int, end: int, dt: float, gravity, lag: float = 0.0) -> np.ndarray:
+    """The take-off velocity of the flight com_vel[start:end], at the time of sample
+    `start`: the centre of mass's mid-flight velocity (read `lag` s before its
+    sample, as MuJoCo's sensors are), less what gravity added since. It does not
+    depend on where inside a control step the feet left, nor on a foot grazing the
+    ground between two samples, nor (through the lag) on the physics timestep."""
     mid = start + (end - start) // 2
-    return com_vel[mid] - np.asarray(gravity, dtype=float) * ((mid - start) * dt)
+    return com_vel[mid] - np.asarray(gravity, dtype=float) * ((mid - start) * dt - lag)
 
 
 def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STANDARD_GRAVITY) -> dict:
@@ -94,7 +102,7 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STAND
     for s, e in flights(airborne, min_flight_steps(traj.dt)):
         d = float(np.linalg.norm(pos[e, :2] - pos[s - 1, :2]))
         apex = float(pos[s:e, 2].max())
-        v = launch_velocity(traj.com_vel[i], s, e, traj.dt, gravity)
+        v = launch_velocity(traj.com_vel[i], s, e, traj.dt, gravity, traj.sensor_lag)
         vh = float(np.linalg.norm(v[:2]))
         jumps.append(
             {

@@ -46,7 +46,7 @@ def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> No
 def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None) -> Trajectory:
     """Drive n simulations for `steps` control steps with `policy`; their trajectory.
 
-    phys has live arrays qpos, qvel, ctrl, sensordata (n rows), step(ids) which
+    phys has live arrays qpos, qvel, ctrl, sensordata (n rows), forward(), step(ids) which
     advances the simulations ids (None: all) by one control step and returns a
     (n,) bool array of those that failed, and unstable() -> (n,) bool, True for
     a simulation that must stop (arrays the adapter may reuse: read them before
@@ -59,11 +59,16 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     max_delta = np.asarray(policy.max_delta, dtype=float)
     if max_delta.shape != (ctl.N_JOINTS,):  # the kernels do not check bounds
         raise ValueError(f"max_delta: expected {ctl.N_JOINTS} values, got shape {max_delta.shape}")
-    traj = Trajectory.empty(n, steps, CONTROL_DT)
+    traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
-    if start is not None and np.any(start):
-        hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
-        qpos[:, hind] += np.asarray(start, dtype=float)[:, None]
+    if start is not None:
+        start = np.asarray(start, dtype=float)
+        if start.shape != (n,):
+            raise ValueError(f"start: expected {n} offsets, got shape {start.shape}")
+        if start.any():
+            hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
+            qpos[:, hind] += start[:, None]
+            phys.forward()  # contacts and sensors of the moved posture, for the first sample
     tilt = np.empty((n, 3))
     hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout
     out = np.empty((n, ctl.N_JOINTS))

@@ -21,6 +21,7 @@ import logging
 import os
 import signal
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -302,6 +303,8 @@ def read_config(run: Path):
         return config_mod.loads_toml(p.read_text())
     except config_mod.ConfigError as err:
         raise RunError(f"{p}: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise RunError(f"{p}: not valid TOML: {err}") from None
 
 
 def read_info(run: Path) -> dict:

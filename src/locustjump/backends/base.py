@@ -40,7 +40,7 @@ class Backend:
         """(fitness (N,), trajectory of the nominal world) of N genomes. With several
         worlds (experiment.start_offsets) every genome runs in each, in one rollout,
         and its fitness is the worst; a failed world (NaN) fails the genome."""
-        genomes = np.asarray(genomes, dtype=float)
+        genomes = experiment.layout.check(genomes, f"{experiment.stage} genomes")
         n, worlds = genomes.shape[0], experiment.worlds
         start = None
         if worlds > 1:

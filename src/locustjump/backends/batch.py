@@ -37,6 +37,9 @@ class BatchPhysics:
         self.batch.reset()  # the model's defaults: the crouch, at rest
         self._failed[:] = False
 
+    def forward(self) -> None:
+        self.batch.forward()
+
     def step(self, ids) -> np.ndarray:
         self._failed[:] = False
         if ids is not None and len(ids) == 0:

@@ -29,6 +29,9 @@ class SinglePhysics:
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
 
+    def forward(self) -> None:
+        mujoco.mj_forward(self.model, self.data)
+
     def step(self, ids) -> np.ndarray:
         if ids is not None and len(ids) == 0:
             return self._failed

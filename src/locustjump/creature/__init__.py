@@ -17,7 +17,7 @@ from importlib import resources
 import mujoco
 import numpy as np
 
-from locustjump.config import PhysicsConfig, substeps_for
+from locustjump.config import INTEGRATORS, MODEL_INTEGRATOR, PhysicsConfig, substeps_for
 
 MODEL_FILE = "locust.xml"
 # The five driven joints, in the paper's order; each drives a left/right pair.
@@ -63,7 +63,10 @@ def load_model(
     except ValueError as err:
         raise ModelError(f"{path}: {err}") from None
     model.opt.timestep = timestep
-    model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+    if integrator != MODEL_INTEGRATOR:
+        if integrator not in INTEGRATORS:
+            raise ModelError(f"unknown integrator '{integrator}' (known: {', '.join(INTEGRATORS)})")
+        model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
     return model
 
 
@@ -108,6 +111,9 @@ class Creature:
             if not np.array_equal(model.joint(f"{j}_left").range, model.joint(f"{j}_right").range):
                 raise ValueError(f"joint {j}: left and right ranges differ")
         touch = np.array([[model.sensor_adr[model.sensor(n).id] for n in pair] for pair in TOUCH_SENSORS])
+        com = model.sensor(COM_SENSOR)
+        if com.type[0] != mujoco.mjtSensor.mjSENS_SUBTREELINVEL or com.dim[0] != 3:
+            raise ValueError(f"sensor {COM_SENSOR} must be a subtreelinvel of the torso (3 values)")
         return cls(
             model=model,
             substeps=substeps_for(model.opt.timestep),
@@ -117,7 +123,7 @@ class Creature:
             joint_high=rng[:, 1].copy(),
             touch_adr=touch,
             ground_adr=int(model.sensor_adr[model.sensor(GROUND_SENSOR).id]),
-            com_adr=int(model.sensor_adr[model.sensor(COM_SENSOR).id]),
+            com_adr=int(model.sensor_adr[com.id]),
             body_length=body_length(model),
         )
 
