@@ -43,6 +43,16 @@ def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> No
     )
 
 
+def check_start(start, n: int):
+    """start as a float array of n per-simulation offsets (or None)."""
+    if start is None:
+        return None
+    start = np.asarray(start, dtype=float)
+    if start.shape != (n,):
+        raise ValueError(f"start: expected {n} offsets, got shape {start.shape}")
+    return start
+
+
 def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None) -> Trajectory:
     """Drive n simulations for `steps` control steps with `policy`; their trajectory.
 
@@ -61,10 +71,8 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
         raise ValueError(f"max_delta: expected {ctl.N_JOINTS} values, got shape {max_delta.shape}")
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
+    start = check_start(start, n)
     if start is not None:
-        start = np.asarray(start, dtype=float)
-        if start.shape != (n,):
-            raise ValueError(f"start: expected {n} offsets, got shape {start.shape}")
         if start.any():
             hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
             qpos[:, hind] += start[:, None]

@@ -20,7 +20,7 @@ from locustjump import kernels
 from locustjump.backends.base import UNSTABLE_WARNINGS, Backend
 from locustjump.creature import Creature
 from locustjump.metrics import Trajectory
-from locustjump.rollout import run_loop
+from locustjump.rollout import check_start, run_loop
 
 
 class BatchPhysics:
@@ -73,6 +73,7 @@ class BatchBackend(Backend):
         return self._physics[key]
 
     def rollout(self, policy, n: int, steps: int, start=None) -> Trajectory:
+        start = check_start(start, n)
         sizes = split_sizes(n, self.nthread)
         starts = np.cumsum([0] + sizes[:-1])
         results: list[Trajectory | None] = [None] * len(sizes)

@@ -12,7 +12,7 @@ import numpy as np
 from locustjump.backends.base import UNSTABLE_WARNINGS, Backend
 from locustjump.creature import Creature
 from locustjump.metrics import Trajectory
-from locustjump.rollout import run_loop
+from locustjump.rollout import check_start, run_loop
 
 
 class SinglePhysics:
@@ -46,6 +46,7 @@ class SinglePhysics:
 
 class ReferenceBackend(Backend):
     def rollout(self, policy, n: int, steps: int, start=None) -> Trajectory:
+        start = check_start(start, n)
         phys = SinglePhysics(self.creature)
         parts = []
         for i in range(n):
