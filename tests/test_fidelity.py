@@ -22,7 +22,7 @@ def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up
 def test_a_converged_takeoff_passes_and_an_integrator_artefact_fails():
     steady = {1: row(1.02, 0.98), 2: row(1.0, 1.0), 4: row(1.0, 1.0)}
     assert fidelity.failures("takeoff", steady) == []
-    # the shipped take-off of issue 13: 1.07 BL at 1.22 m/s at dt, 0.75 BL at 0.97 m/s at dt/4
+    # the take-off shipped before issue 13, old metric: 1.07 BL at 1.22 m/s at dt, 0.75 BL at 0.97 m/s at dt/4
     artefact = {1: row(1.22, 1.07), 2: row(0.93, 0.63), 4: row(0.97, 0.75)}
     lines = fidelity.failures("takeoff", artefact)
     assert any(line.startswith("takeoff_speed_mps at dt/1") for line in lines)

@@ -72,11 +72,10 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
     start = check_start(start, n)
-    if start is not None:
-        if start.any():
-            hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
-            qpos[:, hind] += start[:, None]
-            phys.forward()  # contacts and sensors of the moved posture, for the first sample
+    if start is not None and start.any():
+        hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
+        qpos[:, hind] += start[:, None]
+        phys.forward()  # contacts and sensors of the moved posture, for the first sample
     tilt = np.empty((n, 3))
     hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout
     out = np.empty((n, ctl.N_JOINTS))
