@@ -50,11 +50,15 @@ def test_a_takeoff_upright_only_at_the_training_step_fails():
     but it stays upright (min S_y 0.68) only at dt and lands on its back at dt/4."""
     rows = {1: row(1.247, 0.921, min_up=0.68), 2: row(1.239, 0.923, min_up=0.70), 4: row(1.253, 0.943, min_up=-0.91)}
     rows[4]["overturned"] = True
-    lines = fidelity.failures("takeoff", rows)
-    assert len(lines) == 2 and lines[0].startswith("min_up at dt/1: 0.680 vs -0.910") and "overturned" in lines[1]
-    near = {1: row(min_up=0.51), 4: row(min_up=0.51 - fidelity.MIN_UP_TOL + 1e-6)}
-    assert fidelity.failures("takeoff", near) == []
-    assert len(fidelity.failures("takeoff", {1: row(min_up=0.6), 4: row(min_up=0.45)})) == 1
+    assert fidelity.failures("takeoff", rows) == [
+        "upright (min S_y >= 0.5) differs: dt/1 yes, dt/2 yes, dt/4 no",
+        "overturned differs: dt/1 no, dt/2 no, dt/4 yes",
+    ]
+    # what the robust fitness pays for is the same: a moving minimum alone is no failure
+    assert fidelity.failures("takeoff", {1: row(min_up=0.84), 2: row(min_up=0.84), 4: row(min_up=0.67)}) == []
+    assert fidelity.failures("takeoff", {1: row(min_up=0.51), 4: row(min_up=0.48)}) == [
+        "upright (min S_y >= 0.5) differs: dt/1 yes, dt/4 no"
+    ]
 
 
 def test_no_jump_at_all_is_a_consistent_zero_and_a_lost_jump_is_not():

@@ -9,9 +9,10 @@ The bars (one source of truth, used by `locustjump fidelity` and the tests); the
 training timestep's figures are judged against the finest's; those between are
 shown, not judged:
   take-off  take-off speed and first-jump distance within TAKEOFF_TOL of the finest;
-            min S_y within MIN_UP_TOL of the finest's, and the same overturned
-            verdict at every timestep (the robust fitness reads S_y all trial long,
-            so a gait upright only at the training step is an exploit too)
+            the same upright verdict (S_y >= fitness.TAKEOFF_UPRIGHT all trial long,
+            what the robust take-off fitness pays for) and the same overturned
+            verdict at every timestep: a gait upright only at the training step
+            is an exploit too
   landing   the same as take-off, for its first jump (the frozen take-off)
   compose   jump count and mean jump distance within COMPOSE_TOL of the finest, and
             the same overturned verdict at every timestep
@@ -30,7 +31,6 @@ from locustjump.fitness import TAKEOFF_UPRIGHT
 FACTORS = (1, 2, 4)  # timestep divisors: the training step, half and a quarter of it
 TAKEOFF_TOL = 0.10
 COMPOSE_TOL = 0.15
-MIN_UP_TOL = 0.10  # absolute: S_y is a cosine, and 0 is a meaningful value
 COLUMNS = ("takeoff_speed_mps", "first_jump_bl", "apex_bl", "n_jumps", "mean_jump_bl", "min_up", "overturned")
 
 # The bar a shipped controller must clear, beyond the gate (issue 13), at every
@@ -87,26 +87,19 @@ def failures(stage: str, rows: dict[int, dict]) -> list[str]:
                 f"{key} at dt/{f}: {rows[f][key]:.4g} vs {ref[key]:.4g} at dt/{finest} ({100 * off:.0f}% > {tol:.0%})"
             )
 
-    def same_verdict() -> None:
-        verdicts = {f: row["overturned"] for f, row in rows.items()}
+    def same_verdict(name: str, verdict) -> None:
+        verdicts = {f: verdict(row) for f, row in rows.items()}
         if len(set(verdicts.values())) > 1:
-            out.append(
-                "overturned differs: " + ", ".join(f"dt/{f} {'yes' if v else 'no'}" for f, v in verdicts.items())
-            )
+            out.append(f"{name} differs: " + ", ".join(f"dt/{f} {'yes' if v else 'no'}" for f, v in verdicts.items()))
 
     if stage in ("takeoff", "landing"):
         within("takeoff_speed_mps", TAKEOFF_TOL)
         within("first_jump_bl", TAKEOFF_TOL)
-        f = min(rows)
-        if abs(rows[f]["min_up"] - ref["min_up"]) > MIN_UP_TOL:
-            out.append(
-                f"min_up at dt/{f}: {rows[f]['min_up']:.3f} vs {ref['min_up']:.3f} at dt/{finest} "
-                f"(differs by more than {MIN_UP_TOL})"
-            )
+        same_verdict(f"upright (min S_y >= {TAKEOFF_UPRIGHT})", lambda row: row["min_up"] >= TAKEOFF_UPRIGHT)
     if stage == "compose":
         within("n_jumps", COMPOSE_TOL)
         within("mean_jump_bl", COMPOSE_TOL)
-    same_verdict()
+    same_verdict("overturned", lambda row: row["overturned"])
     return out
 
 
