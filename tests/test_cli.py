@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from locustjump import evaluate
+
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -167,23 +169,16 @@ def test_model_table_in_docs_is_current():
     assert res.stdout.strip() in (REPO / "docs" / "model.md").read_text()
 
 
-def test_pretrained_compose_keeps_jumping_upright_without_fading():
-    """The shipped pipeline, replayed for the full 3000 steps: at least 8 jumps, never
-    overturned, the last three jumps at least half as long as the first three. The
-    gait is chaotic: any change to the arithmetic of the loop shows up here."""
+def test_evaluate_pretrained_replays_the_shipped_pipeline():
+    """The CLI's replay is evaluate.replay's; the bar itself is in test_pretrained.py."""
     res = cli("evaluate", "--pretrained", "compose", "--json")
     assert res.returncode == 0, res.stderr
     m = json.loads(res.stdout)
     assert m["steps"] == 3000 and m["stage"] == "compose"
-    assert m["n_jumps"] >= 8 and not m["overturned"]
-    d = [j["distance_m"] for j in m["jumps"]]
-    assert np.mean(d[-3:]) >= 0.5 * np.mean(d[:3])
-
-
-def test_pretrained_takeoff_is_a_real_jump():
-    m = json.loads(cli("evaluate", "--pretrained", "takeoff", "--json").stdout)
-    assert m["n_jumps"] >= 1 and m["final_up"] >= 0.8
-    assert m["jumps"][0]["distance_bl"] >= 1.0
+    cfg, genomes, _ = evaluate.load_pretrained()
+    want = evaluate.replay(cfg, "compose", genomes)[0]
+    assert m["n_jumps"] == want["n_jumps"] and m["fitness"] == want["fitness"]
+    assert [j["distance_m"] for j in m["jumps"]] == [j["distance_m"] for j in want["jumps"]]
 
 
 def test_model_file_that_does_not_compile_names_the_file(tmp_path):
