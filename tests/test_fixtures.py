@@ -5,6 +5,9 @@ the solver brings an integrator exploit back unnoticed.
   adversary-*.npz    the best genomes of CMA-ES and RCGA runs evolved in the
                      default physics (scripts/make_fixtures.py; provenance inside):
                      every one must pass the gate.
+  knife-edge-*.npz   take-offs evolved in the default physics that the gate fails
+                     on uprightness (one world per genome, and two): kept so the
+                     gate keeps catching them.
   old-exploit-*.npz  CMA-ES take-offs evolved in the old physics (implicitfast at
                      1/480 s) that jump far only through integration error: the gate
                      must catch them there, and today's physics must not reward them.
@@ -72,18 +75,28 @@ def test_the_fidelity_command_fails_an_exploit_and_names_why():
 
 
 @pytest.mark.parametrize("path", _files("knife-edge-"), ids=lambda p: p.stem)
-def test_a_knife_edge_takeoff_fails_the_gate_and_scores_nothing_in_two_worlds(path):
-    """CMA-ES's seed-1 take-off evolved in the default physics with one world: the
-    same jump at every timestep, but upright only at the training step. Moving its
-    hind joints' start by 1e-3 rad tips it over as dt/4 does, so the robust preset's
-    worst of two worlds gives it nothing."""
+def test_knife_edge_takeoffs_fail_the_gate_on_uprightness(path):
+    """Take-offs evolved in the default physics whose jump holds at every timestep but
+    whose uprightness does not: upright (S_y >= 0.5 all trial) at the training step,
+    on their back at dt/4. CMA-ES found one with one world per genome (seed 1) and
+    one with two (seed 2, min S_y 0.50 at dt: right on the fitness's bar)."""
+    cfg, genomes, _ = evaluate.load_controllers(path)
+    assert cfg.physics == config.PhysicsConfig()
+    rows = fidelity.replays(cfg, "takeoff", genomes)
+    lines = fidelity.failures("takeoff", rows)
+    assert any(line.startswith("upright") for line in lines) and any(line.startswith("overturned") for line in lines)
+    assert rows[1]["min_up"] >= 0.5 and rows[4]["overturned"]
+
+
+@pytest.mark.parametrize("path", _files("knife-edge-one-world-"), ids=lambda p: p.stem)
+def test_two_worlds_give_a_one_world_knife_edge_nothing(path):
+    """Moving the hind joints' start by 1e-3 rad tips the one-world knife edge over as
+    dt/4 does, so the robust preset's worst of two worlds scores it 0."""
     from locustjump import creature, experiments
     from locustjump.backends.batch import BatchBackend
 
     cfg, genomes, _ = evaluate.load_controllers(path)
-    assert cfg.worlds.count == 1 and cfg.physics == config.PhysicsConfig()
-    rows = fidelity.replays(cfg, "takeoff", genomes)
-    assert any("overturned" in line or "min_up" in line for line in fidelity.failures("takeoff", rows))
+    assert cfg.worlds.count == 1
     backend = BatchBackend(creature.build(cfg.physics), nthread=1)
     g = genomes["takeoff"][None]
     one = backend.evaluate(experiments.make(cfg, "takeoff"), g)[0]
