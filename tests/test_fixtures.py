@@ -17,6 +17,7 @@ import dataclasses
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from locustjump import config, evaluate, fidelity
@@ -86,6 +87,15 @@ def test_knife_edge_takeoffs_fail_the_gate_on_uprightness(path):
     lines = fidelity.failures("takeoff", rows)
     assert any(line.startswith("upright") for line in lines) and any(line.startswith("overturned") for line in lines)
     assert rows[1]["min_up"] >= 0.5 and rows[4]["overturned"]
+    # and at the training step itself, a start a fraction of a milliradian away tips it over
+    from locustjump import creature, experiments
+    from locustjump.backends.batch import BatchBackend
+
+    offsets = np.array([0.0, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 2e-2])
+    exp = experiments.make(cfg, "takeoff")
+    policy = exp.policy(np.repeat(genomes["takeoff"][None], len(offsets), axis=0))
+    traj = BatchBackend(creature.build(cfg.physics), nthread=1).rollout(policy, len(offsets), exp.steps, offsets)
+    assert (traj.up.min(axis=1) < 0).any(), traj.up.min(axis=1)
 
 
 @pytest.mark.parametrize("path", _files("knife-edge-one-world-"), ids=lambda p: p.stem)

@@ -61,3 +61,24 @@ def test_the_shipped_takeoffs_only_shortfall_is_its_distance(replays):
     lines = fidelity.shipped_shortfalls("takeoff", replays["takeoff"])
     assert lines and all("first jump" in line for line in lines), lines
     assert min(r["first_jump_bl"] for r in replays["takeoff"].values()) >= 0.9
+
+
+def test_the_shipped_takeoff_is_no_knife_edge(shipped):
+    """Started with its hind joints 0 to 2e-2 rad from the crouch, at the training step
+    and at a quarter of it, the shipped take-off always lands upright (measured: min
+    S_y 0.56-0.91); the knife-edge fixtures overturn at some of these offsets."""
+    import dataclasses
+
+    import numpy as np
+
+    from locustjump import creature, experiments
+    from locustjump.backends.batch import BatchBackend
+
+    cfg, genomes, _ = shipped
+    offsets = np.array([0.0, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 2e-2])
+    for factor in (1, 4):
+        c = fidelity.at_factor(cfg, factor)
+        exp = experiments.make(dataclasses.replace(c, worlds=config.WorldsConfig()), "takeoff")
+        policy = exp.policy(np.repeat(genomes["takeoff"][None], len(offsets), axis=0))
+        traj = BatchBackend(creature.build(c.physics), nthread=1).rollout(policy, len(offsets), exp.steps, offsets)
+        assert (traj.up.min(axis=1) >= 0.5).all(), (factor, traj.up.min(axis=1))
