@@ -13,7 +13,6 @@ import dataclasses
 import numpy as np
 
 MIN_FLIGHT_S = 0.050
-SCALARS = ("dt", "sensor_lag")  # the Trajectory fields that are not per-individual arrays
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)  # for hand-made trajectories; replays pass the model's
 
 
@@ -50,12 +49,7 @@ class Trajectory:
         """Trajectories of disjoint groups of individuals, stacked in order."""
         if len(parts) == 1:
             return parts[0]
-        arrays = [f.name for f in dataclasses.fields(cls) if f.name not in SCALARS]
-        return cls(
-            *(np.concatenate([getattr(p, name) for p in parts]) for name in arrays),
-            dt=parts[0].dt,
-            sensor_lag=parts[0].sensor_lag,
-        )
+        return dataclasses.replace(parts[0], **{a: np.concatenate([getattr(p, a) for p in parts]) for a in ARRAYS})
 
     @property
     def steps(self) -> int:
@@ -66,8 +60,11 @@ class Trajectory:
 
     def select(self, rows) -> Trajectory:
         """The trajectories of the individuals `rows` (a slice or index array)."""
-        arrays = [f.name for f in dataclasses.fields(self) if f.name not in SCALARS]
-        return Trajectory(*(getattr(self, name)[rows] for name in arrays), dt=self.dt, sensor_lag=self.sensor_lag)
+        return dataclasses.replace(self, **{a: getattr(self, a)[rows] for a in ARRAYS})
+
+
+# the per-individual fields; dt and sensor_lag are shared by all
+ARRAYS = tuple(f.name for f in dataclasses.fields(Trajectory) if f.name not in ("dt", "sensor_lag"))
 
 
 def flights(airborne: np.ndarray, min_steps: int) -> list[tuple[int, int]]:
