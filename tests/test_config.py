@@ -295,6 +295,22 @@ def test_a_stored_config_from_before_the_integrator_key_keeps_its_physics():
     assert config.loads_toml(text).physics.integrator == config.PhysicsConfig().integrator
 
 
+def test_a_stored_config_from_before_the_upright_margin_keeps_its_step_bar():
+    """Take-offs evolved before takeoff.upright_margin existed were scored with a step
+    at S_y = 0.5; resumed, they must go on being scored so."""
+    text = config.dumps_toml(config.load("tiny"))
+    old = "\n".join(line for line in text.splitlines() if not line.startswith("upright_margin"))
+    assert "upright_margin" not in old
+    assert config.loads_toml(old).takeoff.upright_margin == 0.0
+    assert config.loads_toml(text).takeoff.upright_margin == config.TakeoffConfig().upright_margin > 0
+
+
+@pytest.mark.parametrize("margin", ["-0.1", "0.6"])
+def test_an_upright_margin_out_of_range_is_named(margin):
+    with pytest.raises(config.ConfigError, match=f"takeoff.upright_margin must lie in .0, 0.5., got {margin}"):
+        config.load("tiny", overrides=[f"takeoff.upright_margin={margin}"])
+
+
 def test_an_unknown_integrator_is_named():
     with pytest.raises(config.ConfigError, match="physics.integrator must be one of .*got 'leapfrog'"):
         config.load("tiny", overrides=['physics.integrator="leapfrog"'])

@@ -96,6 +96,9 @@ class OptimizerConfig:
 class TakeoffConfig:
     steps: int = 100
     fitness: str = "paper"
+    upright_margin: float = 0.25
+    """Robust fitness: the jump earns full credit only if S_y stays this far above
+    its bar of 0.5 all trial long, and proportionally less nearer it (0: a step)."""
     generations: int | None = None
 
 
@@ -371,6 +374,8 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{stage}.generations must be at least 1, got {s.generations}")
         if s.steps < 1:
             raise ConfigError(f"{stage}.steps must be at least 1, got {s.steps}")
+    if not 0.0 <= cfg.takeoff.upright_margin <= 0.5:
+        raise ConfigError(f"takeoff.upright_margin must lie in [0, 0.5], got {cfg.takeoff.upright_margin}")
     if cfg.landing.steps <= cfg.takeoff.steps:
         raise ConfigError(
             f"landing.steps ({cfg.landing.steps}) must exceed takeoff.steps ({cfg.takeoff.steps}): "
@@ -431,9 +436,13 @@ def dumps_toml(cfg: Config) -> str:
 def loads_toml(text: str) -> Config:
     """A stored, resolved config; keys added since it was written keep their old
     meaning. Before physics.integrator existed, the packaged model integrated with
-    implicitfast and a model file with its own <option>: so they replay."""
+    implicitfast and a model file with its own <option>; before takeoff.upright_margin,
+    the robust take-off's upright bar was a step: so they replay and resume as trained."""
     data = tomllib.loads(text)
     physics = data.get("physics")
     if isinstance(physics, dict) and "integrator" not in physics:
         physics["integrator"] = MODEL_INTEGRATOR if physics.get("model_file") else "implicitfast"
+    takeoff = data.get("takeoff")
+    if isinstance(takeoff, dict) and "upright_margin" not in takeoff:
+        takeoff["upright_margin"] = 0.0
     return from_dict(data)

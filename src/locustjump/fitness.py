@@ -42,7 +42,17 @@ def takeoff_paper(traj: Trajectory) -> np.ndarray:
     return _finish(d * h * traj.up[:, -1], traj)
 
 
-def takeoff_robust(traj: Trajectory) -> np.ndarray:
+def upright_credit(min_up: np.ndarray, margin: float) -> np.ndarray:
+    """The share of its jump a take-off keeps, from the lowest S_y of its trial:
+    0 below TAKEOFF_UPRIGHT, rising linearly to 1 at TAKEOFF_UPRIGHT + margin.
+    margin 0 is a step at the bar. A ramp pays for distance from the bar, where a
+    gait that grazes it passes or fails on the integrator's rounding (docs/model.md)."""
+    if margin <= 0.0:
+        return (min_up >= TAKEOFF_UPRIGHT).astype(float)
+    return np.clip((min_up - TAKEOFF_UPRIGHT) / margin, 0.0, 1.0)
+
+
+def takeoff_robust(traj: Trajectory, upright_margin: float = 0.0) -> np.ndarray:
     """Credit only the first real jump, forward, landed upright, never tumbling.
 
     D: forward (x) distance of the first flight; H: its apex above the start
@@ -50,6 +60,7 @@ def takeoff_robust(traj: Trajectory) -> np.ndarray:
     displacement and height gain at the last step count a tenth, so that
     generation 0 still has a gradient. Nothing at all if S_y fell below
     TAKEOFF_UPRIGHT at any sample: a somersault that lands upright earns 0.
+    Times upright_credit(min S_y, upright_margin).
     """
     n = traj.pos.shape[0]
     e = np.zeros(n)
@@ -66,8 +77,14 @@ def takeoff_robust(traj: Trajectory) -> np.ndarray:
             d = traj.pos[i, -1, 0] - traj.pos[i, 0, 0]
             h = traj.pos[i, :, 2].max() - z0[i]
             e[i] = 0.1 * max(d, 0.0) * max(h, 0.0)
-    upright = traj.up.min(axis=1) >= TAKEOFF_UPRIGHT
+    upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
+
+
+def takeoff_robust_settled(traj: Trajectory) -> np.ndarray:
+    """(N,) bool: the robust take-off can earn nothing more, whatever follows: S_y
+    has fallen below TAKEOFF_UPRIGHT, so upright_credit is 0 for any margin."""
+    return traj.up.min(axis=1) < TAKEOFF_UPRIGHT
 
 
 # ----- landing ---------------------------------------------------------------------------
@@ -126,3 +143,9 @@ def compose_robust(traj: Trajectory, segments: int) -> np.ndarray:
     parts = np.array_split(r, segments, axis=1)
     worst = np.min(np.stack([p.mean(axis=1) for p in parts], axis=1), axis=1)
     return _finish(0.5 * r.mean(axis=1) + 0.5 * worst, traj)
+
+
+def compose_robust_settled(traj: Trajectory) -> np.ndarray:
+    """(N,) bool: the robust compose fitness is fixed, whatever follows: the torso
+    has overturned, and overturned_since pays nothing from then on."""
+    return (traj.up < 0.0).any(axis=1)
