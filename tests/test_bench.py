@@ -1,6 +1,8 @@
 """The benchmark's parts: its open-loop replay is the same physics as the closed loop,
 and its JSON has the documented keys. (Speed itself is reported, not asserted.)"""
 
+import os
+
 import numpy as np
 from mujoco import batch as mjbatch
 
@@ -49,3 +51,11 @@ def test_linearity_of_an_exact_line():
     fit = bench.linearity([1, 2, 4], [2.0, 4.0, 8.0])
     assert abs(fit["slope_s"] - 2) < 1e-12 and fit["per_unit_spread"] == 1.0
     assert bench.linearity([1, 2], [1.0, 3.0])["per_unit_spread"] == 1.5
+
+
+def test_the_vector_environment_profile_times_each_side_and_reports_ratios():
+    out = bench.vector_env_profile(n=3, steps=5, repeats=2, overrides=["takeoff.steps=4"])
+    rates = out["control_steps_per_s"]
+    assert set(rates) == {"sync", "batch_1_thread", f"batch_{os.cpu_count()}_threads"}
+    assert all(v > 0 for v in rates.values())
+    assert out["ratio_to_sync"]["batch_1_thread"] == rates["batch_1_thread"] / rates["sync"]

@@ -377,6 +377,26 @@ def test_takeoff_robust_pays_nothing_for_a_somersault_that_lands_upright():
     assert fitness.takeoff_paper(tr)[1] == fitness.takeoff_paper(tr)[0]  # the paper's formula cannot tell
 
 
+def test_upright_credit_ramps_from_the_bar_to_the_margin():
+    min_up = np.array([-1.0, 0.49, 0.5, 0.6, 0.75, 0.9])
+    np.testing.assert_allclose(fitness.upright_credit(min_up, 0.25), [0, 0, 0, 0.4, 1, 1], atol=1e-12)
+    np.testing.assert_array_equal(fitness.upright_credit(min_up, 0.0), [0, 0, 1, 1, 1, 1])
+
+
+def test_takeoff_robust_pays_less_for_a_jump_that_grazes_the_upright_bar():
+    """A take-off whose S_y dips to 0.51 flips to an overturn at a finer timestep
+    (docs/model.md, knife edges): with a margin it earns a small share of the same jump."""
+    tr = flight_trajectory(3)
+    tr.up[:, :-1] = 0.95
+    tr.up[1, 9] = 0.51  # grazes the bar mid-flight
+    tr.up[2, 9] = 0.70  # clears it by 0.20
+    step = fitness.takeoff_robust(tr)
+    assert step[0] == step[1] == step[2] > 0  # the step bar cannot tell them apart
+    e = fitness.takeoff_robust(tr, upright_margin=0.25)
+    assert e[0] == step[0]  # S_y never below 0.75: full credit
+    np.testing.assert_allclose(e[1:], step[1:] * [0.04, 0.8], rtol=1e-12)
+
+
 def test_landing_robust_costs_every_step_after_an_overturn_as_lying_on_the_back():
     tr = grounded(2, 20)
     somersault(tr, 1, 3, 9)  # flips early, then rests upright and still
@@ -425,3 +445,36 @@ def test_takeoff_speed_is_the_ballistic_launch_velocity_at_the_first_airborne_sa
     (jump,) = jump_metrics(tr, body_length=0.1, gravity=g)["jumps"]
     assert jump["takeoff_speed_mps"] == pytest.approx(np.linalg.norm(v0), rel=1e-12)
     assert jump["takeoff_angle_deg"] == pytest.approx(np.degrees(np.arctan2(1.1, np.hypot(0.8, 0.1))), rel=1e-12)
+
+
+# ----- what a trial has earned so far (the environments' reward) ------------------------------
+
+
+def test_held_repeats_the_sample_at_rest_and_changes_nothing_at_the_end():
+    tr = flight_trajectory(2)
+    tr.vel[:] = 1.0
+    tr.choice[:, 10:] = 1
+    h = tr.held([8, tr.steps])
+    np.testing.assert_array_equal(h.pos[0, 9:], np.repeat(tr.pos[0, 8:9], tr.steps - 8, axis=0))
+    np.testing.assert_array_equal(h.up[0, 9:], tr.up[0, 8])
+    assert (h.vel[0, 9:] == 0).all() and (h.vel[0, :9] == 1).all()
+    assert (h.choice[0, 8:] == tr.choice[0, 7]).all()
+    for a in ("pos", "vel", "up", "angles", "contacts", "choice"):
+        np.testing.assert_array_equal(getattr(h, a)[1], getattr(tr, a)[1])
+    assert fitness.takeoff_robust(h)[1] == fitness.takeoff_robust(tr)[1]
+
+
+def test_a_settled_robust_fitness_is_the_fitness_of_any_continuation():
+    """Where settled says so, holding still now scores what running on would."""
+    rng = np.random.default_rng(0)
+    tr = flight_trajectory(3)
+    tr.up[:, :-1] = 0.95
+    tr.up[0, 6] = 0.4  # below the take-off bar mid-flight
+    tr.up[1, 6] = -0.2  # overturned
+    tr.vel[:] = rng.uniform(-1, 1, tr.vel.shape)
+    assert fitness.takeoff_robust_settled(tr.held(6)).tolist() == [True, True, False]
+    assert fitness.compose_robust_settled(tr.held(6)).tolist() == [False, True, False]
+    for k in (6, 9, 20):  # held at or after the settling sample
+        assert fitness.takeoff_robust(tr.held(k))[0] == fitness.takeoff_robust(tr)[0] == 0.0
+        assert fitness.compose_robust(tr.held(k), 3)[1] == fitness.compose_robust(tr, 3)[1]
+    assert fitness.compose_robust(tr.held(6), 3)[2] != fitness.compose_robust(tr, 3)[2]  # not settled: it can change

@@ -310,3 +310,49 @@ def summary_lines(out: dict) -> list[str]:
             f"{out['paper_estimate_at_check_rate_s'] / 3600:.2f} h"
         )
     return lines
+
+
+def vector_env_profile(
+    n: int = 50, steps: int = 200, repeats: int = 3, env_id: str = "LocustJump/Takeoff-v0", overrides=()
+) -> dict:
+    """Control steps per second of n locusts in LocustVectorEnv (one mujoco.batch, on
+    one thread and on every core) against Gymnasium's SyncVectorEnv over n
+    LocustEnv, on the same random actions, timed in alternation; medians."""
+    import gymnasium as gym
+
+    import locustjump.envs  # noqa: F401  (registers the environments)
+
+    threads = os.cpu_count() or 1
+    kw = {"num_envs": n, "overrides": list(overrides)}
+    envs = {
+        "sync": gym.make_vec(env_id, vectorization_mode="sync", **kw),
+        "batch_1_thread": gym.make_vec(env_id, vectorization_mode="vector_entry_point", nthread=1, **kw),
+        f"batch_{threads}_threads": gym.make_vec(
+            env_id, vectorization_mode="vector_entry_point", nthread=threads, **kw
+        ),
+    }
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (steps, n, 5))
+
+    def go(env):
+        env.reset(seed=0)
+        for a in actions:
+            env.step(a)
+
+    times = {k: [] for k in envs}
+    for env in envs.values():
+        go(env)  # warm-up
+    for r in range(repeats):
+        order = list(envs) if r % 2 == 0 else list(reversed(envs))
+        for k in order:
+            times[k].append(_timed(lambda env=envs[k]: go(env)))
+    for env in envs.values():
+        env.close()
+    rate = {k: n * steps / statistics.median(t) for k, t in times.items()}
+    return {
+        "env": env_id,
+        "num_envs": n,
+        "steps": steps,
+        "repeats": repeats,
+        "control_steps_per_s": rate,
+        "ratio_to_sync": {k: rate[k] / rate["sync"] for k in rate if k != "sync"},
+    }

@@ -39,6 +39,9 @@ class Stage:
     """fitness kind -> config -> the fitness function of a trajectory."""
     steps: Callable[[Config], int]
     """Trial length in control steps."""
+    settled: dict[str, Callable[[Trajectory], np.ndarray]] = dataclasses.field(default_factory=dict)
+    """fitness kind -> (N,) bool of a trajectory: its fitness can no longer change,
+    whatever the rest of the trial does (ends a Gymnasium episode early)."""
 
 
 REGISTRY: dict[str, Stage] = {
@@ -46,8 +49,12 @@ REGISTRY: dict[str, Stage] = {
         needs=(),
         layout=ctl.lower_layout,
         policy=lambda exp, net, frozen: ctl.Single(net, exp.max_delta),
-        fitness={"paper": lambda cfg: fit.takeoff_paper, "robust": lambda cfg: fit.takeoff_robust},
+        fitness={
+            "paper": lambda cfg: fit.takeoff_paper,
+            "robust": lambda cfg: functools.partial(fit.takeoff_robust, upright_margin=cfg.takeoff.upright_margin),
+        },
         steps=lambda cfg: cfg.takeoff.steps,
+        settled={"robust": fit.takeoff_robust_settled},
     ),
     "landing": Stage(
         needs=("takeoff",),
@@ -70,6 +77,7 @@ REGISTRY: dict[str, Stage] = {
             "robust": lambda cfg: functools.partial(fit.compose_robust, segments=cfg.compose.segments),
         },
         steps=lambda cfg: cfg.compose.steps,
+        settled={"robust": fit.compose_robust_settled},
     ),
 }
 # The config names the stages and fitness kinds that it validates; the registry
@@ -87,6 +95,21 @@ def layout(cfg: Config, stage: str) -> ctl.Layout:
 
 def genome_size(cfg: Config, stage: str) -> int:
     return layout(cfg, stage).size
+
+
+def fitness_fn(cfg: Config, stage: str) -> FitnessFn:
+    """The fitness of `stage`'s trials, of the kind the config chooses."""
+    return REGISTRY[stage].fitness[getattr(cfg, stage).fitness](cfg)
+
+
+def settled_fn(cfg: Config, stage: str):
+    """Trajectory -> (N,) bool, True where the fitness can no longer change; None
+    where it can change until the trial's last step."""
+    return REGISTRY[stage].settled.get(getattr(cfg, stage).fitness)
+
+
+def trial_steps(cfg: Config, stage: str) -> int:
+    return REGISTRY[stage].steps(cfg)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,9 +161,9 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
     genomes = {s: layouts[s].check(frozen[s], f"{s} genome")[0] for s in spec.needs}
     return Experiment(
         stage=stage,
-        steps=spec.steps(cfg),
+        steps=trial_steps(cfg, stage),
         layout=layout(cfg, stage),
-        fitness=spec.fitness[getattr(cfg, stage).fitness](cfg),
+        fitness=fitness_fn(cfg, stage),
         frozen=genomes,
         frozen_layouts=layouts,
         max_delta=np.deg2rad(np.asarray(cfg.controller.max_delta_deg, dtype=float)),

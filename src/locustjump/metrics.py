@@ -62,6 +62,23 @@ class Trajectory:
         """The trajectories of the individuals `rows` (a slice or index array)."""
         return dataclasses.replace(self, **{a: getattr(self, a)[rows] for a in ARRAYS})
 
+    def held(self, k, rows=None) -> Trajectory:
+        """The whole trial of the individuals rows (None: all) as if individual i had
+        frozen at sample k[i]: every later sample repeats that one, at rest (zero
+        velocities), and later choices repeat the last. A stage's fitness of it is
+        what the trial has earned so far (the per-step reward of locustjump.envs)."""
+        rows = np.arange(len(self.failed)) if rows is None else np.asarray(rows, dtype=np.intp)
+        k = np.broadcast_to(np.asarray(k, dtype=np.intp), rows.shape)
+        t = np.arange(self.up.shape[1])
+        idx = np.minimum(t[None, :], k[:, None])  # (N, T+1)
+        later = t[None, :] > k[:, None]
+        r = rows[:, None]
+        out = {a: getattr(self, a)[r, idx] for a in ("pos", "vel", "com_vel", "up", "angles", "contacts")}
+        for a in ("vel", "com_vel"):
+            out[a][later] = 0.0
+        out["choice"] = self.choice[r, np.minimum(t[None, :-1], np.maximum(k[:, None] - 1, 0))]
+        return dataclasses.replace(self, failed=self.failed[rows], **out)
+
 
 # the per-individual fields; dt and sensor_lag are shared by all
 ARRAYS = tuple(f.name for f in dataclasses.fields(Trajectory) if f.name not in ("dt", "sensor_lag"))

@@ -33,12 +33,12 @@ class BatchPhysics:
         self._failed = np.zeros(n, dtype=bool)
         self._unstable = np.zeros(n, dtype=bool)
 
-    def reset(self) -> None:
-        self.batch.reset()  # the model's defaults: the crouch, at rest
+    def reset(self, ids=None) -> None:
+        self.batch.reset(ids=ids)  # the model's defaults: the crouch, at rest
         self._failed[:] = False
 
-    def forward(self) -> None:
-        self.batch.forward()
+    def forward(self, ids=None) -> None:
+        self.batch.forward(ids=ids)
 
     def step(self, ids) -> np.ndarray:
         self._failed[:] = False

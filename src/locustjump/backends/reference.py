@@ -25,11 +25,11 @@ class SinglePhysics:
         self.sensordata = d.sensordata[None]
         self._failed = np.zeros(1, dtype=bool)
 
-    def reset(self) -> None:
+    def reset(self, ids=None) -> None:  # ids: the one simulation there is
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
 
-    def forward(self) -> None:
+    def forward(self, ids=None) -> None:
         mujoco.mj_forward(self.model, self.data)
 
     def step(self, ids) -> np.ndarray:

@@ -1,0 +1,213 @@
+"""Gymnasium environments of the three stages: one locust (LocustEnv) or N in one
+mujoco.batch (LocustVectorEnv). The trial logic is locustjump.envs.trials."""
+
+from __future__ import annotations
+
+import contextlib
+
+import gymnasium as gym
+import numpy as np
+
+from locustjump import config as config_mod
+from locustjump import creature as creature_mod
+from locustjump.backends.batch import BatchPhysics
+from locustjump.backends.reference import SinglePhysics
+from locustjump.config import CONTROL_DT, Config
+from locustjump.envs.trials import N_SENSORS, Trials
+
+DEFAULT_PRESET = "robust"
+
+
+def resolve_config(config, overrides=()) -> Config:
+    """config: a Config, a preset name, or None (the robust preset); then overrides."""
+    if isinstance(config, Config):
+        if overrides:
+            raise ValueError("overrides apply to a preset name, not to a Config")
+        return config
+    return config_mod.load(config or DEFAULT_PRESET, overrides=list(overrides))
+
+
+def takeoff_genome_for(stage: str, takeoff_genome):
+    """The frozen take-off of a landing trial: the given genome, or the pretrained one."""
+    if stage != "landing" or takeoff_genome is not None:
+        return takeoff_genome
+    from locustjump import evaluate  # the pretrained file, read only when needed
+
+    return evaluate.load_pretrained()[1]["takeoff"]
+
+
+def observation_space(n: int | None = None) -> gym.spaces.Box:
+    """Joint angles (rad, 5; the joints' ranges keep them well inside +-pi),
+    1/(height/body length + 1), the torso's up axis (tilt, 3) and the front and
+    hind foot contacts (0 or 1): the ANN's inputs."""
+    low = np.array([-np.pi] * 5 + [0.0] + [-1.0] * 3 + [0.0, 0.0])
+    high = np.array([np.pi] * 5 + [1.0] * 6)
+    assert low.shape == (N_SENSORS,)
+    if n is not None:
+        low, high = np.tile(low, (n, 1)), np.tile(high, (n, 1))
+    return gym.spaces.Box(low, high, dtype=np.float64)
+
+
+def action_space(n: int | None = None) -> gym.spaces.Box:
+    """Each joint's angle change, as a share of its rate limit (controller.max_delta_deg)."""
+    shape = (5,) if n is None else (n, 5)
+    return gym.spaces.Box(-1.0, 1.0, shape, dtype=np.float64)
+
+
+def _offset(rng: np.random.Generator, start_noise: float, options) -> float:
+    if options and "start_offset" in options:
+        return float(options["start_offset"])
+    return float(rng.uniform(-start_noise, start_noise)) if start_noise > 0 else 0.0
+
+
+class LocustEnv(gym.Env):
+    """One trial of a stage per episode.
+
+    Observation: the 11 sensors the ANN reads. Action: the 5 angle changes in
+    [-1, 1], times the rate limits. Reward: the change in what the trial has earned
+    (locustjump.envs.trials); info["fitness"] is the stage's fitness of the trial so
+    far, and at the end of an episode it is the fitness `evaluate` gives.
+    An episode is truncated at the trial's length, and terminated early where the
+    robust fitness can no longer change (take-off: S_y fell below 0.5; continuous:
+    overturned) or the physics failed (info["failed"]).
+    start_noise (rad): each reset moves the hind joints by a uniform draw from
+    [-start_noise, start_noise], from the generator reset(seed=) seeds;
+    options={"start_offset": x} sets it exactly.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": round(1.0 / CONTROL_DT)}
+
+    def __init__(
+        self,
+        stage: str = "takeoff",
+        config=None,
+        overrides=(),
+        takeoff_genome=None,
+        start_noise: float = 0.0,
+        render_mode: str | None = None,
+        camera: str = "track",
+    ):
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if start_noise < 0:
+            raise ValueError(f"start_noise must be >= 0, got {start_noise}")
+        self.cfg = resolve_config(config, overrides)
+        self.creature = creature_mod.build(self.cfg.physics)
+        self._phys = SinglePhysics(self.creature)
+        self.trials = Trials(self.cfg, stage, self.creature, self._phys, takeoff_genome_for(stage, takeoff_genome))
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.start_noise = start_noise
+        self.render_mode = render_mode
+        self.camera = camera
+        self._render = contextlib.ExitStack()
+        self._renderer = None
+        self._rows = np.zeros(1, dtype=np.intp)
+
+    @property
+    def trajectory(self):
+        """The trial so far (samples up to the current one are filled)."""
+        return self.trials.traj
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        offset = _offset(self.np_random, self.start_noise, options)
+        obs = self.trials.reset(self._rows, np.array([offset]))
+        return obs[0], self._info()
+
+    def step(self, action):
+        if self.trials.k[0] >= self.trials.steps:
+            raise RuntimeError("the trial is over: call reset()")
+        obs, reward, term, trunc, _ = self.trials.step(self._rows, np.asarray(action)[None])
+        return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), self._info()
+
+    def _info(self) -> dict:
+        t = self.trials
+        return {"fitness": float(t.earned[0]), "step": int(t.k[0]), "failed": bool(t.traj.failed[0])}
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        if self._renderer is None:
+            from locustjump.report import render
+
+            self._renderer = self._render.enter_context(render.renderer(self.creature.model))
+        self._renderer.update_scene(self._phys.data, camera=self.camera)
+        return self._renderer.render().copy()
+
+    def close(self):
+        self._render.close()
+        self._renderer = None
+
+
+class LocustVectorEnv(gym.vector.VectorEnv):
+    """num_envs trials of a stage in one mujoco.batch, stepped together; each resets
+    on the step after its episode ends (Gymnasium's next-step autoreset).
+    Everything else as LocustEnv; nthread: physics threads (0: every core)."""
+
+    metadata = {"autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int,
+        stage: str = "takeoff",
+        config=None,
+        overrides=(),
+        takeoff_genome=None,
+        start_noise: float = 0.0,
+        nthread: int = 0,
+    ):
+        import os
+
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        if start_noise < 0:
+            raise ValueError(f"start_noise must be >= 0, got {start_noise}")
+        self.cfg = resolve_config(config, overrides)
+        self.creature = creature_mod.build(self.cfg.physics)
+        nthread = min(nthread or os.cpu_count() or 1, num_envs)
+        phys = BatchPhysics(self.creature, num_envs, nthread)
+        self.trials = Trials(self.cfg, stage, self.creature, phys, takeoff_genome_for(stage, takeoff_genome))
+        self.num_envs = num_envs
+        self.single_observation_space = observation_space()
+        self.single_action_space = action_space()
+        self.observation_space = observation_space(num_envs)
+        self.action_space = action_space(num_envs)
+        self.start_noise = start_noise
+        self.render_mode = None
+        self._all = np.arange(num_envs)
+        self._needs_reset = np.zeros(num_envs, dtype=bool)
+        self._obs = np.zeros((num_envs, N_SENSORS))
+        self._rngs = None
+
+    def _offsets(self, rows: np.ndarray, options) -> np.ndarray:
+        return np.array([_offset(self._rngs[i], self.start_noise, options) for i in rows])
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        # one generator per locust, seeded as SyncVectorEnv seeds its environments
+        # (seed + i), so that the two give the same episodes
+        if seed is not None or self._rngs is None:
+            seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
+            self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
+        self._obs[:] = self.trials.reset(self._all, self._offsets(self._all, options))
+        self._needs_reset[:] = False
+        return self._obs.copy(), self._info()
+
+    def step(self, actions):
+        actions = np.asarray(actions, dtype=float).reshape(self.num_envs, 5)
+        reward = np.zeros(self.num_envs)
+        term = np.zeros(self.num_envs, dtype=bool)
+        trunc = np.zeros(self.num_envs, dtype=bool)
+        again = np.flatnonzero(self._needs_reset)
+        if len(again):
+            self._obs[again] = self.trials.reset(again, self._offsets(again, None))
+        go = np.flatnonzero(~self._needs_reset)
+        if len(go):
+            self._obs[go], reward[go], term[go], trunc[go], _ = self.trials.step(go, actions[go])
+        self._needs_reset = term | trunc
+        return self._obs.copy(), reward, term, trunc, self._info()
+
+    def _info(self) -> dict:
+        t = self.trials
+        return {"fitness": t.earned.copy(), "step": t.k.copy(), "failed": t.traj.failed.copy()}

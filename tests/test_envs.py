@@ -1,0 +1,188 @@
+"""The Gymnasium environments: Gymnasium's own checker, bit-for-bit replay of the
+shipped controllers against `evaluate`, seeding, the vector environment against
+SyncVectorEnv, and early termination where the robust fitness is settled."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import locustjump.envs as lenvs
+from locustjump import config, evaluate
+from locustjump.envs.trials import N_SENSORS
+
+ENV_IDS = [f"LocustJump/{name}" for name in lenvs.STAGE_OF_ENV]
+FIELDS = ("pos", "vel", "com_vel", "up", "angles", "contacts", "failed")
+
+
+@pytest.fixture(scope="module")
+def pretrained():
+    cfg, genomes, _ = evaluate.load_pretrained()
+    # one world: an environment runs the nominal world, as evaluate's trajectory is
+    return dataclasses.replace(cfg, worlds=dataclasses.replace(cfg.worlds, count=1)), genomes
+
+
+def run_episode(env, agent, seed=0):
+    obs, info = env.reset(seed=seed)
+    agent.reset()
+    rewards = []
+    while True:
+        obs, r, term, trunc, info = env.step(agent(obs))
+        rewards.append(r)
+        if term or trunc:
+            return np.array(rewards), term, info
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_env_checker_passes(env_id):
+    env = gym.make(env_id, start_noise=1e-3).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the checker warns, not raises, on many faults
+        check_env(env, skip_render_check=True)
+    assert env.observation_space.shape == (N_SENSORS,) == (11,)
+    assert env.action_space.shape == (5,)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_the_shipped_controllers_replay_through_the_environment_bit_for_bit(env_id, pretrained):
+    cfg, genomes = pretrained
+    stage = lenvs.STAGE_OF_ENV[env_id.split("/")[1]]
+    want, traj = evaluate.replay(cfg, stage, genomes)
+    env = gym.make(env_id, config=cfg, takeoff_genome=genomes["takeoff"])
+    rewards, terminated, info = run_episode(env, lenvs.EvolvedAgent(cfg, stage, genomes))
+    got = env.unwrapped.trajectory
+    for a in FIELDS:
+        np.testing.assert_array_equal(getattr(got, a), getattr(traj, a), err_msg=a)
+    assert not terminated and len(rewards) == cfg_steps(cfg, stage)
+    assert info["fitness"] == want["fitness"]  # bit for bit
+    if stage != "landing":  # the rewards add up to the fitness
+        assert rewards.sum() == pytest.approx(want["fitness"], rel=1e-9, abs=1e-12)
+
+
+def cfg_steps(cfg, stage):
+    return getattr(cfg, stage).steps - (cfg.takeoff.steps if stage == "landing" else 0)
+
+
+def test_landing_rewards_add_up_to_the_fitness_less_what_the_take_off_earned(pretrained):
+    cfg, genomes = pretrained
+    env = gym.make("LocustJump/Landing-v0", config=cfg, takeoff_genome=genomes["takeoff"])
+    _, first = env.reset(seed=0)
+    rewards, _, info = run_episode(env, lenvs.EvolvedAgent(cfg, "landing", genomes))
+    assert first["step"] == cfg.takeoff.steps
+    assert rewards.sum() == pytest.approx(info["fitness"] - first["fitness"], rel=1e-9)
+
+
+def test_reset_seeds_the_start_posture_and_nothing_else_draws():
+    env = gym.make("LocustJump/Takeoff-v0", start_noise=0.01)
+    a, _ = env.reset(seed=7)
+    b, _ = env.reset(seed=7)
+    c, _ = env.reset(seed=8)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert abs(a[4] - c[4]) > 0  # phi2, a hind joint, moved
+    state = np.random.get_state()[1].copy()
+    env.reset(seed=9)
+    np.testing.assert_array_equal(np.random.get_state()[1], state)  # numpy's global generator untouched
+    exact, _ = env.reset(options={"start_offset": 0.0})
+    nominal, _ = gym.make("LocustJump/Takeoff-v0").reset(seed=1)
+    np.testing.assert_array_equal(exact, nominal)
+
+
+def test_the_vector_environment_equals_sync_vector_env_step_for_step():
+    """N locusts in one mujoco.batch give SyncVectorEnv's episodes, autoresets included."""
+    n = 4
+    kw = {"num_envs": n, "start_noise": 1e-3, "overrides": ["takeoff.steps=20"]}
+    batch = gym.make_vec("LocustJump/Takeoff-v0", vectorization_mode="vector_entry_point", nthread=2, **kw)
+    sync = gym.make_vec("LocustJump/Takeoff-v0", vectorization_mode="sync", **kw)
+    assert isinstance(batch, lenvs.LocustVectorEnv)
+    np.testing.assert_array_equal(batch.reset(seed=3)[0], sync.reset(seed=3)[0])
+    actions = np.random.default_rng(0).uniform(-1, 1, (45, n, 5))
+    ends = 0
+    for a in actions:
+        got, want = batch.step(a), sync.step(a)
+        for x, y in zip(got[:4], want[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        np.testing.assert_array_equal(got[4]["fitness"], want[4]["fitness"])
+        ends += int((got[2] | got[3]).sum())
+    assert ends >= 2 * n  # every locust went through at least two episodes
+
+
+def _turn_over(env):
+    """Put the locust on its back, at rest, in the physics the environment steps."""
+    data = env.unwrapped._phys.data
+    data.qpos[3:7] = [0.0, 1.0, 0.0, 0.0]  # half a turn about x
+    data.qpos[2] += 0.02
+    mujoco.mj_forward(env.unwrapped.creature.model, data)
+
+
+@pytest.mark.parametrize("fitness, ends", [("robust", True), ("paper", False)])
+def test_an_overturn_ends_a_robust_episode_at_once_and_not_a_paper_one(fitness, ends):
+    env = gym.make("LocustJump/Continuous-v0", overrides=[f'compose.fitness="{fitness}"'])
+    env.reset(seed=0)
+    _turn_over(env)
+    _, _, terminated, truncated, info = env.step(np.zeros(5))
+    assert terminated == ends and not truncated
+    if ends:  # settled: what it has earned is the fitness of the whole trial
+        assert info["fitness"] == 0.0
+
+
+def test_an_early_end_of_a_robust_take_off_is_its_whole_trial_fitness():
+    """Settled means the rest of the trial cannot change the fitness: run the same
+    overturned trial on to its end in a paper-fitness episode, score it robustly."""
+    cfg = config.load("robust", overrides=["takeoff.steps=30"])
+    env = gym.make("LocustJump/Takeoff-v0", config=cfg)
+    env.reset(seed=0)
+    _turn_over(env)
+    _, _, terminated, _, info = env.step(np.ones(5))
+    assert terminated and info["step"] == 1
+    paper = gym.make("LocustJump/Takeoff-v0", overrides=["takeoff.steps=30", 'takeoff.fitness="paper"'])
+    paper.reset(seed=0)
+    _turn_over(paper)
+    truncated = False
+    while not truncated:
+        *_, truncated, _ = paper.step(np.ones(5))
+    robust = lenvs.locust.resolve_config(cfg)
+    from locustjump import experiments
+
+    assert experiments.fitness_fn(robust, "takeoff")(paper.unwrapped.trajectory)[0] == info["fitness"]
+
+
+def test_a_finished_episode_must_be_reset():
+    env = gym.make("LocustJump/Takeoff-v0", overrides=["takeoff.steps=2"]).unwrapped
+    env.reset(seed=0)
+    env.step(np.zeros(5))
+    *_, truncated, _ = env.step(np.zeros(5))
+    assert truncated
+    with pytest.raises(RuntimeError, match="call reset"):
+        env.step(np.zeros(5))
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"render_mode": "human"}, "render_mode must be None or 'rgb_array'"),
+        ({"start_noise": -1.0}, "start_noise must be >= 0"),
+        ({"overrides": ["takeoff.steps=0"]}, "takeoff.steps must be at least 1"),
+    ],
+)
+def test_bad_arguments_are_named(kwargs, message):
+    with pytest.raises((ValueError, config.ConfigError), match=message):
+        lenvs.LocustEnv("takeoff", **kwargs)
+
+
+def test_rgb_array_renders_the_locust():
+    env = gym.make("LocustJump/Takeoff-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    for _ in range(20):
+        env.step(np.ones(5))
+    later = env.render()
+    env.close()
+    assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3
+    assert first.std() > 5 and not np.array_equal(first, later)  # a scene, and it moved
