@@ -13,7 +13,11 @@ import numpy as np
 import pytest
 
 from locustjump import creature, evaluate
-from locustjump.report import plots, render
+from locustjump.config import CONTROL_DT
+from locustjump.metrics import Trajectory, jump_metrics
+from locustjump.report import build, plots, render
+
+STAGES = ("takeoff", "landing", "compose")
 
 ARTIFACTS = Path(os.environ.get("LOCUSTJUMP_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts"))
 
@@ -73,11 +77,113 @@ def test_trajectory_plot_draws_the_recorded_trajectory(takeoff_replay, tmp_path)
     assert (tmp_path / "t.png").stat().st_size > 10_000
 
 
+def two_jumps() -> tuple[Trajectory, np.ndarray]:
+    """A hand-made trial at the control step: on the ground 0-29, a short jump 30-49,
+    ground 50-69, a long jump 70-99 (apex at 80), ground to 120; and the hind tibia's
+    angle, folded deepest (-0.05) before the first jump, and folded (0, with a little
+    jitter) from 52 to 62 before the second, extending from 63."""
+    traj = Trajectory.empty(1, 120, CONTROL_DT)
+    t = np.arange(121)
+    traj.contacts[0] = 4
+    traj.contacts[0, 30:50] = 0
+    traj.contacts[0, 70:100] = 0
+    traj.pos[0, :, 0] = np.interp(t, [29, 50, 69, 100], [0.0, 0.1, 0.1, 0.4])
+    traj.pos[0, :, 2] = 0.02
+    traj.pos[0, 30:50, 2] += 0.03 * np.sin(np.pi * (t[30:50] - 29) / 21)
+    traj.pos[0, 70:100, 2] += 0.1 * np.exp(-(((t[70:100] - 80) / 6.0) ** 2))
+    tibia = np.full(121, 1.0)
+    tibia[10:20] = -0.05
+    tibia[52:63] = 0.001 * (-1.0) ** t[52:63]
+    tibia[63:70] = np.linspace(0.2, 1.4, 7)
+    return traj, tibia
+
+
+def test_longest_jump_phases_of_a_hand_made_trial():
+    traj, tibia = two_jumps()
+    jumps = jump_metrics(traj, body_length=0.15)["jumps"]
+    assert len(jumps) == 2 and jumps[1]["distance_m"] > jumps[0]["distance_m"]
+    k, phases = render.longest_jump_phases(jumps, traj.pos[0, :, 2], tibia, CONTROL_DT)
+    assert k == 1
+    # crouch: the last folded sample since the first jump's touchdown (50), not the
+    # deeper fold before the first jump; take-off: the last sample on the ground
+    assert phases == {"crouch": 62, "take-off": 69, "apex": 80, "touchdown": 100}
+    # the first jump alone: its crouch is sought from the start of the trial
+    k, phases = render.longest_jump_phases(jumps[:1], traj.pos[0, :, 2], tibia, CONTROL_DT)
+    assert k == 0 and phases["crouch"] == 19 and phases["take-off"] == 29 and phases["touchdown"] == 50
+
+
+def test_a_trial_without_a_jump_has_no_jump_cycle():
+    traj = Trajectory.empty(1, 120, CONTROL_DT)
+    traj.contacts[0] = 4
+    jumps = jump_metrics(traj, body_length=0.15)["jumps"]
+    assert jumps == [] and render.longest_jump_phases(jumps, traj.pos[0, :, 2], np.zeros(121), CONTROL_DT) is None
+
+
+def test_jump_cycle_indices_keep_every_phase_and_halve_the_widest_gaps():
+    phases = {"crouch": 62, "take-off": 69, "apex": 80, "touchdown": 100}
+    idx = render.jump_cycle_indices(phases, count=8)
+    assert idx == [62, 69, 74, 80, 85, 90, 95, 100]
+    assert set(phases.values()) <= set(idx)
+    assert render.phase_names(idx, phases) == ["crouch", "take-off", "", "apex", "", "", "", "touchdown"]
+    # a cycle shorter than `count` samples: each sample once, no more
+    short = {"crouch": 10, "take-off": 11, "apex": 13, "touchdown": 14}
+    assert render.jump_cycle_indices(short, count=8) == [10, 11, 12, 13, 14]
+    # two phases on one sample: one frame, both names
+    same = {"crouch": 5, "take-off": 5, "apex": 9, "touchdown": 12}
+    idx = render.jump_cycle_indices(same, count=4)
+    assert idx == [5, 7, 9, 12] and render.phase_names(idx, same)[0] == "crouch, take-off"
+
+
+def test_filmstrip_captions_each_frame_with_its_time_and_phase(tmp_path):
+    images = [np.full((24, 32, 3), v, dtype=np.uint8) for v in (40, 120, 200)]
+    labels = plots.frame_labels([0.5, 0.55, 0.625], ["crouch", "", "apex"], decimals=3)
+    drawn = plots.filmstrip(tmp_path / "f.png", images, labels, "test")
+    assert drawn == ["crouch\nt = 0.500 s", "t = 0.550 s", "apex\nt = 0.625 s"]
+    assert plots.frame_labels([1.0]) == ["t = 1.00 s"]
+    assert (tmp_path / "f.png").stat().st_size > 1000
+
+
+def _stage_metrics(files, n_jumps):
+    return {
+        "render": {"files": files},
+        "n_jumps": n_jumps,
+        "distance_bl": 0.0,
+        "fitness": 0.0,
+        "fitness_kind": "paper",
+        "jumps": [],
+    }
+
+
+def test_stage_html_puts_the_jump_cycle_first_or_says_there_is_no_jump(tmp_path):
+    for name in ("s_jump_cycle.png", "s_filmstrip.png", "s_trajectory.png"):
+        (tmp_path / name).write_bytes(b"png")
+    files = {"jump_cycle": "s_jump_cycle.png", "filmstrip": "s_filmstrip.png", "trajectory": "s_trajectory.png"}
+    page = "".join(build.stage_html("s", _stage_metrics(files, 1), tmp_path))
+    assert 0 < page.index("id='jump-cycle-s'") < page.index("id='filmstrip-s'") < page.index("id='trajectory-s'")
+    assert "no-jump" not in page
+    del files["jump_cycle"]
+    page = "".join(build.stage_html("s", _stage_metrics(files, 0), tmp_path))
+    assert "id='jump-cycle-s'" not in page
+    assert 0 < page.index("id='no-jump-s'") < page.index("id='filmstrip-s'")
+    assert "No jump in this trial" in page
+
+
 def test_render_writes_every_file(reported_run):
     out = reported_run / "render"
-    for stage in ("takeoff", "landing", "compose"):
+    for stage in STAGES:
         for suffix in (".mp4", "_filmstrip.png", "_trajectory.png", "_jumps.csv", "_metrics.json"):
             assert (out / f"{stage}{suffix}").stat().st_size > 0, stage + suffix
+        m = json.loads((out / f"{stage}_metrics.json").read_text())
+        cycle = m["render"]["jump_cycle"]
+        if m["n_jumps"]:  # the longest jump's strip, from its crouch to its touchdown
+            assert (out / f"{stage}_jump_cycle.png").stat().st_size > 10_000
+            longest = max(m["jumps"], key=lambda j: j["distance_m"])
+            assert m["jumps"][cycle["jump"] - 1] == longest
+            assert cycle["samples"][0] == cycle["phases"]["crouch"]
+            assert cycle["samples"][-1] == cycle["phases"]["touchdown"]
+            assert cycle["phases"]["take-off"] == round(longest["takeoff_s"] / CONTROL_DT)
+        else:
+            assert cycle is None and not (out / f"{stage}_jump_cycle.png").exists()
     assert (out / "fitness.png").exists()
     import imageio.v3 as iio
 
@@ -124,7 +230,17 @@ def test_report_in_a_real_headless_browser(reported_run, tmp_path):
             lambda d: d.execute_script("return Array.from(document.images).every(i => i.complete)")
         )
         sizes = driver.execute_script("return Array.from(document.images).map(i => [i.naturalWidth, i.naturalHeight])")
-        assert len(sizes) >= 7 and all(w > 0 and h > 0 for w, h in sizes)
+        assert all(w > 0 and h > 0 for w, h in sizes)
+        # per stage: what comes first (the jump strip, or the note that there is none),
+        # whether it comes before the whole-trial strip in the page and sits above it
+        order = driver.execute_script(
+            "return arguments[0].map(s => { const first = document.getElementById('jump-cycle-' + s) "
+            "|| document.getElementById('no-jump-' + s); const strip = document.getElementById('filmstrip-' + s); "
+            "return [first && first.id, Boolean(first && strip && (first.compareDocumentPosition(strip) & "
+            "Node.DOCUMENT_POSITION_FOLLOWING)), Boolean(first && strip && first.getBoundingClientRect().bottom "
+            "<= strip.getBoundingClientRect().top), first && first.tagName === 'IMG' ? first.naturalWidth : 0]; })",
+            list(STAGES),
+        )
         WebDriverWait(driver, 60).until(
             lambda d: d.execute_script(
                 "return Array.from(document.querySelectorAll('video')).every(v => v.readyState >= 1)"
@@ -145,6 +261,13 @@ def test_report_in_a_real_headless_browser(reported_run, tmp_path):
         driver.save_screenshot(str(ARTIFACTS / "report.png"))
     finally:
         driver.quit()
+    jumped = [json.loads((reported_run / "render" / f"{s}_metrics.json").read_text())["n_jumps"] > 0 for s in STAGES]
+    assert any(jumped), "no stage of the fixture's run jumps: the jump strip is not checked"
+    assert len(sizes) == 2 * len(STAGES) + 1 + sum(jumped)  # strips and locus per stage, fitness, jump strips
+    for stage, jumps, (first, before, above, width) in zip(STAGES, jumped, order, strict=True):
+        assert first == (f"jump-cycle-{stage}" if jumps else f"no-jump-{stage}"), stage
+        assert before and above, stage
+        assert (width > 0) == jumps, stage
     metrics = json.loads((reported_run / "render" / "compose_metrics.json").read_text())
     for key in ("n_jumps", "distance_bl", "distance_m", "overturned", "min_up"):
         assert shown[key] == metrics[key], key

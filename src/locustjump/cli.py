@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from locustjump import __version__
+from locustjump import __version__, gl
 from locustjump.config import BACKENDS, PRESETS, STAGES, ConfigError
 
 EXIT_USAGE = 2
@@ -92,6 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="measure evaluation speed against the physics limit and the naive loop")
     p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported")
+    p.add_argument(
+        "--gym", action="store_true", help="instead: the vector environment against SyncVectorEnv (needs [gym])"
+    )
+    p.add_argument("--num-envs", type=int, default=50, help="--gym: locusts per vector environment")
     p.add_argument(
         "--quick", action="store_true", help="short episodes and fewer sizes (a smoke run, not the reported figures)"
     )
@@ -176,6 +180,9 @@ def cmd_reproduce(args, argv) -> int:
     _training(run)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": list(STAGES)}))
     print(f"run folder: {run}", file=sys.stderr)
+    no_gl = getattr(args, "gl_unavailable", None)
+    if no_gl:  # said now, so that it can be fixed while training runs
+        print(f"locustjump: warning: the report at the end will fail: {no_gl}", file=sys.stderr)
     result = train.run_stages(cfg, run, list(STAGES), _training_progress(args))
     print(json.dumps(result, indent=2))
     if not args.no_report:
@@ -183,9 +190,14 @@ def cmd_reproduce(args, argv) -> int:
 
         _interrupt_hint[:] = [f"training is complete; write the report with: locustjump report {run}"]
         try:
+            if no_gl:
+                raise gl.GLUnavailable(no_gl)
             build.write_report(run, progress=None if args.quiet else _say)
-        except RuntimeError as err:  # no OpenGL here: the training itself is complete
-            print(f"locustjump: warning: report skipped: {err}", file=sys.stderr)
+        except gl.GLUnavailable as err:  # the training itself is complete and saved
+            raise gl.GLUnavailable(
+                f"{err}; the training is complete and kept in {run}: once OpenGL is installed, write its report "
+                f"with: locustjump report {run}"
+            ) from None
     print(f"evaluate it: locustjump evaluate {run}", file=sys.stderr)
     return 0
 
@@ -193,6 +205,21 @@ def cmd_reproduce(args, argv) -> int:
 def _source_args(args):
     if (args.run is None) == (args.pretrained is None):
         raise ConfigError(f"{args.command} needs either a RUN folder or --pretrained NAME, not both")
+
+
+def _prepare_gl(args) -> None:
+    """For the commands that render, before mujoco is imported (it binds its GL backend
+    then): pin the backend that opens a context here. Where none does, render and
+    report stop (GLUnavailable) and reproduce keeps why in args.gl_unavailable: it
+    trains first."""
+    args.gl_unavailable = None
+    if args.command in ("render", "report"):
+        gl.ensure()
+    elif args.command == "reproduce" and not args.no_report:
+        try:
+            gl.ensure()
+        except gl.GLUnavailable as err:
+            args.gl_unavailable = str(err)
 
 
 def cmd_render(args, argv) -> int:
@@ -319,6 +346,15 @@ def cmd_bench(args, argv) -> int:
 
     if args.repeats < 1 or args.check_generations < 0:
         raise ConfigError("--repeats must be >= 1 and --check-generations >= 0")
+    if args.gym:
+        out = bench.vector_env_profile(n=args.num_envs, repeats=args.repeats)
+        if args.json:
+            print(json.dumps(out))
+        else:
+            r = out["control_steps_per_s"]
+            print(f"{out['env']}, {out['num_envs']} locusts, {out['steps']} steps, median of {out['repeats']}:")
+            print("\n".join(f"  {k}: {v:,.0f} control steps/s ({v / r['sync']:.2f} x sync)" for k, v in r.items()))
+        return 0
     out = bench.run(args.repeats, args.quick, args.check_generations, progress=_say)
     if args.json:
         print(json.dumps(out))
@@ -387,13 +423,18 @@ def _log_warnings_to_stderr() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(argv)
+    try:
+        _prepare_gl(args)  # before the imports below, which import mujoco
+    except gl.GLUnavailable as err:
+        print(f"locustjump: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
     from locustjump.backends.base import BackendError
     from locustjump.creature import ModelError
     from locustjump.runs import RunError
 
     _log_warnings_to_stderr()
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
     if args.command in ("train", "reproduce", "resume"):
         _install_interrupt_handler()
     try:
@@ -405,7 +446,7 @@ def main(argv: list[str] | None = None) -> int:
         # shell tools do, and keep the interpreter's last flush off the closed pipe
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return EXIT_BROKEN_PIPE
-    except (ConfigError, RunError, ModelError, BackendError) as err:
+    except (ConfigError, RunError, ModelError, BackendError, gl.GLUnavailable) as err:
         print(f"locustjump: error: {err}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -10,8 +10,9 @@ import time
 from pathlib import Path
 
 from locustjump import config as config_mod
-from locustjump import creature, evaluate, runs
+from locustjump import creature, evaluate, gl, runs
 from locustjump.config import CONTROL_DT, STAGES
+from locustjump.creature import JOINTS
 from locustjump.report import plots, render
 
 JUMP_FIELDS = (
@@ -26,9 +27,17 @@ JUMP_FIELDS = (
 )
 
 
+STRIP_SIZE = (240, 320)  # height, width of each filmstrip frame
+
+
+def _side_views(model, qpos, idx) -> list:
+    return [img for _, img in render.frames(model, qpos, idx, camera="side", size=STRIP_SIZE)]
+
+
 def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: bool = True, progress=None) -> dict:
-    """Replay `stage` and write its video, filmstrip, trajectory plot, jump table and
-    metrics; progress(message) hears when they are written."""
+    """Replay `stage` and write its video, filmstrips (the longest jump's cycle, where
+    there is a jump, and the whole trial), trajectory plot, jump table and metrics;
+    progress(message) hears when they are written."""
     out.mkdir(parents=True, exist_ok=True)
     metrics, traj, qpos = evaluate.replay(cfg, stage, genomes, with_qpos=True)
     model = creature.build(cfg.physics).model
@@ -37,9 +46,29 @@ def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: b
     if video:
         files["video"] = render.write_video(out / f"{stage}", model, qpos).name
     video_s = time.perf_counter() - t0
+    cycle = None
+    tibia = traj.angles[0, :, JOINTS.index("phi2")]
+    longest = render.longest_jump_phases(metrics["jumps"], traj.pos[0, :, 2], tibia, CONTROL_DT)
+    if longest is not None:
+        k, phases = longest
+        idx = render.jump_cycle_indices(phases)
+        jump = metrics["jumps"][k]
+        plots.filmstrip(
+            out / f"{stage}_jump_cycle.png",
+            _side_views(model, qpos, idx),
+            plots.frame_labels([i * CONTROL_DT for i in idx], render.phase_names(idx, phases), decimals=3),
+            f"{label}: {stage}, jump {k + 1} of {len(metrics['jumps'])}, the longest "
+            f"({jump['distance_bl']:.2f} body lengths)",
+        )
+        files["jump_cycle"] = f"{stage}_jump_cycle.png"
+        cycle = {"jump": k + 1, "samples": idx, "phases": phases}
     idx = render.filmstrip_indices(len(qpos))
-    images = [img for _, img in render.frames(model, qpos, idx, camera="side", size=(240, 320))]
-    plots.filmstrip(out / f"{stage}_filmstrip.png", images, [i * CONTROL_DT for i in idx], f"{label}: {stage}")
+    plots.filmstrip(
+        out / f"{stage}_filmstrip.png",
+        _side_views(model, qpos, idx),
+        plots.frame_labels([i * CONTROL_DT for i in idx]),
+        f"{label}: {stage}, the whole trial",
+    )
     files["filmstrip"] = f"{stage}_filmstrip.png"
     plots.trajectory(out / f"{stage}_trajectory.png", traj, f"{label}: {stage}, torso height against distance")
     files["trajectory"] = f"{stage}_trajectory.png"
@@ -49,7 +78,7 @@ def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: b
         for k, j in enumerate(metrics["jumps"], 1):
             w.writerow((k,) + tuple(f"{j[key]:.6g}" for key in JUMP_FIELDS))
     files["jumps"] = f"{stage}_jumps.csv"
-    metrics["render"] = {"video_s": round(video_s, 2), "files": files}
+    metrics["render"] = {"video_s": round(video_s, 2), "files": files, "jump_cycle": cycle}
     (out / f"{stage}_metrics.json").write_text(json.dumps(metrics, indent=1) + "\n")
     if progress:
         progress(f"[render] {stage}: {', '.join(files.values())} in {out} (video {video_s:.1f} s)")
@@ -69,6 +98,8 @@ def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, pr
     stages = [s for s in (stages or STAGES) if s in genomes]
     if not stages:
         raise runs.RunError(f"{run}: has no finished stage to render")
+    if progress:
+        progress(f"[render] offscreen OpenGL: MUJOCO_GL={gl.current()}")
     result = {s: render_stage(cfg, s, genomes, out, label, progress=progress) for s in stages}
     if run is not None and not pretrained:
         rows = {
@@ -83,6 +114,44 @@ def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, pr
 
 def _data_uri(path: Path, mime: str) -> str:
     return f"data:{mime};base64," + base64.b64encode(path.read_bytes()).decode()
+
+
+def _image(stage: str, key: str, what: str, path: Path) -> str:
+    return f"<p><img id='{key}-{stage}' alt='{stage} {what}' src='{_data_uri(path, 'image/png')}'></p>"
+
+
+def stage_html(stage: str, sm: dict, out: Path) -> list[str]:
+    """One stage's part of the report page: the longest jump's cycle first (or why
+    there is none), then the whole-trial filmstrip, the video, the locus and the jumps."""
+    e = html.escape
+    files = sm["render"]["files"]
+    parts = [f"<h2>{e(stage)}</h2>"]
+    if "jump_cycle" in files:
+        parts.append(_image(stage, "jump-cycle", "jump cycle", out / files["jump_cycle"]))
+    else:
+        parts.append(f"<p class='no-jump' id='no-jump-{stage}'>No jump in this trial, so no jump-cycle filmstrip.</p>")
+    parts.append(_image(stage, "filmstrip", "filmstrip", out / files["filmstrip"]))
+    if "video" in files:
+        vid = out / files["video"]
+        mime = "video/mp4" if vid.suffix == ".mp4" else "image/gif"
+        if mime == "video/mp4":
+            parts.append(
+                f"<video id='video-{stage}' controls loop muted preload='auto' width='480'><source "
+                f"src='{_data_uri(vid, mime)}' type='video/mp4'></video>"
+            )
+        else:
+            parts.append(f"<img alt='{stage} animation' src='{_data_uri(vid, mime)}'>")
+    parts.append(_image(stage, "trajectory", "trajectory", out / files["trajectory"]))
+    parts.append(
+        f"<p>{sm['n_jumps']} jumps, {sm['distance_bl']:.2f} body lengths, fitness {sm['fitness']:.5g} "
+        f"({e(sm['fitness_kind'])})</p>"
+    )
+    if sm["jumps"]:
+        parts.append("<table class='jumps'><tr><th>#</th>" + "".join(f"<th>{e(k)}</th>" for k in JUMP_FIELDS) + "</tr>")
+        for k, j in enumerate(sm["jumps"], 1):
+            parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{j[f]:.3g}</td>" for f in JUMP_FIELDS) + "</tr>")
+        parts.append("</table>")
+    return parts
 
 
 HEADLINE = (
@@ -127,31 +196,7 @@ def write_report(run: Path, progress=None) -> Path:
         f"data-value='{wall}'>{wall:.1f}</td></tr></table>"
     )
     for stage, sm in metrics.items():
-        files = sm["render"]["files"]
-        parts.append(f"<h2>{e(stage)}</h2>")
-        if "video" in files:
-            vid = out / files["video"]
-            mime = "video/mp4" if vid.suffix == ".mp4" else "image/gif"
-            if mime == "video/mp4":
-                parts.append(
-                    f"<video id='video-{stage}' controls loop muted preload='auto' width='480'><source "
-                    f"src='{_data_uri(vid, mime)}' type='video/mp4'></video>"
-                )
-            else:
-                parts.append(f"<img alt='{stage} animation' src='{_data_uri(vid, mime)}'>")
-        for key in ("filmstrip", "trajectory"):
-            parts.append(f"<p><img alt='{stage} {key}' src='{_data_uri(out / files[key], 'image/png')}'></p>")
-        parts.append(
-            f"<p>{sm['n_jumps']} jumps, {sm['distance_bl']:.2f} body lengths, fitness {sm['fitness']:.5g} "
-            f"({e(sm['fitness_kind'])})</p>"
-        )
-        if sm["jumps"]:
-            parts.append(
-                "<table class='jumps'><tr><th>#</th>" + "".join(f"<th>{e(k)}</th>" for k in JUMP_FIELDS) + "</tr>"
-            )
-            for k, j in enumerate(sm["jumps"], 1):
-                parts.append(f"<tr><td>{k}</td>" + "".join(f"<td>{j[f]:.3g}</td>" for f in JUMP_FIELDS) + "</tr>")
-            parts.append("</table>")
+        parts += stage_html(stage, sm, out)
     if (out / "fitness.png").exists():
         parts.append(
             f"<h2>Fitness</h2><p><img alt='fitness curves' src='{_data_uri(out / 'fitness.png', 'image/png')}'></p>"

@@ -13,18 +13,30 @@ import numpy as np  # noqa: E402
 from locustjump.metrics import Trajectory, flights, min_flight_steps  # noqa: E402
 
 
-def filmstrip(path: Path, images: list, times: list[float], title: str) -> None:
+def frame_labels(times: list[float], names: list[str] | None = None, decimals: int = 2) -> list[str]:
+    """The caption under each frame: its time, under its name where it has one."""
+    names = names or [""] * len(times)
+    return [
+        f"{n}\nt = {t:.{decimals}f} s" if n else f"t = {t:.{decimals}f} s" for t, n in zip(times, names, strict=True)
+    ]
+
+
+def filmstrip(path: Path, images: list, labels: list[str], title: str) -> list[str]:
+    """Save the frames side by side, each captioned; returns the captions as drawn."""
     n = len(images)
     fig, axes = plt.subplots(1, n, figsize=(2.2 * n, 2.3))
-    for ax, img, t in zip(np.atleast_1d(axes), images, times, strict=True):
+    axes = np.atleast_1d(axes)
+    for ax, img, label in zip(axes, images, labels, strict=True):
         ax.imshow(img)
         ax.set_xticks([])
         ax.set_yticks([])
-        ax.set_xlabel(f"t = {t:.2f} s", fontsize=10)
+        ax.set_xlabel(label, fontsize=10)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=90, bbox_inches="tight", pad_inches=0.08)  # tight: a two-line caption is not cut off
+    drawn = [ax.get_xlabel() for ax in axes]
     plt.close(fig)
+    return drawn
 
 
 def locus_data(traj: Trajectory, i: int = 0) -> dict:

@@ -1,4 +1,5 @@
-"""Offscreen rendering with MuJoCo's own renderer (EGL or OSMesa, see locustjump.gl)."""
+"""Offscreen rendering with MuJoCo's own renderer (EGL or OSMesa, see locustjump.gl),
+and which samples of a trial to show."""
 
 from __future__ import annotations
 
@@ -8,10 +9,15 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from locustjump import gl
 from locustjump.config import CONTROL_DT
 
 VIDEO_FPS = 30
 SIZE = (360, 480)  # height, width
+# within this of its most folded, the hind tibia counts as folded: resting on its
+# joint limit it jitters a little, and the crouch is the last folded sample
+FOLDED_TOL_RAD = np.radians(1.0)
+PHASES = ("crouch", "take-off", "apex", "touchdown")
 
 
 @contextlib.contextmanager
@@ -19,11 +25,9 @@ def renderer(model: mujoco.MjModel, height: int = SIZE[0], width: int = SIZE[1])
     """A Renderer that is always closed: an OSMesa context left open errors at exit."""
     try:
         r = mujoco.Renderer(model, height, width)
-    except Exception as err:  # no GL at all: say what to install
-        raise RuntimeError(
-            f"cannot open an offscreen OpenGL context ({err}); install Debian's libosmesa6, "
-            "or set MUJOCO_GL=egl on a machine with a GPU"
-        ) from None
+    except (ImportError, RuntimeError, OSError, mujoco.FatalError) as err:  # no usable GL: say what to install
+        why = gl.short_reason(f"{type(err).__name__}: {err}")
+        raise gl.GLUnavailable(gl.unavailable_message({gl.current(): why}, gl.USER_SET)) from None
     try:
         yield r
     finally:
@@ -52,6 +56,8 @@ def write_video(path: Path, model, qpos: np.ndarray, fps: int = VIDEO_FPS) -> Pa
 
     idx = video_indices(len(qpos), fps)
     path = Path(path)
+    rendered = frames(model, qpos, idx)
+    first = next(rendered)  # the context opens here: no empty video file where there is no GL
     try:
         import imageio_ffmpeg  # noqa: F401  (the maintained ffmpeg binary)
 
@@ -63,10 +69,60 @@ def write_video(path: Path, model, qpos: np.ndarray, fps: int = VIDEO_FPS) -> Pa
         writer = imageio.get_writer(path.with_suffix(".gif"), duration=1.0 / fps, loop=0)
         out = path.with_suffix(".gif")
     with writer:
-        for _, img in frames(model, qpos, idx):
+        writer.append_data(first[1])
+        for _, img in rendered:
             writer.append_data(img)
     return out
 
 
 def filmstrip_indices(n_samples: int, count: int = 8) -> list[int]:
     return [int(round(x)) for x in np.linspace(0, n_samples - 1, count)]
+
+
+def _samples(jump: dict, dt: float) -> tuple[int, int]:
+    """A jump's take-off sample (its last on the ground) and touchdown sample (the first
+    on the ground again), from locustjump.metrics.jump_metrics' seconds."""
+    takeoff = round(jump["takeoff_s"] / dt)
+    return takeoff, takeoff + 1 + round(jump["flight_s"] / dt)
+
+
+def longest_jump_phases(
+    jumps: list[dict], z: np.ndarray, tibia: np.ndarray, dt: float
+) -> tuple[int, dict[str, int]] | None:
+    """The trial's longest jump (by distance_m), as (its index in `jumps`, {phase: sample})
+    for the PHASES: the crouch (the last sample since the previous touchdown at which the
+    hind tibia is folded, so where the push-off starts), take-off, apex (the torso's
+    highest point in flight) and touchdown. `jumps` are jump_metrics', z the torso's
+    height and tibia the hind femur-tibia angle phi2 (0: folded) at every sample. None
+    when there is no jump."""
+    if not jumps:
+        return None
+    k = max(range(len(jumps)), key=lambda j: jumps[j]["distance_m"])
+    takeoff, touchdown = _samples(jumps[k], dt)
+    start = _samples(jumps[k - 1], dt)[1] if k else 0
+    ground = tibia[start : takeoff + 1]
+    phases = {
+        "crouch": start + int(np.flatnonzero(ground <= ground.min() + FOLDED_TOL_RAD)[-1]),
+        "take-off": takeoff,
+        "apex": takeoff + 1 + int(np.argmax(z[takeoff + 1 : touchdown])),
+        "touchdown": touchdown,
+    }
+    return k, phases
+
+
+def jump_cycle_indices(phases: dict[str, int], count: int = 8) -> list[int]:
+    """About `count` samples from the first phase to the last, every phase among them:
+    the widest gap is halved until there are `count` (or no gap is left to halve)."""
+    picked = sorted(set(phases.values()))
+    while len(picked) < count and len(picked) > 1:
+        width, a, b = max((b - a, a, b) for a, b in zip(picked, picked[1:], strict=False))
+        if width < 2:
+            break
+        picked.insert(picked.index(b), (a + b) // 2)
+    return picked
+
+
+def phase_names(indices: list[int], phases: dict[str, int]) -> list[str]:
+    """What each sample of `indices` shows: its phase names (joined, where two fall on one
+    sample), or '' between them."""
+    return [", ".join(p for p in PHASES if phases.get(p) == i) for i in indices]
