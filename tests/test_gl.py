@@ -180,3 +180,9 @@ def test_without_osmesa_render_goes_through_mesas_egl(tmp_path):
     assert res.returncode == 0, res.stderr
     assert "offscreen OpenGL: MUJOCO_GL=egl" in res.stderr
     assert (out / "takeoff.mp4").stat().st_size > 1000 and (out / "takeoff_filmstrip.png").stat().st_size > 10_000
+
+
+def test_a_mujoco_gl_that_mujoco_refuses_is_a_one_line_error_for_every_command(tmp_path):
+    res = cli("evaluate", "--pretrained", "takeoff", env={"MUJOCO_GL": "bogus"})
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert res.stderr.strip() == "locustjump: error: invalid value for environment variable MUJOCO_GL: bogus"

@@ -430,6 +430,11 @@ def main(argv: list[str] | None = None) -> int:
     except gl.GLUnavailable as err:
         print(f"locustjump: error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    try:
+        import mujoco  # noqa: F401  (first here: it reads MUJOCO_GL once, and refuses a bad one)
+    except RuntimeError as err:
+        print(f"locustjump: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
     from locustjump.backends.base import BackendError
     from locustjump.creature import ModelError
     from locustjump.runs import RunError
