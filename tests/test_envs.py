@@ -14,7 +14,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import locustjump.envs as lenvs
-from locustjump import config, evaluate
+from locustjump import config, evaluate, experiments
 from locustjump.envs.trials import N_SENSORS
 
 ENV_IDS = [f"LocustJump/{name}" for name in lenvs.STAGE_OF_ENV]
@@ -94,23 +94,51 @@ def test_reset_seeds_the_start_posture_and_nothing_else_draws():
     np.testing.assert_array_equal(exact, nominal)
 
 
-def test_the_vector_environment_equals_sync_vector_env_step_for_step():
-    """N locusts in one mujoco.batch give SyncVectorEnv's episodes, autoresets included."""
+VECTOR_CASES = {
+    "LocustJump/Takeoff-v0": ["takeoff.steps=20"],
+    "LocustJump/Landing-v0": [
+        "takeoff.steps=6",
+        "landing.steps=20",
+        "landing.rest_window=5",
+    ],  # the take-off runs in each row's reset
+}
+
+
+@pytest.mark.parametrize("env_id", list(VECTOR_CASES))
+def test_the_vector_environment_equals_sync_vector_env_step_for_step(env_id):
+    """N locusts in one mujoco.batch give SyncVectorEnv's episodes, autoresets included,
+    and a locust whose physics fails ends its episode alone, as it does there."""
     n = 4
-    kw = {"num_envs": n, "start_noise": 1e-3, "overrides": ["takeoff.steps=20"]}
-    batch = gym.make_vec("LocustJump/Takeoff-v0", vectorization_mode="vector_entry_point", nthread=2, **kw)
-    sync = gym.make_vec("LocustJump/Takeoff-v0", vectorization_mode="sync", **kw)
+    kw = {"num_envs": n, "start_noise": 1e-3, "overrides": VECTOR_CASES[env_id]}
+    batch = gym.make_vec(env_id, vectorization_mode="vector_entry_point", nthread=2, **kw)
+    sync = gym.make_vec(env_id, vectorization_mode="sync", **kw)
     assert isinstance(batch, lenvs.LocustVectorEnv)
     np.testing.assert_array_equal(batch.reset(seed=3)[0], sync.reset(seed=3)[0])
     actions = np.random.default_rng(0).uniform(-1, 1, (45, n, 5))
     ends = 0
-    for a in actions:
+    for t, a in enumerate(actions):
+        if t == 4:  # locust 1 blows up: its physics fails at the next step, in both
+            batch.trials.phys.qvel[1] = 1e30
+            sync.envs[1].unwrapped._phys.data.qvel[:] = 1e30
         got, want = batch.step(a), sync.step(a)
         for x, y in zip(got[:4], want[:4], strict=True):
             np.testing.assert_array_equal(x, y)
-        np.testing.assert_array_equal(got[4]["fitness"], want[4]["fitness"])
+        for key in ("fitness", "step", "failed"):
+            np.testing.assert_array_equal(got[4][key], want[4][key])
+        if t == 4:
+            assert got[2].tolist() == [False, True, False, False] and got[1][1] == 0.0
+            assert got[4]["failed"][1] and np.isnan(got[4]["fitness"][1])
         ends += int((got[2] | got[3]).sum())
     assert ends >= 2 * n  # every locust went through at least two episodes
+
+
+def test_vector_seeds_may_be_one_per_locust():
+    kw = {"num_envs": 2, "start_noise": 0.01}
+    batch = gym.make_vec("LocustJump/Takeoff-v0", vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec("LocustJump/Takeoff-v0", vectorization_mode="sync", **kw)
+    np.testing.assert_array_equal(batch.reset(seed=[5, 9])[0], sync.reset(seed=[5, 9])[0])
+    with pytest.raises(ValueError, match="one seed per environment"):
+        batch.reset(seed=[1, 2, 3])
 
 
 def _turn_over(env):
@@ -121,36 +149,49 @@ def _turn_over(env):
     mujoco.mj_forward(env.unwrapped.creature.model, data)
 
 
-@pytest.mark.parametrize("fitness, ends", [("robust", True), ("paper", False)])
-def test_an_overturn_ends_a_robust_episode_at_once_and_not_a_paper_one(fitness, ends):
-    env = gym.make("LocustJump/Continuous-v0", overrides=[f'compose.fitness="{fitness}"'])
+@pytest.mark.parametrize(
+    "env_id, fitness, ends",
+    [
+        ("LocustJump/Continuous-v0", "robust", True),
+        ("LocustJump/Continuous-v0", "paper", False),
+        ("LocustJump/Takeoff-v0", "robust", True),
+        ("LocustJump/Takeoff-v0", "paper", False),
+    ],
+)
+def test_an_overturn_ends_a_robust_episode_at_once_and_not_a_paper_one(env_id, fitness, ends):
+    stage = lenvs.STAGE_OF_ENV[env_id.split("/")[1]]
+    env = gym.make(env_id, overrides=[f'{stage}.fitness="{fitness}"'])
     env.reset(seed=0)
     _turn_over(env)
     _, _, terminated, truncated, info = env.step(np.zeros(5))
-    assert terminated == ends and not truncated
-    if ends:  # settled: what it has earned is the fitness of the whole trial
-        assert info["fitness"] == 0.0
+    assert terminated == ends and not truncated and not info["failed"]
 
 
-def test_an_early_end_of_a_robust_take_off_is_its_whole_trial_fitness():
-    """Settled means the rest of the trial cannot change the fitness: run the same
-    overturned trial on to its end in a paper-fitness episode, score it robustly."""
-    cfg = config.load("robust", overrides=["takeoff.steps=30"])
-    env = gym.make("LocustJump/Takeoff-v0", config=cfg)
-    env.reset(seed=0)
-    _turn_over(env)
-    _, _, terminated, _, info = env.step(np.ones(5))
-    assert terminated and info["step"] == 1
-    paper = gym.make("LocustJump/Takeoff-v0", overrides=["takeoff.steps=30", 'takeoff.fitness="paper"'])
-    paper.reset(seed=0)
-    _turn_over(paper)
+def test_an_early_end_of_robust_continuous_jumping_scores_the_whole_trial(pretrained):
+    """Settled means the rest of the trial cannot change the fitness: jump for a while
+    (earning), overturn, and the episode ends with what a twin that runs on to the end
+    is scored."""
+    cfg, genomes = pretrained
+    agent = lenvs.EvolvedAgent(cfg, "compose", genomes)
+    runs = {}
+    for kind in ("robust", "paper"):
+        c = dataclasses.replace(cfg, compose=dataclasses.replace(cfg.compose, fitness=kind))
+        env = gym.make("LocustJump/Continuous-v0", config=c)
+        obs, _ = env.reset(seed=0)
+        agent.reset()
+        for _ in range(150):
+            obs, *_ = env.step(agent(obs))
+        _turn_over(env)
+        runs[kind] = (env, env.step(np.zeros(5)))
+    env, (_, _, terminated, _, info) = runs["robust"]
+    assert terminated and info["step"] == 151 and info["fitness"] > 1e-4  # it had earned something
+    twin, (*_, twin_terminated, _, _) = runs["paper"]
+    assert not twin_terminated
     truncated = False
     while not truncated:
-        *_, truncated, _ = paper.step(np.ones(5))
-    robust = lenvs.locust.resolve_config(cfg)
-    from locustjump import experiments
-
-    assert experiments.fitness_fn(robust, "takeoff")(paper.unwrapped.trajectory)[0] == info["fitness"]
+        *_, truncated, _ = twin.step(np.ones(5))
+    robust = experiments.fitness_fn(runs["robust"][0].unwrapped.cfg, "compose")
+    assert robust(twin.unwrapped.trajectory)[0] == info["fitness"]
 
 
 def test_a_finished_episode_must_be_reset():
@@ -167,13 +208,46 @@ def test_a_finished_episode_must_be_reset():
     "kwargs, message",
     [
         ({"render_mode": "human"}, "render_mode must be None or 'rgb_array'"),
-        ({"start_noise": -1.0}, "start_noise must be >= 0"),
-        ({"overrides": ["takeoff.steps=0"]}, "takeoff.steps must be at least 1"),
+        ({"start_noise": -1.0}, "start_noise must be finite and at most 0.1 rad"),
+        ({"start_noise": float("nan")}, "start_noise must be finite"),
+        ({"stage": "hop"}, "unknown stage 'hop'"),
+        ({"overrides": "takeoff.steps=0"}, "takeoff.steps must be at least 1"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):
+    kwargs = {"stage": "takeoff"} | kwargs
     with pytest.raises((ValueError, config.ConfigError), match=message):
-        lenvs.LocustEnv("takeoff", **kwargs)
+        lenvs.LocustEnv(**kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"num_envs": 0}, "num_envs must be an integer of at least 1"),
+        ({"num_envs": 2.5}, "num_envs must be an integer"),
+        ({"num_envs": 2, "render_mode": "rgb_array"}, "does not render"),
+    ],
+)
+def test_bad_vector_arguments_are_named(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        lenvs.LocustVectorEnv(**kwargs)
+
+
+def test_bad_steps_and_resets_are_named():
+    env = lenvs.LocustEnv("takeoff")
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before step"):
+        env.step(np.zeros(5))
+    with pytest.raises(ValueError, match=r'options\["start_offset"\] must be finite and at most 0.1'):
+        env.reset(options={"start_offset": 0.5})
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action: expected shape \(5,\), got \(3,\)"):
+        env.step(np.zeros(3))
+    vec = lenvs.LocustVectorEnv(2)
+    with pytest.raises(RuntimeError, match="call reset"):
+        vec.step(np.zeros((2, 5)))
+    vec.reset(seed=0)
+    with pytest.raises(ValueError, match="action: contains non-finite"):
+        vec.step(np.full((2, 5), np.nan))
 
 
 def test_rgb_array_renders_the_locust():
@@ -181,7 +255,8 @@ def test_rgb_array_renders_the_locust():
     env.reset(seed=0)
     first = env.render()
     for _ in range(20):
-        env.step(np.ones(5))
+        *_, terminated, truncated, _ = env.step(np.full(5, 0.5))
+        assert not (terminated or truncated)
     later = env.render()
     env.close()
     assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3

@@ -318,11 +318,12 @@ def vector_env_profile(
     """Control steps per second of n locusts in LocustVectorEnv (one mujoco.batch, on
     one thread and on every core) against Gymnasium's SyncVectorEnv over n
     LocustEnv, on the same random actions, timed in alternation; medians."""
+    import locustjump.envs  # noqa: F401, I001  (first: registers the environments, or says what to install)
     import gymnasium as gym
 
-    import locustjump.envs  # noqa: F401  (registers the environments)
-
-    threads = os.cpu_count() or 1
+    if n < 1:
+        raise ValueError(f"--num-envs must be at least 1, got {n}")
+    threads = min(os.cpu_count() or 1, n)  # as LocustVectorEnv caps its threads
     kw = {"num_envs": n, "overrides": list(overrides)}
     envs = {
         "sync": gym.make_vec(env_id, vectorization_mode="sync", **kw),

@@ -347,7 +347,12 @@ def cmd_bench(args, argv) -> int:
     if args.repeats < 1 or args.check_generations < 0:
         raise ConfigError("--repeats must be >= 1 and --check-generations >= 0")
     if args.gym:
-        out = bench.vector_env_profile(n=args.num_envs, repeats=args.repeats)
+        if args.num_envs < 1:
+            raise ConfigError(f"--num-envs must be at least 1, got {args.num_envs}")
+        try:
+            out = bench.vector_env_profile(n=args.num_envs, repeats=args.repeats)
+        except ImportError as err:  # the [gym] extra is not installed
+            raise ConfigError(str(err)) from None
         if args.json:
             print(json.dumps(out))
         else:

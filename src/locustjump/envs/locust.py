@@ -10,21 +10,52 @@ import numpy as np
 
 from locustjump import config as config_mod
 from locustjump import creature as creature_mod
+from locustjump import experiments
 from locustjump.backends.batch import BatchPhysics
 from locustjump.backends.reference import SinglePhysics
-from locustjump.config import CONTROL_DT, Config
+from locustjump.config import CONTROL_DT, MAX_WORLD_OFFSET, Config
 from locustjump.envs.trials import N_SENSORS, Trials
 
 DEFAULT_PRESET = "robust"
 
 
 def resolve_config(config, overrides=()) -> Config:
-    """config: a Config, a preset name, or None (the robust preset); then overrides."""
+    """config: a Config, a preset name, or None (the robust preset); then overrides,
+    one "KEY=VALUE" or a list of them."""
+    if isinstance(overrides, str):
+        overrides = [overrides]
     if isinstance(config, Config):
         if overrides:
             raise ValueError("overrides apply to a preset name, not to a Config")
         return config
     return config_mod.load(config or DEFAULT_PRESET, overrides=list(overrides))
+
+
+def check_stage(stage: str) -> str:
+    if stage not in experiments.REGISTRY:
+        raise ValueError(f"unknown stage '{stage}' (known: {', '.join(experiments.REGISTRY)})")
+    return stage
+
+
+def check_offset(x, what: str) -> float:
+    """A start perturbation of the hind joints, rad: finite, and small, as [worlds] bounds it."""
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number of radians, got {x!r}") from None
+    if not np.isfinite(x) or abs(x) > MAX_WORLD_OFFSET:
+        raise ValueError(f"{what} must be finite and at most {MAX_WORLD_OFFSET} rad in size, got {x}")
+    return x
+
+
+def check_actions(actions, n: int | None) -> np.ndarray:
+    shape = (5,) if n is None else (n, 5)
+    a = np.asarray(actions, dtype=float)
+    if a.shape != shape:
+        raise ValueError(f"action: expected shape {shape}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError("action: contains non-finite values")
+    return a
 
 
 def takeoff_genome_for(stage: str, takeoff_genome):
@@ -56,7 +87,7 @@ def action_space(n: int | None = None) -> gym.spaces.Box:
 
 def _offset(rng: np.random.Generator, start_noise: float, options) -> float:
     if options and "start_offset" in options:
-        return float(options["start_offset"])
+        return check_offset(options["start_offset"], 'options["start_offset"]')
     return float(rng.uniform(-start_noise, start_noise)) if start_noise > 0 else 0.0
 
 
@@ -66,10 +97,12 @@ class LocustEnv(gym.Env):
     Observation: the 11 sensors the ANN reads. Action: the 5 angle changes in
     [-1, 1], times the rate limits. Reward: the change in what the trial has earned
     (locustjump.envs.trials); info["fitness"] is the stage's fitness of the trial so
-    far, and at the end of an episode it is the fitness `evaluate` gives.
+    far, and at the end of an episode it is the fitness `evaluate` gives the nominal
+    world (with worlds.count = 1; with more, evaluate reports the worst world).
     An episode is truncated at the trial's length, and terminated early where the
     robust fitness can no longer change (take-off: S_y fell below 0.5; continuous:
-    overturned) or the physics failed (info["failed"]).
+    overturned; short of a later physics failure, which evaluate would score NaN)
+    or the physics failed (info["failed"], reward 0, fitness NaN).
     start_noise (rad): each reset moves the hind joints by a uniform draw from
     [-start_noise, start_noise], from the generator reset(seed=) seeds;
     options={"start_offset": x} sets it exactly.
@@ -89,14 +122,16 @@ class LocustEnv(gym.Env):
     ):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        if start_noise < 0:
-            raise ValueError(f"start_noise must be >= 0, got {start_noise}")
+        start_noise = abs(check_offset(start_noise, "start_noise")) if start_noise else 0.0
         self.cfg = resolve_config(config, overrides)
         self.creature = creature_mod.build(self.cfg.physics)
         self._phys = SinglePhysics(self.creature)
-        self.trials = Trials(self.cfg, stage, self.creature, self._phys, takeoff_genome_for(stage, takeoff_genome))
+        self.trials = Trials(
+            self.cfg, check_stage(stage), self.creature, self._phys, takeoff_genome_for(stage, takeoff_genome)
+        )
         self.observation_space = observation_space()
         self.action_space = action_space()
+        self._started = False
         self.start_noise = start_noise
         self.render_mode = render_mode
         self.camera = camera
@@ -106,19 +141,26 @@ class LocustEnv(gym.Env):
 
     @property
     def trajectory(self):
-        """The trial so far (samples up to the current one are filled)."""
+        """The trial so far (samples up to the current one are filled), live: the next
+        reset clears it. Its choice field is the lower ANN in charge only in a landing
+        trial (0 take-off, then 1); elsewhere the agent drives the joints and it is 0."""
         return self.trials.traj
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         offset = _offset(self.np_random, self.start_noise, options)
         obs = self.trials.reset(self._rows, np.array([offset]))
+        self._started = True
         return obs[0], self._info()
 
     def step(self, action):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
         if self.trials.k[0] >= self.trials.steps:
             raise RuntimeError("the trial is over: call reset()")
-        obs, reward, term, trunc, _ = self.trials.step(self._rows, np.asarray(action)[None])
+        obs, reward, term, trunc, _ = self.trials.step(self._rows, check_actions(action, None)[None])
+        if term or trunc:
+            self._started = False
         return obs[0], float(reward[0]), bool(term[0]), bool(trunc[0]), self._info()
 
     def _info(self) -> dict:
@@ -156,18 +198,22 @@ class LocustVectorEnv(gym.vector.VectorEnv):
         takeoff_genome=None,
         start_noise: float = 0.0,
         nthread: int = 0,
+        render_mode: str | None = None,
     ):
         import os
 
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
-        if start_noise < 0:
-            raise ValueError(f"start_noise must be >= 0, got {start_noise}")
+        if not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer of at least 1, got {num_envs!r}")
+        if render_mode is not None:
+            raise ValueError(f"the vector environment does not render (render_mode None), got {render_mode!r}")
+        start_noise = abs(check_offset(start_noise, "start_noise")) if start_noise else 0.0
         self.cfg = resolve_config(config, overrides)
         self.creature = creature_mod.build(self.cfg.physics)
         nthread = min(nthread or os.cpu_count() or 1, num_envs)
         phys = BatchPhysics(self.creature, num_envs, nthread)
-        self.trials = Trials(self.cfg, stage, self.creature, phys, takeoff_genome_for(stage, takeoff_genome))
+        self.trials = Trials(
+            self.cfg, check_stage(stage), self.creature, phys, takeoff_genome_for(stage, takeoff_genome)
+        )
         self.num_envs = num_envs
         self.single_observation_space = observation_space()
         self.single_action_space = action_space()
@@ -184,18 +230,26 @@ class LocustVectorEnv(gym.vector.VectorEnv):
         return np.array([_offset(self._rngs[i], self.start_noise, options) for i in rows])
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
         # one generator per locust, seeded as SyncVectorEnv seeds its environments
-        # (seed + i), so that the two give the same episodes
+        # (seed + i, or a list of seeds), so that the two give the same episodes
+        if isinstance(seed, int | np.integer) or seed is None:
+            super().reset(seed=None if seed is None else int(seed))
+            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed: expected one seed per environment ({self.num_envs}), got {len(seeds)}")
+            super().reset(seed=seeds[0])
         if seed is not None or self._rngs is None:
-            seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
             self._rngs = [gym.utils.seeding.np_random(s)[0] for s in seeds]
         self._obs[:] = self.trials.reset(self._all, self._offsets(self._all, options))
         self._needs_reset[:] = False
         return self._obs.copy(), self._info()
 
     def step(self, actions):
-        actions = np.asarray(actions, dtype=float).reshape(self.num_envs, 5)
+        if self._rngs is None:
+            raise RuntimeError("call reset() before step()")
+        actions = check_actions(actions, self.num_envs)
         reward = np.zeros(self.num_envs)
         term = np.zeros(self.num_envs, dtype=bool)
         trunc = np.zeros(self.num_envs, dtype=bool)
@@ -209,5 +263,7 @@ class LocustVectorEnv(gym.vector.VectorEnv):
         return self._obs.copy(), reward, term, trunc, self._info()
 
     def _info(self) -> dict:
+        """Every locust's values, each with Gymnasium's mask of those that have one (all)."""
         t = self.trials
-        return {"fitness": t.earned.copy(), "step": t.k.copy(), "failed": t.traj.failed.copy()}
+        info = {"fitness": t.earned.copy(), "step": t.k.copy(), "failed": t.traj.failed.copy()}
+        return info | {f"_{k}": np.ones(self.num_envs, dtype=bool) for k in list(info)}

@@ -92,25 +92,22 @@ class Trials:
         return obs[:, :N_SENSORS]
 
     def _act_and_step(self, rows: np.ndarray, t_out: np.ndarray) -> np.ndarray:
-        """Apply t_out (len(rows), 5) in (-1, 1), step those rows; (len(rows),) bool of failures."""
+        """Apply t_out (len(rows), 5) in (-1, 1) and step those rows, less any that has
+        failed: as in run_loop, a failed simulation is no longer stepped, and its
+        samples repeat its last state. (len(rows),) bool: failed, now or before."""
         cr, p = self.creature, self.phys
-        cmd, ctrl = self.cmd[rows], p.ctrl[rows]
-        kernels.act(
-            np.ascontiguousarray(t_out, dtype=float),
-            self.max_delta,
-            cr.joint_low,
-            cr.joint_high,
-            cmd,
-            ctrl,
-            cr.ctrl_joint,
-        )
-        self.cmd[rows], p.ctrl[rows] = cmd, ctrl
-        failed = p.step(rows)
-        bad = (failed | p.unstable())[rows]
+        alive = ~self.traj.failed[rows]
+        live = rows[alive]
+        if len(live):
+            cmd, ctrl = self.cmd[live], p.ctrl[live]
+            t = np.ascontiguousarray(t_out[alive], dtype=float)
+            kernels.act(t, self.max_delta, cr.joint_low, cr.joint_high, cmd, ctrl, cr.ctrl_joint)
+            self.cmd[live], p.ctrl[live] = cmd, ctrl
+            failed = p.step(live)
+            self.traj.failed[live] |= (failed | p.unstable())[live]
         self.k[rows] += 1
         self._record(rows)
-        self.traj.failed[rows] |= bad
-        return bad
+        return self.traj.failed[rows].copy()
 
     def _earned(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         held = self.traj.held(self.k[rows], rows)
@@ -155,10 +152,10 @@ class Trials:
         (observations, rewards, terminated, truncated, failed)."""
         rows = np.asarray(rows, dtype=np.intp)
         actions = np.clip(np.asarray(actions, dtype=float).reshape(len(rows), ctl.N_JOINTS), -1.0, 1.0)
-        bad = self._act_and_step(rows, actions)
-        fitness, settled = self._earned(rows)
-        reward = np.where(bad, 0.0, fitness - self.earned[rows])
+        failed = self._act_and_step(rows, actions)
+        fitness, settled = self._earned(rows)  # NaN where failed, as evaluate scores it
+        reward = np.where(failed, 0.0, fitness - self.earned[rows])
         self.earned[rows] = fitness
-        terminated = bad | settled
+        terminated = failed | settled
         truncated = (self.k[rows] >= self.steps) & ~terminated
-        return self.observe(rows), reward, terminated, truncated, bad
+        return self.observe(rows), reward, terminated, truncated, failed
