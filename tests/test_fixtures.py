@@ -4,7 +4,10 @@ the solver brings an integrator exploit back unnoticed.
 
   adversary-*.npz    the best genomes of CMA-ES and RCGA runs evolved in the
                      default physics (scripts/make_fixtures.py; provenance inside):
-                     every one must pass the gate.
+                     every one must pass the gate. adversary-m25-*: take-offs of the
+                     robust fitness with its upright margin (takeoff.upright_margin
+                     0.25); the CMA-ES one passes nearest the gate's bars (speed 9%
+                     over dt/4's, min S_y 0.53 at dt/4).
   knife-edge-*.npz   take-offs evolved in the default physics that the gate fails
                      on uprightness (one world per genome, and two): kept so the
                      gate keeps catching them.
