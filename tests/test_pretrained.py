@@ -50,8 +50,8 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the shipped take-off jumps 0.94 BL at dt and 0.91 at dt/4, short of 1 BL: no converged "
-    "take-off of 1 BL has been found yet (docs/results.md)",
+    reason="the shipped take-off jumps 0.94 BL at dt and 0.91 at dt/4, short of 1 BL: no evolved ANN "
+    "has reached 1 BL in converged physics yet (docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
     assert fidelity.shipped_shortfalls("takeoff", replays["takeoff"]) == []
