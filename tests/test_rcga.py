@@ -373,3 +373,57 @@ def test_diversity():
     assert rcga.diversity(np.array([[0.0, 0.5], [2.0, 0.5]]), low, high) == pytest.approx(0.125, abs=1e-15)
     rng = np.random.default_rng(0)
     assert rcga.diversity(rng.uniform(low, high, size=(10, 2)), low, high) > 0.0
+
+
+# ----- restarts (opt-in) ---------------------------------------------------------------------
+
+
+def restart_params(stagnation=0, div=0.0):
+    return rcga.GAParams(10, 0.2, 0.3, 0.3, 0.0, 0.5, 3, 0.1, stagnation, div)
+
+
+def test_a_stalled_search_redraws_every_non_elite_and_keeps_the_elites():
+    g = 6
+    low, high = bounds(g, -5.0, 5.0)
+    init_lo, init_hi = bounds(g, -1.0, 1.0)
+    pr = restart_params(stagnation=3)
+    st = rcga.init(pr, rcga.make_rng(0), init_lo, init_hi)
+    fit = np.arange(10.0)  # the same fitness every generation: nothing improves after generation 0
+    restarted_at = []
+    for gen in range(8):
+        before = st
+        st, m = rcga.tell(st, fit[st.unknown()], pr, low, high, init_lo, init_hi)
+        if st.restarts > before.restarts:
+            restarted_at.append(gen)
+            elites = before.population[rcga.rank(before.complete(fit[before.unknown()]))[:2]]
+            np.testing.assert_array_equal(st.population[:2], elites)
+            rest = st.population[2:]
+            assert np.all(rest >= init_lo) and np.all(rest <= init_hi)
+            assert rcga.diversity(rest, low, high) > rcga.diversity(before.population[2:], low, high)
+        assert m["restarts"] == st.restarts
+    assert restarted_at == [3, 6]  # 3 generations without a new best, then counted afresh
+
+
+def test_a_collapsed_population_restarts_at_the_diversity_trigger():
+    g = 4
+    low, high = bounds(g)
+    pr = restart_params(div=0.05)
+    st = state_of(np.zeros((10, g)) + 0.3)  # every individual alike: diversity 0
+    st2, _ = rcga.tell(st, np.arange(10.0), pr, low, high)
+    assert st2.restarts == 1 and rcga.diversity(st2.population, low, high) > 0.05
+    st3 = state_of(np.random.default_rng(0).uniform(-1, 1, (10, g)))
+    assert rcga.tell(st3, np.arange(10.0), pr, low, high)[0].restarts == 0  # diverse: no restart
+
+
+def test_restarts_off_change_nothing():
+    """The paper's GA: defaults of 0 leave every generation as it was."""
+    g = 5
+    low, high = bounds(g)
+    st = rcga.init(params(10), rcga.make_rng(1), *bounds(g, -0.5, 0.5))
+    fit = np.zeros(10)
+    a = b = st
+    for _ in range(6):
+        a = rcga.tell(a, fit[a.unknown()], params(10), low, high)[0]
+        b = rcga.tell(b, fit[b.unknown()], params(10), low, high, *bounds(g, -0.5, 0.5))[0]
+    np.testing.assert_array_equal(a.population, b.population)
+    assert a.restarts == 0

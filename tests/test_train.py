@@ -1,6 +1,7 @@
 """Training: determinism from one seed, and resume from a checkpoint."""
 
 import hashlib
+import json
 
 import numpy as np
 import pytest
@@ -49,8 +50,9 @@ class _Interrupting:
         return self.inner.evaluate(exp, genomes)
 
 
-def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path):
-    cfg = config.load("tiny", overrides=["ga.generations=5"])
+@pytest.mark.parametrize("extra", [[], ["ga.restart_stagnation=1"]], ids=["paper", "restarts"])
+def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path, extra):
+    cfg = config.load("tiny", overrides=["ga.generations=5", *extra])
     g_ref, m_ref = _train(cfg, tmp_path / "ref")
     cr = creature.build(cfg.physics)
     with pytest.raises(KeyboardInterrupt):
@@ -59,8 +61,11 @@ def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path):
     assert state.generation == 3
     g, m = _train(cfg, tmp_path / "cut")
     assert np.array_equal(g, g_ref) and m == m_ref
-    ref_pop = runs.load_checkpoint(tmp_path / "ref" / "takeoff" / "checkpoint.ckpt").population
-    assert np.array_equal(runs.load_checkpoint(tmp_path / "cut" / "takeoff" / "checkpoint.ckpt").population, ref_pop)
+    ref = runs.load_checkpoint(tmp_path / "ref" / "takeoff" / "checkpoint.ckpt")
+    cut = runs.load_checkpoint(tmp_path / "cut" / "takeoff" / "checkpoint.ckpt")
+    assert np.array_equal(cut.population, ref.population)
+    assert (cut.improved_at, cut.restarts) == (ref.improved_at, ref.restarts)
+    assert (ref.restarts > 0) == bool(extra)  # stagnation 1: a restart after any generation without a new best
 
 
 def test_corrupt_checkpoint_is_detected(tmp_path):
@@ -118,3 +123,25 @@ def test_progress_is_reported_to_the_callback_and_nothing_is_printed(tmp_path, c
     assert events[-1]["generation"] == 3 and events[-1]["total"] == 4
     out = capsys.readouterr()
     assert out.out == "" and out.err == ""
+
+
+def test_a_checkpoint_from_before_restarts_loads_with_none(tmp_path):
+    """Checkpoints written before ga.restart_* existed lack improved_at and restarts."""
+    from locustjump.optim import rcga
+
+    st = rcga.init(rcga.GAParams(6, 0.2, 0.3, 0.3, 0.01, 0.5, 2, 0.1), rcga.make_rng(3), -np.ones(4), np.ones(4))
+    st = rcga.GAState(st.population, 7, st.rng_state, st.best_genome, 0.5, None, 5, 2)
+    path = tmp_path / "new.ckpt"
+    runs.save_checkpoint(path, st)
+    back = runs.load_checkpoint(path)
+    assert (back.generation, back.improved_at, back.restarts) == (7, 5, 2)
+    head, _, payload = path.read_bytes().partition(b"\n")
+    meta = json.loads(head)
+    for key in ("improved_at", "restarts", "sha256"):
+        del meta[key]
+    meta["sha256"] = runs._digest(meta, payload)
+    old = tmp_path / "old.ckpt"
+    old.write_bytes(json.dumps(meta, sort_keys=True).encode() + b"\n" + payload)
+    back = runs.load_checkpoint(old)
+    assert (back.generation, back.improved_at, back.restarts) == (7, 0, 0)
+    np.testing.assert_array_equal(back.population, st.population)

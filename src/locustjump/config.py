@@ -81,6 +81,12 @@ class GAConfig:
     tournament_size: int = 3
     mutation_sigma: float = 0.1
     """Gaussian mutation step, as a fraction of the gene's range."""
+    restart_stagnation: int = 0
+    """Restart (every non-elite drawn afresh from the initial range) when the best has
+    not improved for this many generations; 0: never (the paper's GA)."""
+    restart_diversity: float = 0.0
+    """Restart when the population's diversity (mean per-gene std over range) falls
+    below this; 0: never."""
 
 
 @dataclass(frozen=True)
@@ -356,6 +362,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"optimizer.kind must be one of {', '.join(OPTIMIZERS)}, got '{cfg.optimizer.kind}'")
     if not cfg.optimizer.sigma0 > 0:
         raise ConfigError(f"optimizer.sigma0 must be > 0, got {cfg.optimizer.sigma0}")
+    if cfg.ga.restart_stagnation < 0:
+        raise ConfigError(f"ga.restart_stagnation must be >= 0 (0: never), got {cfg.ga.restart_stagnation}")
+    if not 0.0 <= cfg.ga.restart_diversity < 1.0:
+        raise ConfigError(f"ga.restart_diversity must lie in [0, 1) (0: never), got {cfg.ga.restart_diversity}")
     c = cfg.controller
     if c.hidden < 1:
         raise ConfigError(f"controller.hidden must be at least 1, got {c.hidden}")

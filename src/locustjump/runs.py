@@ -125,7 +125,7 @@ def _checkpoint_parts(state) -> tuple[dict, dict]:
         es = np.frombuffer(state.es, dtype=np.uint8)
         return meta, {"population": state.population, "best_genome": state.best_genome, "es": es, "np_keys": keys}
     known = state.known_fitness if state.known_fitness is not None else np.full(len(state.population), np.nan)
-    meta = {"rng_state": state.rng_state}
+    meta = {"rng_state": state.rng_state, "improved_at": state.improved_at, "restarts": state.restarts}
     return meta, {"population": state.population, "best_genome": state.best_genome, "known_fitness": known}
 
 
@@ -137,7 +137,9 @@ def _state_from(meta: dict, arrays) -> GAState | CMAState:
         es = arrays["es"].tobytes()
         return CMAState(*common, es, np_state, arrays["best_genome"], float(meta["best_fitness"]))
     known = arrays["known_fitness"] if "known_fitness" in arrays.files else None
-    return GAState(*common, meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]), known)
+    # improved_at and restarts came with opt-in restarts; older checkpoints ran without
+    restart = (int(meta.get("improved_at", 0)), int(meta.get("restarts", 0)))
+    return GAState(*common, meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]), known, *restart)
 
 
 def checkpoint_kind(state) -> str:

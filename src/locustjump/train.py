@@ -93,6 +93,8 @@ def train_stage(
         "fitness": getattr(cfg, stage).fitness,
         "wall_s": round(wall0 + time.perf_counter() - start, 3),
     }
+    if getattr(state, "restarts", 0):  # the RCGA's opt-in restarts (ga.restart_*)
+        result["restarts"] = state.restarts
     runs.atomic_write(folder / "result.json", (json.dumps(result, indent=2) + "\n").encode())
     return state.best_genome
 

@@ -12,6 +12,12 @@ Each new generation (the paper's section on the GA; our reading, docs/method.md)
   survivors    the rest        tournament winners, copied
 then every gene of every non-elite mutates with probability mutation_rate
 (Gaussian step, mutation_sigma of the gene's range, clipped to the bounds).
+
+Restarts (opt-in, not the paper's): a collapsed real-coded population cannot
+leave its basin at a 0.1% mutation rate, so when the best has not improved for
+restart_stagnation generations, or the diversity has fallen below
+restart_diversity, every non-elite of the next generation is drawn afresh from the
+initial range; the elites stay.
 """
 
 from __future__ import annotations
@@ -35,6 +41,8 @@ class GAParams:
     blx_alpha: float
     tournament_size: int
     mutation_sigma: float
+    restart_stagnation: int = 0  # generations without a new best before a restart; 0: never
+    restart_diversity: float = 0.0  # diversity below which to restart; 0: never
 
     @classmethod
     def from_config(cls, ga) -> GAParams:
@@ -68,6 +76,8 @@ class GAState:
     # fitness already known for some of `population` (the elites, carried over
     # unchanged): evaluation is deterministic, so they need not be run again
     known_fitness: np.ndarray | None = None  # (P,), NaN where unknown
+    improved_at: int = 0  # the last generation that raised the best, or restarted
+    restarts: int = 0  # how many restarts there have been
 
     def unknown(self) -> np.ndarray:
         """Indices of the individuals whose fitness must still be evaluated."""
@@ -103,11 +113,25 @@ def ask(state: GAState) -> np.ndarray:
     return state.population[state.unknown()]
 
 
+def should_restart(params: GAParams, generation: int, improved_at: int, div: float) -> bool:
+    """After evaluating `generation`: has the search stalled, by the params' triggers?"""
+    stalled = params.restart_stagnation > 0 and generation - improved_at >= params.restart_stagnation
+    collapsed = params.restart_diversity > 0 and div < params.restart_diversity
+    return stalled or collapsed
+
+
 def tell(
-    state: GAState, fitness: np.ndarray, params: GAParams, low: np.ndarray, high: np.ndarray
+    state: GAState,
+    fitness: np.ndarray,
+    params: GAParams,
+    low: np.ndarray,
+    high: np.ndarray,
+    init_low: np.ndarray | None = None,
+    init_high: np.ndarray | None = None,
 ) -> tuple[GAState, dict]:
     """Rank the population, given the fitness of ask(state) in order, and breed the
-    next one; returns the new state and the evaluated generation's metrics."""
+    next one; returns the new state and the evaluated generation's metrics. A
+    restart redraws the non-elites from [init_low, init_high] (default: the bounds)."""
     fitness = np.asarray(fitness, dtype=float)
     expected = len(state.unknown())
     if fitness.shape != (expected,):
@@ -117,17 +141,28 @@ def tell(
     full = state.complete(fitness)
     fit = clean_fitness(full)
     order = rank(fit)
-    best_genome, best_fitness = state.best_genome, state.best_fitness
+    best_genome, best_fitness, improved_at = state.best_genome, state.best_fitness, state.improved_at
     if fit[order[0]] > best_fitness:
         best_genome, best_fitness = state.population[order[0]].copy(), float(fit[order[0]])
+        improved_at = state.generation
     rng = make_rng(state.rng_state)
     new = next_generation(rng, state.population, fit, order, params, low, high)
     known = np.full(len(new), np.nan)
     n_elite = params.counts()[0]
     known[:n_elite] = fit[order[:n_elite]]  # elites lead the new generation unchanged
     known[:n_elite][~np.isfinite(known[:n_elite])] = np.nan  # a failed elite is simply re-run
-    new_state = GAState(new, state.generation + 1, rng.bit_generator.state, best_genome, best_fitness, known)
-    return new_state, generation_metrics(state.generation, full, best_fitness, diversity(state.population, low, high))
+    div = diversity(state.population, low, high)
+    restarts = state.restarts
+    if should_restart(params, state.generation, improved_at, div):
+        lo = low if init_low is None else init_low
+        hi = high if init_high is None else init_high
+        new[n_elite:] = rng.uniform(lo, hi, size=(len(new) - n_elite, new.shape[1]))
+        improved_at, restarts = state.generation, restarts + 1  # the stall is counted afresh
+    new_state = GAState(
+        new, state.generation + 1, rng.bit_generator.state, best_genome, best_fitness, known, improved_at, restarts
+    )
+    metrics = generation_metrics(state.generation, full, best_fitness, div)
+    return new_state, dict(metrics, restarts=restarts)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -147,7 +182,7 @@ class RCGA:
         return ask(state)
 
     def tell(self, state: GAState, fitness: np.ndarray) -> tuple[GAState, dict]:
-        return tell(state, fitness, self.params, self.low, self.high)
+        return tell(state, fitness, self.params, self.low, self.high, self.init_low, self.init_high)
 
 
 # ----- operators ------------------------------------------------------------------------
