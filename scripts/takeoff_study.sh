@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Issue 13's last take-off question: does either optimiser, at the full budget (1000
+# generations), find a converged take-off of 1 body length? Seeds 1-5 of the RCGA and
+# of CMA-ES, the robust preset (two worlds, upright margin 0.25), one run after another
+# per optimiser (the two optimisers side by side: one core each). About 75-150 minutes
+# per run on this machine, 12-25 core-hours in all: it spans sessions. Each run resumes
+# from its last checkpoint, so after an interruption run this again and it goes on
+# where it stopped; finished runs are skipped. Then the gate of every finished run.
+#
+# usage: bash scripts/takeoff_study.sh [FOLDER]   (default: runs/takeoff-study)
+set -euo pipefail
+out=${1:-runs/takeoff-study}
+mkdir -p "$out"
+one() {  # optimiser: its five seeds in turn
+  local opt=$1 seed run
+  for seed in 1 2 3 4 5; do
+    run="$out/full-$opt-takeoff-s$seed"
+    if [ -f "$run/takeoff/result.json" ]; then
+      continue
+    elif [ -d "$run" ]; then
+      locustjump resume "$run" --quiet >/dev/null
+    else
+      locustjump train takeoff --preset robust --set optimizer.kind="\"$opt\"" --set eval.nthread=1 \
+        --seed "$seed" --out "$run" --quiet >/dev/null
+    fi
+  done
+}
+one rcga &
+one cmaes &
+wait
+shopt -s nullglob
+done_runs=("$out"/full-*-takeoff-s*/takeoff/result.json)
+[ ${#done_runs[@]} -gt 0 ] && locustjump fidelity "${done_runs[@]%/takeoff/result.json}" --stage takeoff || true
