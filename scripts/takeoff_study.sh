@@ -20,7 +20,7 @@ one() {  # optimiser: its five seeds in turn
     elif [ -d "$run" ]; then
       locustjump resume "$run" --quiet >/dev/null
     else
-      locustjump train takeoff --preset robust --set optimizer.kind="\"$opt\"" --set eval.nthread=1 \
+      locustjump train takeoff --preset robust --set optimizer.kind="$opt" --set eval.nthread=1 \
         --seed "$seed" --out "$run" --quiet >/dev/null
     fi
   done
