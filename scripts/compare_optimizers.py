@@ -35,8 +35,9 @@ def curve(run: Path, stage: str, cfg) -> tuple[np.ndarray, np.ndarray]:
     if cfg.optimizer.kind == "rcga":
         params = GAParams.from_config(cfg.ga)
         evals = np.array([params.evaluations(int(k)) for k in g])
-    else:
-        evals = g * cfg.ga.population
+    else:  # a row's generation counts budget units of ga.population (IPOP's doubled populations cost two, four...)
+        done = json.loads((run / stage / "result.json").read_text())["generations"]
+        evals = np.r_[g[1:] - 1, done] * cfg.ga.population
     return evals, best
 
 

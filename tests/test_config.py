@@ -311,6 +311,22 @@ def test_an_upright_margin_out_of_range_is_named(margin):
         config.load("tiny", overrides=[f"takeoff.upright_margin={margin}"])
 
 
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["ga.restart_stagnation=-1"], "ga.restart_stagnation must be >= 0"),
+        (["ga.restart_diversity=1.5"], r"ga.restart_diversity must lie in \[0, 1\)"),
+        (["optimizer.restarts=bipop"], "optimizer.restarts must be one of none, restart, ipop, got 'bipop'"),
+        (["optimizer.restarts=ipop"], "optimizer.restarts is CMA-ES's"),
+        (["optimizer.kind=cmaes", "ga.restart_stagnation=5"], "needs optimizer.restarts = restart or ipop"),
+        (["optimizer.kind=cmaes", "optimizer.restarts=ipop", "ga.restart_diversity=0.01"], "is the RCGA's"),
+    ],
+)
+def test_restart_settings_out_of_place_are_named(overrides, message):
+    with pytest.raises(config.ConfigError, match=message):
+        config.load("tiny", overrides=overrides)
+
+
 def test_an_unknown_integrator_is_named():
     with pytest.raises(config.ConfigError, match="physics.integrator must be one of .*got 'leapfrog'"):
         config.load("tiny", overrides=['physics.integrator="leapfrog"'])

@@ -158,3 +158,59 @@ def test_cmaes_ranks_a_failed_sample_last():
     assert m["n_failed"] == 2 and m["best"] == 4.0 and np.array_equal(st2.best_genome, st.population[4])
     with pytest.raises(ValueError, match="6 samples"):
         opt.tell(st2, fit[:5])
+
+
+def restarting_cmaes(mode, p=8, g=4, stagnation=2):
+    base = cmaes(p, g)
+    return CMAES(p, 0.5, base.low, base.high, base.init_low, base.init_high, mode, stagnation)
+
+
+def worsening():
+    """A fitness whose every generation is worse than the last, and not flat (pycma
+    stops on a flat one by itself): nothing improves after generation 0."""
+    calls = [0]
+
+    def fitness(genomes):
+        calls[0] += 1
+        return -np.sum(genomes**2, axis=1) - 100.0 * calls[0]
+
+    return fitness
+
+
+@pytest.mark.parametrize("mode, sizes", [("restart", [8, 8, 8, 8, 8]), ("ipop", [8, 8, 16, 16, 32])])
+def test_cmaes_restarts_on_stagnation_and_ipop_doubles_the_population(mode, sizes):
+    opt = restarting_cmaes(mode)
+    np.random.seed(5)
+    caller = np.random.get_state()[1].copy()
+    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), worsening(), 10))
+    got = [len(st.population) for st, _ in steps]
+    # stagnation 2: a restart after generations 2 and 5 (the second stall counted in
+    # budget units from the first restart, at 3; a generation of 16 costs two)
+    assert got[:5] == sizes
+    gens = [st.generation for st, _ in steps]
+    units = [len(steps[i - 1][0].population) // 8 if i else 1 for i in range(len(steps))]
+    assert gens == list(np.cumsum(units))  # a generation of 2P costs two of the budget
+    assert steps[-1][0].restarts >= 2 and steps[-1][1]["restarts"] == steps[-1][0].restarts
+    np.testing.assert_array_equal(np.random.get_state()[1], caller)  # numpy's global generator untouched
+
+
+def test_a_restarted_cmaes_resumes_exactly_from_its_checkpoint(tmp_path):
+    from locustjump import runs
+
+    opt = restarting_cmaes("ipop")
+    whole = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), worsening(), 12))
+    fit = worsening()
+    part = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), fit, 5))
+    assert part[-1][0].restarts >= 1
+    runs.save_checkpoint(tmp_path / "c.ckpt", part[-1][0])
+    back = runs.load_checkpoint(tmp_path / "c.ckpt")
+    assert (back.restarts, back.improved_at) == (part[-1][0].restarts, part[-1][0].improved_at)
+    rest = list(optim.evolve(opt, back, fit, 12))
+    assert np.array_equal(rest[-1][0].population, whole[-1][0].population)
+    assert rest[-1][0].generation == whole[-1][0].generation
+
+
+def test_cmaes_without_restarts_ignores_its_stop_criteria():
+    opt = restarting_cmaes("none")
+    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), lambda g: np.zeros(len(g)), 8))  # flat
+    assert [len(st.population) for st, _ in steps] == [8] * 8 and steps[-1][0].restarts == 0

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 FITNESS_KINDS = ("paper", "robust")
 BACKENDS = ("batch", "reference", "ray")
 OPTIMIZERS = ("rcga", "cmaes")
+CMA_RESTARTS = ("none", "restart", "ipop")  # optimizer.restarts
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
 MAX_WORLD_OFFSET = 0.1  # rad: worlds are small perturbations of the crouch, not other postures
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
@@ -96,6 +97,11 @@ class OptimizerConfig:
     ga.population and the generations, and evaluate within the same bounds."""
     sigma0: float = 0.5
     """CMA-ES: initial step size, in units of each gene's initial half-range."""
+    restarts: str = "none"
+    """CMA-ES: none; restart (a fresh CMA-ES from a new mean when pycma's termination
+    criteria fire, or after ga.restart_stagnation generations without a new best);
+    ipop (the same, doubling the population at each restart). The RCGA's restarts
+    are ga.restart_stagnation and ga.restart_diversity."""
 
 
 @dataclass(frozen=True)
@@ -362,6 +368,18 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"optimizer.kind must be one of {', '.join(OPTIMIZERS)}, got '{cfg.optimizer.kind}'")
     if not cfg.optimizer.sigma0 > 0:
         raise ConfigError(f"optimizer.sigma0 must be > 0, got {cfg.optimizer.sigma0}")
+    if cfg.optimizer.restarts not in CMA_RESTARTS:
+        raise ConfigError(
+            f"optimizer.restarts must be one of {', '.join(CMA_RESTARTS)}, got '{cfg.optimizer.restarts}'"
+        )
+    if cfg.optimizer.restarts != "none" and cfg.optimizer.kind != "cmaes":
+        raise ConfigError(
+            "optimizer.restarts is CMA-ES's; the RCGA restarts with ga.restart_stagnation or ga.restart_diversity"
+        )
+    if cfg.ga.restart_stagnation > 0 and cfg.optimizer.kind == "cmaes" and cfg.optimizer.restarts == "none":
+        raise ConfigError("ga.restart_stagnation with CMA-ES needs optimizer.restarts = restart or ipop")
+    if cfg.ga.restart_diversity > 0 and cfg.optimizer.kind != "rcga":
+        raise ConfigError("ga.restart_diversity is the RCGA's; CMA-ES restarts with optimizer.restarts")
     if cfg.ga.restart_stagnation < 0:
         raise ConfigError(f"ga.restart_stagnation must be >= 0 (0: never), got {cfg.ga.restart_stagnation}")
     if not 0.0 <= cfg.ga.restart_diversity < 1.0:

@@ -121,7 +121,12 @@ def _checkpoint_parts(state) -> tuple[dict, dict]:
     "kind" field, as in the checkpoints written before there were two optimisers."""
     if isinstance(state, CMAState):
         name, keys, pos, has_gauss, cached = state.np_state
-        meta = {"kind": "cmaes", "np_state": [name, int(pos), int(has_gauss), float(cached)]}
+        meta = {
+            "kind": "cmaes",
+            "np_state": [name, int(pos), int(has_gauss), float(cached)],
+            "improved_at": state.improved_at,
+            "restarts": state.restarts,
+        }
         es = np.frombuffer(state.es, dtype=np.uint8)
         return meta, {"population": state.population, "best_genome": state.best_genome, "es": es, "np_keys": keys}
     known = state.known_fitness if state.known_fitness is not None else np.full(len(state.population), np.nan)
@@ -131,14 +136,14 @@ def _checkpoint_parts(state) -> tuple[dict, dict]:
 
 def _state_from(meta: dict, arrays) -> GAState | CMAState:
     common = (arrays["population"], int(meta["generation"]))
+    # improved_at and restarts came with opt-in restarts; older checkpoints ran without
+    restart = (int(meta.get("improved_at", 0)), int(meta.get("restarts", 0)))
     if meta.get("kind", "rcga") == "cmaes":
         name, pos, has_gauss, cached = meta["np_state"]
         np_state = (name, arrays["np_keys"], pos, has_gauss, cached)
         es = arrays["es"].tobytes()
-        return CMAState(*common, es, np_state, arrays["best_genome"], float(meta["best_fitness"]))
+        return CMAState(*common, es, np_state, arrays["best_genome"], float(meta["best_fitness"]), *restart)
     known = arrays["known_fitness"] if "known_fitness" in arrays.files else None
-    # improved_at and restarts came with opt-in restarts; older checkpoints ran without
-    restart = (int(meta.get("improved_at", 0)), int(meta.get("restarts", 0)))
     return GAState(*common, meta["rng_state"], arrays["best_genome"], float(meta["best_fitness"]), known, *restart)
 
 

@@ -34,7 +34,10 @@ def stage_rng(seed: int, stage: str) -> np.random.Generator:
 def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
     """The optimiser of a stage's experiment, from the config."""
     if cfg.optimizer.kind == "cmaes":
-        return CMAES(cfg.ga.population, cfg.optimizer.sigma0, *exp.bounds(cfg), *exp.init_bounds(cfg))
+        o = cfg.optimizer
+        return CMAES(
+            cfg.ga.population, o.sigma0, *exp.bounds(cfg), *exp.init_bounds(cfg), o.restarts, cfg.ga.restart_stagnation
+        )
     return RCGA(GAParams.from_config(cfg.ga), *exp.bounds(cfg), *exp.init_bounds(cfg))
 
 

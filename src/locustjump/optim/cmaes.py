@@ -11,6 +11,13 @@ pycma object plus that saved state) resumes bit for bit.
 Gene bounds are pycma's own (its boundary transformation, so every sample lies
 inside them). pycma minimises; fitness here is maximised, and a failed (NaN)
 individual ranks below every real value, as in the RCGA.
+
+Restarts (opt-in, optimizer.restarts): "restart" starts a fresh CMA-ES from a new
+mean drawn in the initial range when pycma's own termination criteria fire or the
+best has not improved for `stagnation` generations; "ipop" also doubles the
+population each time (Auger and Hansen's IPOP-CMA-ES, as pycma's fmin does it with
+incpopsize=2). A generation counts population / base population budget units, so a
+run's budget stays its evaluations: generations x base population.
 """
 
 from __future__ import annotations
@@ -32,6 +39,8 @@ class CMAState:
     np_state: tuple  # numpy's global generator (MT19937) as pycma left it
     best_genome: np.ndarray  # (G,), best ever seen
     best_fitness: float
+    improved_at: int = 0  # the generation (budget units) of the last new best, or restart
+    restarts: int = 0
 
 
 @contextlib.contextmanager
@@ -62,28 +71,45 @@ class CMAES:
     high: np.ndarray
     init_low: np.ndarray  # (G,) where the initial mean is drawn
     init_high: np.ndarray
+    restarts: str = "none"  # none, restart or ipop (config.CMA_RESTARTS)
+    stagnation: int = 0  # generations without a new best that also trigger a restart; 0: never
 
-    def init(self, rng: np.random.Generator) -> CMAState:
+    def _new_es(self, x0: np.ndarray, popsize: int, seed: int):
+        """A CMA-ES at x0; call inside _global_rng (pycma seeds numpy's global generator)."""
         import cma  # imported here (it takes a second): only this optimiser needs it
 
         from locustjump.optim.cma_archive import StableArchive
 
-        x0 = rng.uniform(self.init_low, self.init_high)
-        seed = int(rng.integers(1, 2**31 - 1))
         opts = {
-            "popsize": self.population,
+            "popsize": popsize,
             "bounds": [self.low.tolist(), self.high.tolist()],
             "CMA_stds": ((self.init_high - self.init_low) / 2).tolist(),
-            "seed": seed,  # pycma seeds numpy's global generator with it: inside _global_rng
+            "seed": seed,
             "randn": np.random.RandomState(seed).randn,  # its samples, from its own generator
-            "verbose": -9,  # silent; and pycma's stop criteria are never consulted: the budget decides
+            "verbose": -9,  # silent; pycma's stop criteria are consulted only for restarts
         }
+        es = cma.CMAEvolutionStrategy(x0, self.sigma0, opts)
+        es.sent_solutions = StableArchive()  # still empty: nothing sampled yet
+        return es
+
+    def init(self, rng: np.random.Generator) -> CMAState:
+        x0 = rng.uniform(self.init_low, self.init_high)
+        seed = int(rng.integers(1, 2**31 - 1))
         with _global_rng(np.random.RandomState(seed).get_state()) as after:
-            es = cma.CMAEvolutionStrategy(x0, self.sigma0, opts)
-            es.sent_solutions = StableArchive()  # still empty: nothing sampled yet
+            es = self._new_es(x0, self.population, seed)
             pop = _sample(es, x0.size)
             es_bytes = pickle.dumps(es)
         return CMAState(pop, 0, es_bytes, after[0], pop[0].copy(), -np.inf)
+
+    def budget_units(self, state: CMAState) -> int:
+        """What evaluating state.population costs, in generations of the base population."""
+        return max(1, len(state.population) // self.population)
+
+    def should_restart(self, es, generation: int, improved_at: int) -> bool:
+        if self.restarts == "none":
+            return False
+        stalled = self.stagnation > 0 and generation - improved_at >= self.stagnation
+        return stalled or bool(es.stop())
 
     def ask(self, state: CMAState) -> np.ndarray:
         return state.population
@@ -92,18 +118,28 @@ class CMAES:
         fitness = np.asarray(fitness, dtype=float)
         if fitness.shape != (len(state.population),):
             raise ValueError(f"tell: expected the fitness of the {len(state.population)} samples, got {fitness.shape}")
-        best_genome, best_fitness = state.best_genome, state.best_fitness
+        best_genome, best_fitness, improved_at = state.best_genome, state.best_fitness, state.improved_at
         ok = np.isfinite(fitness)
         if ok.any() and fitness[ok].max() > best_fitness:
             i = int(np.flatnonzero(ok)[np.argmax(fitness[ok])])
             best_genome, best_fitness = state.population[i].copy(), float(fitness[i])
+            improved_at = state.generation
         cost = np.where(np.isnan(fitness), np.inf, -fitness)  # minimised; NaN is the worst
         es = pickle.loads(state.es)
+        generation = state.generation + self.budget_units(state)
+        restarts = state.restarts
         with _global_rng(state.np_state) as after:
             es.tell(list(state.population), cost.tolist())
+            if self.should_restart(es, state.generation, improved_at):
+                restarts += 1
+                grow = 2**restarts if self.restarts == "ipop" else 1
+                x0 = np.random.uniform(self.init_low, self.init_high)  # pycma's generator, checkpointed
+                es = self._new_es(x0, self.population * grow, int(np.random.randint(1, 2**31 - 1)))
+                improved_at = generation  # the stall is counted afresh
             pop = _sample(es, state.population.shape[1])
             es_bytes = pickle.dumps(es)
         metrics = generation_metrics(
             state.generation, fitness, best_fitness, diversity(state.population, self.low, self.high)
         )
-        return CMAState(pop, state.generation + 1, es_bytes, after[0], best_genome, best_fitness), metrics
+        new = CMAState(pop, generation, es_bytes, after[0], best_genome, best_fitness, improved_at, restarts)
+        return new, dict(metrics, restarts=restarts)
