@@ -150,3 +150,13 @@ def test_a_checkpoint_from_before_restarts_loads_with_none(tmp_path):
     back = runs.load_checkpoint(old)
     assert (back.generation, back.improved_at, back.restarts) == (7, 0, 0)
     np.testing.assert_array_equal(back.population, st.population)
+
+
+def test_truncation_on_resume_keeps_the_generations_before_the_checkpoint(tmp_path):
+    """IPOP's generations jump (a doubled population counts two): truncation goes by
+    the generation field, not by the line count."""
+    path = tmp_path / "metrics.csv"
+    path.write_text(runs.METRICS_HEADER + "".join(f"{g},1,1,1,1,0.1,0\n" for g in (0, 1, 2, 4, 6, 10)))
+    runs.truncate_rows(path, 6)
+    assert [line.split(",")[0] for line in path.read_text().splitlines()[1:]] == ["0", "1", "2", "4"]
+    assert path.read_text().startswith(runs.METRICS_HEADER)

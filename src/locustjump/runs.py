@@ -232,12 +232,15 @@ def append_line(path: Path, header: str, line: str) -> None:
         os.fsync(f.fileno())
 
 
-def truncate_rows(path: Path, rows: int) -> None:
-    """Keep the header and the first `rows` data lines (resume after a crash)."""
+def truncate_rows(path: Path, generation: int) -> None:
+    """Keep the header and the data lines of generations before `generation` (their
+    first field; resume after a crash). One line a generation, except where a
+    generation counts several budget units (IPOP's doubled populations)."""
     if not path.exists():
         return
     lines = path.read_text().splitlines(keepends=True)
-    atomic_write(path, "".join(lines[: 1 + rows]).encode())
+    kept = [line for line in lines[1:] if line.strip() and int(line.split(",", 1)[0]) < generation]
+    atomic_write(path, "".join(lines[:1] + kept).encode())
 
 
 def read_metrics(path: Path) -> list[dict]:
