@@ -21,7 +21,8 @@ def test_params_come_from_the_config_by_field_name():
     ga = config.load("quick").ga
     p = GAParams.from_config(ga)
     assert p.population == 32 and p.elite_frac == ga.elite_frac and p.mutation_sigma == ga.mutation_sigma
-    assert all(getattr(p, f) == getattr(ga, f) for f in p.__dataclass_fields__)
+    assert all(getattr(p, f) == getattr(ga, f) for f in p.__dataclass_fields__ if f != "reevaluate_elites")
+    assert not p.reevaluate_elites  # the experiment's to set (randomised worlds), not the GA config's
 
 
 def test_ask_returns_only_the_individuals_still_to_evaluate():

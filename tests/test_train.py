@@ -52,8 +52,13 @@ class _Interrupting:
 
 @pytest.mark.parametrize(
     "extra",
-    [[], ["ga.restart_stagnation=1"], ["optimizer.kind=cmaes", "optimizer.restarts=ipop", "ga.restart_stagnation=1"]],
-    ids=["paper", "rcga-restarts", "cmaes-ipop"],
+    [
+        [],
+        ["ga.restart_stagnation=1"],
+        ["optimizer.kind=cmaes", "optimizer.restarts=ipop", "ga.restart_stagnation=1"],
+        ["randomize.draws=2", "randomize.friction=[0.8, 1.25]", "randomize.start_posture=0.005"],
+    ],
+    ids=["paper", "rcga-restarts", "cmaes-ipop", "randomised"],
 )
 def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path, extra):
     cfg = config.load("tiny", overrides=["ga.generations=5", *extra])
@@ -160,3 +165,25 @@ def test_truncation_on_resume_keeps_the_generations_before_the_checkpoint(tmp_pa
     runs.truncate_rows(path, 6)
     assert [line.split(",")[0] for line in path.read_text().splitlines()[1:]] == ["0", "1", "2", "4"]
     assert path.read_text().startswith(runs.METRICS_HEADER)
+
+
+class _Recording(_Counting):
+    """Counts, and keeps the worlds each generation was scored in."""
+
+    def __init__(self, inner):
+        super().__init__(inner)
+        self.frictions = []
+
+    def evaluate(self, exp, genomes):
+        self.frictions.append(tuple(exp.draws.friction))
+        return super().evaluate(exp, genomes)
+
+
+def test_randomised_training_draws_new_worlds_each_generation_and_rescores_the_elites(tmp_path):
+    cfg = config.load(
+        "tiny", overrides=["ga.generations=3", "ga.population=10", "randomize.draws=2", "randomize.friction=[0.5, 1.5]"]
+    )
+    rec = _Recording(backends.make(cfg.eval, creature.build(cfg.physics)))
+    train.train_stage(cfg, "takeoff", tmp_path, {}, rec)
+    assert rec.evaluated == 10 * 3  # the elite too: its fitness was of other worlds
+    assert len(set(rec.frictions)) == 3 and all(len(f) == 2 for f in rec.frictions)

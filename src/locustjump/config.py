@@ -146,6 +146,30 @@ class WorldsConfig:
 
 
 @dataclass(frozen=True)
+class RandomizeConfig:
+    draws: int = 0
+    """Worlds drawn afresh from the ranges below for every generation, from the run's
+    seed; every genome runs in each, and its fitness is their `aggregate`. 0: off
+    (the fixed [worlds] apply instead)."""
+    aggregate: str = "mean"
+    """How a genome's fitness sums up its draws: mean, or min (the worst)."""
+    friction: tuple[float, float] = (1.0, 1.0)
+    """Ground friction: every geom's sliding friction times a factor drawn uniformly here."""
+    payload: tuple[float, float] = (0.0, 0.0)
+    """Torso mass added, as a fraction of its own (its inertia scaled alike)."""
+    strength: tuple[float, float] = (1.0, 1.0)
+    """Actuator strength: every servo's gain and force limit times a factor drawn here
+    (its damping times the square root, so the damping ratio holds)."""
+    start_posture: float = 0.0
+    """rad: the hind joints start a uniform draw from [-x, x] away from the crouch."""
+    start_pitch_deg: float = 0.0
+    """degrees: the torso starts pitched by a uniform draw from [-x, x]."""
+    slope_deg: float = 0.0
+    """degrees: the ground slopes along the jump direction by a uniform draw from
+    [-x, x] (gravity tilted; positive is downhill)."""
+
+
+@dataclass(frozen=True)
 class EvalConfig:
     backend: str = "batch"
     nthread: int = 0
@@ -164,6 +188,7 @@ class Config:
     landing: LandingConfig = field(default_factory=LandingConfig)
     compose: ComposeConfig = field(default_factory=ComposeConfig)
     worlds: WorldsConfig = field(default_factory=WorldsConfig)
+    randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
 
     def generations(self, stage: str) -> int:
@@ -305,6 +330,32 @@ def parse_override(text: str) -> dict:
     return out
 
 
+RANDOMIZE_AGGREGATES = ("mean", "min")
+MAX_START_PITCH_DEG = 10.0
+MAX_SLOPE_DEG = 20.0
+
+
+def validate_randomize(cfg: Config) -> None:
+    r = cfg.randomize
+    if r.draws < 0:
+        raise ConfigError(f"randomize.draws must be >= 0 (0: off), got {r.draws}")
+    if r.draws and cfg.worlds.count > 1:
+        raise ConfigError("randomize.draws replaces the fixed worlds: set worlds.count = 1 with it")
+    if r.aggregate not in RANDOMIZE_AGGREGATES:
+        raise ConfigError(f"randomize.aggregate must be one of {', '.join(RANDOMIZE_AGGREGATES)}, got '{r.aggregate}'")
+    for name, floor in (("friction", 0.0), ("payload", -1.0), ("strength", 0.0)):
+        lo, hi = getattr(r, name)
+        if not floor < lo <= hi:
+            raise ConfigError(f"randomize.{name} must be [low, high] with {floor} < low <= high, got {[lo, hi]}")
+    for name, top in (
+        ("start_posture", MAX_WORLD_OFFSET),
+        ("start_pitch_deg", MAX_START_PITCH_DEG),
+        ("slope_deg", MAX_SLOPE_DEG),
+    ):
+        if not 0.0 <= getattr(r, name) <= top:
+            raise ConfigError(f"randomize.{name} must lie in [0, {top}], got {getattr(r, name)}")
+
+
 def load(preset: str = "paper", path: str | None = None, overrides: typing.Sequence[str] = ()) -> Config:
     """Preset, then the TOML file, then each --set override, in that order."""
     if preset not in PRESETS:
@@ -404,6 +455,7 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{stage}.steps must be at least 1, got {s.steps}")
     if not 0.0 <= cfg.takeoff.upright_margin <= 0.5:
         raise ConfigError(f"takeoff.upright_margin must lie in [0, 0.5], got {cfg.takeoff.upright_margin}")
+    validate_randomize(cfg)
     if cfg.landing.steps <= cfg.takeoff.steps:
         raise ConfigError(
             f"landing.steps ({cfg.landing.steps}) must exceed takeoff.steps ({cfg.takeoff.steps}): "

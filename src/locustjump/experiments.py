@@ -21,8 +21,10 @@ import numpy as np
 
 from locustjump import controllers as ctl
 from locustjump import fitness as fit
+from locustjump import worlds as worlds_mod
 from locustjump.config import Config
 from locustjump.metrics import Trajectory
+from locustjump.worlds import Worlds
 
 FitnessFn = Callable[[Trajectory], np.ndarray]
 
@@ -124,6 +126,8 @@ class Experiment:
     handover_step: int  # the step the landing ANN takes over (landing)
     switch_every: int  # the upper ANN chooses every this many steps (compose)
     start_offsets: tuple[float, ...] = (0.0,)  # per world: the hind joints' start angle, rad
+    draws: Worlds | None = None  # randomised worlds of one generation (for_generation), or none
+    aggregate: str = "mean"  # how a genome's fitness sums up its draws (randomize.aggregate)
 
     @property
     def worlds(self) -> int:
@@ -146,6 +150,15 @@ class Experiment:
     def init_bounds(self, cfg: Config):
         c = cfg.controller
         return self.layout.init_bounds(c.init_bound, c.temperature_bounds)
+
+
+def for_generation(exp: Experiment, cfg: Config, generation: int) -> Experiment:
+    """The experiment of one generation of training: with its randomised worlds, drawn
+    from the seed, the stage and the generation, where [randomize] is on."""
+    if not cfg.randomize.draws:
+        return exp
+    draws = worlds_mod.draw(cfg.randomize, cfg.seed, exp.stage, generation)
+    return dataclasses.replace(exp, draws=draws, aggregate=cfg.randomize.aggregate)
 
 
 def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:

@@ -53,7 +53,26 @@ def check_start(start, n: int):
     return start
 
 
-def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None) -> Trajectory:
+def start_state(start, worlds, idx):
+    """(hind-joint offsets, torso pitches) of the simulations idx, from the fixed
+    worlds' offsets (start) and the randomised worlds (worlds); None where none."""
+    offsets = None if start is None else np.asarray(start, dtype=float)[idx]
+    if worlds is None:
+        return offsets, None
+    drawn = worlds.start_posture[idx]
+    return (drawn if offsets is None else offsets + drawn), worlds.start_pitch[idx]
+
+
+def pitch_quaternions(quat: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """(n, 4) w-x-y-z orientations rotated by pitch (n,) rad about the world y axis
+    (positive: nose down, as the locust faces +x)."""
+    c, s = np.cos(pitch / 2), np.sin(pitch / 2)
+    w, x, y, z = quat.T
+    # (c, 0, s, 0) * (w, x, y, z)
+    return np.stack([c * w - s * y, c * x + s * z, c * y + s * w, c * z - s * x], axis=1)
+
+
+def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None, pitch=None) -> Trajectory:
     """Drive n simulations for `steps` control steps with `policy`; their trajectory.
 
     phys has live arrays qpos, qvel, ctrl, sensordata (n rows), forward(), step(ids) which
@@ -72,9 +91,16 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
     start = check_start(start, n)
+    pitch = check_start(pitch, n)
+    moved = False
     if start is not None and start.any():
         hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
         qpos[:, hind] += start[:, None]
+        moved = True
+    if pitch is not None and pitch.any():
+        qpos[:, 3:7] = pitch_quaternions(qpos[:, 3:7], pitch)
+        moved = True
+    if moved:
         phys.forward()  # contacts and sensors of the moved posture, for the first sample
     tilt = np.empty((n, 3))
     hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout

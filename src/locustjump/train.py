@@ -11,6 +11,8 @@ Progress goes to an optional callback, one dict per event (brax's progress_fn):
 
 from __future__ import annotations
 
+import dataclasses
+
 import json
 import time
 from collections.abc import Callable
@@ -38,7 +40,9 @@ def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
         return CMAES(
             cfg.ga.population, o.sigma0, *exp.bounds(cfg), *exp.init_bounds(cfg), o.restarts, cfg.ga.restart_stagnation
         )
-    return RCGA(GAParams.from_config(cfg.ga), *exp.bounds(cfg), *exp.init_bounds(cfg))
+    # in freshly drawn worlds an elite's fitness is of other worlds: score it again
+    params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=cfg.randomize.draws > 0)
+    return RCGA(params, *exp.bounds(cfg), *exp.init_bounds(cfg))
 
 
 def _row(m: dict) -> str:
@@ -75,12 +79,16 @@ def train_stage(
     start = time.perf_counter()
     done_here = 0
 
+    current = [start_state]  # the state whose ask() evolve is evaluating
+
     def evaluate(genomes):
         runs.fault_point("eval")
-        return backend.evaluate(exp, genomes)[0]
+        # randomised worlds: this generation's draws (a function of seed, stage, generation)
+        return backend.evaluate(experiments.for_generation(exp, cfg, current[0].generation), genomes)[0]
 
     state = start_state
     for state, m in optim.evolve(opt, start_state, evaluate, total):
+        current[0] = state
         runs.append_line(metrics, runs.METRICS_HEADER, _row(m))
         wall = wall0 + time.perf_counter() - start
         runs.append_line(timing, runs.TIMING_HEADER, f"{m['generation']},{m['eval_s']:.4f},{wall:.3f}\n")

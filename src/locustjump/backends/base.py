@@ -8,6 +8,7 @@ import numpy as np
 
 from locustjump.creature import Creature
 from locustjump.rollout import INTERRUPT
+from locustjump.worlds import aggregate
 
 
 class BackendError(RuntimeError):
@@ -32,27 +33,40 @@ class Backend:
     def __init__(self, creature: Creature):
         self.creature = creature
 
-    def rollout(self, policy, n: int, steps: int, start=None):
-        """n trials of policy; start (n,) as in rollout.run_loop."""
+    def rollout(self, policy, n: int, steps: int, start=None, worlds=None):
+        """n trials of policy; start (n,) as in rollout.run_loop; worlds (a
+        locustjump.worlds.Worlds of n) the randomised world of each."""
         raise NotImplementedError
 
     def evaluate(self, experiment, genomes: np.ndarray):
-        """(fitness (N,), trajectory of the nominal world) of N genomes. With several
-        worlds (experiment.start_offsets) every genome runs in each, in one rollout,
-        and its fitness is the worst; a failed world (NaN) fails the genome."""
+        """(fitness (N,), trajectory of the first world) of N genomes. With several
+        worlds (experiment.start_offsets, or the randomised experiment.draws) every
+        genome runs in each, in one rollout, and its fitness is the worst of the fixed
+        worlds, or the draws' aggregate; a failed world (NaN) fails the genome."""
         genomes = experiment.layout.check(genomes, f"{experiment.stage} genomes")
-        n, worlds = genomes.shape[0], experiment.worlds
-        start = None
-        if worlds > 1:
+        n = genomes.shape[0]
+        start, worlds = None, None
+        if experiment.draws is not None:
+            k = len(experiment.draws)
+            worlds = experiment.draws.take(np.repeat(np.arange(k), n))  # world-major, as start below
+            genomes = np.tile(genomes, (k, 1))
+        elif experiment.worlds > 1:
+            k = experiment.worlds
             start = np.repeat(np.asarray(experiment.start_offsets, dtype=float), n)
-            genomes = np.tile(genomes, (worlds, 1))
+            genomes = np.tile(genomes, (k, 1))
+        else:
+            k = 1
         policy = experiment.policy(genomes)
-        traj = self.rollout(policy, genomes.shape[0], experiment.steps, start)
+        traj = self.rollout(policy, genomes.shape[0], experiment.steps, start, worlds)
         if INTERRUPT.is_set():  # the rollout stopped early: its result is not a generation
             raise KeyboardInterrupt
         fitness = experiment.fitness(traj)
-        if worlds > 1:
-            fitness = np.min(fitness.reshape(worlds, n), axis=0)  # np.min keeps NaN
+        if k > 1:
+            per_world = fitness.reshape(k, n)
+            if worlds is not None:
+                fitness = aggregate(per_world, experiment.aggregate)
+            else:
+                fitness = np.min(per_world, axis=0)  # np.min keeps NaN
             traj = traj.select(np.arange(n))
         return fitness, traj
 

@@ -18,9 +18,9 @@ from mujoco import batch as mjbatch
 
 from locustjump import kernels
 from locustjump.backends.base import UNSTABLE_WARNINGS, Backend
-from locustjump.creature import Creature
+from locustjump.creature import Creature, world_fields
 from locustjump.metrics import Trajectory
-from locustjump.rollout import check_start, run_loop
+from locustjump.rollout import check_start, run_loop, start_state
 
 
 class BatchPhysics:
@@ -32,6 +32,14 @@ class BatchPhysics:
         self.sensordata = b.bind("sensordata")
         self._failed = np.zeros(n, dtype=bool)
         self._unstable = np.zeros(n, dtype=bool)
+
+    def set_worlds(self, fields: dict) -> None:
+        """Per-simulation model fields ({name: (n, ...)}, creature.world_fields), and the
+        constants derived from them. A batch that ever gets them keeps them: nominal
+        trials run in batches of their own (BatchBackend.physics)."""
+        for name, values in fields.items():
+            self.batch.expand(name)[:] = values
+        self.batch.set_const()
 
     def reset(self, ids=None) -> None:
         self.batch.reset(ids=ids)  # the model's defaults: the crouch, at rest
@@ -64,16 +72,17 @@ class BatchBackend(Backend):
     def __init__(self, creature: Creature, nthread: int = 0):
         super().__init__(creature)
         self.nthread = nthread or os.cpu_count() or 1
-        self._physics: dict[tuple[int, int], BatchPhysics] = {}  # reused across generations
+        self._physics: dict[tuple[int, int, bool], BatchPhysics] = {}  # reused across generations
 
-    def physics(self, n: int, part: int = 0) -> BatchPhysics:
-        key = (n, part)
+    def physics(self, n: int, part: int = 0, randomised: bool = False) -> BatchPhysics:
+        key = (n, part, randomised)
         if key not in self._physics:
             self._physics[key] = BatchPhysics(self.creature, n, 1)
         return self._physics[key]
 
-    def rollout(self, policy, n: int, steps: int, start=None) -> Trajectory:
+    def rollout(self, policy, n: int, steps: int, start=None, worlds=None) -> Trajectory:
         start = check_start(start, n)
+        fields = None if worlds is None else world_fields(self.creature, worlds)
         sizes = split_sizes(n, self.nthread)
         starts = np.cumsum([0] + sizes[:-1])
         results: list[Trajectory | None] = [None] * len(sizes)
@@ -83,11 +92,13 @@ class BatchBackend(Backend):
         def work(k: int) -> None:
             try:
                 idx = np.arange(starts[k], starts[k] + sizes[k])
-                phys = self.physics(sizes[k], k)
+                phys = self.physics(sizes[k], k, fields is not None)
+                if fields is not None:
+                    phys.set_worlds({name: v[idx] for name, v in fields.items()})
                 phys.reset()
                 part = policy if len(sizes) == 1 else policy.take(idx)
-                part_start = None if start is None else np.asarray(start)[idx]
-                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, stop, part_start)
+                part_start, pitch = start_state(start, worlds, idx)
+                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, stop, part_start, pitch)
             except BaseException as err:  # re-raised in the caller's thread
                 errors.append(err)
 

@@ -121,7 +121,7 @@ class RayBackend(Backend):
         fitness = np.concatenate([results[k][0] for k in range(len(sizes))])
         return fitness, Trajectory.concat([results[k][1] for k in range(len(sizes))])
 
-    def rollout(self, policy, n, steps, start=None):
+    def rollout(self, policy, n, steps, start=None, worlds=None):
         raise NotImplementedError("the ray backend evaluates experiments; use evaluate()")
 
     def close(self) -> None:

@@ -6,19 +6,21 @@ and the "naive loop" of the benchmark.
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
 import numpy as np
 
 from locustjump.backends.base import UNSTABLE_WARNINGS, Backend
-from locustjump.creature import Creature
+from locustjump.creature import Creature, set_model_fields, world_fields
 from locustjump.metrics import Trajectory
-from locustjump.rollout import check_start, run_loop
+from locustjump.rollout import check_start, run_loop, start_state
 
 
 class SinglePhysics:
-    def __init__(self, creature: Creature):
-        self.model = creature.model
-        self.data = d = mujoco.MjData(creature.model)
+    def __init__(self, creature: Creature, model: mujoco.MjModel | None = None):
+        self.model = creature.model if model is None else model  # model: a randomised world's copy
+        self.data = d = mujoco.MjData(self.model)
         self.substeps = creature.substeps
         # (1, ...) views, so the shared control loop sees a batch of one
         self.qpos, self.qvel, self.ctrl = d.qpos[None], d.qvel[None], d.ctrl[None]
@@ -45,14 +47,20 @@ class SinglePhysics:
 
 
 class ReferenceBackend(Backend):
-    def rollout(self, policy, n: int, steps: int, start=None) -> Trajectory:
+    def rollout(self, policy, n: int, steps: int, start=None, worlds=None) -> Trajectory:
         start = check_start(start, n)
+        fields = None if worlds is None else world_fields(self.creature, worlds)
         phys = SinglePhysics(self.creature)
         parts = []
         for i in range(n):
+            if fields is not None:  # its own copy of the model, with world i's fields
+                model = copy.copy(self.creature.model)
+                set_model_fields(model, fields, i)
+                phys = SinglePhysics(self.creature, model)
+                mujoco.mj_setConst(model, phys.data)
             phys.reset()
-            s = None if start is None else np.asarray(start)[i : i + 1]
-            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, start=s))
+            s, pitch = start_state(start, worlds, [i])
+            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, start=s, pitch=pitch))
         return Trajectory.concat(parts)
 
 

@@ -140,3 +140,56 @@ def body_length(model: mujoco.MjModel) -> float:
             half = size[1]
             ends += [pos[0] - half - size[0], pos[0] + half + size[0]]
     return float(max(ends) - min(ends))
+
+
+# ----- randomised worlds: model fields per simulation (locustjump.worlds) -----------------
+
+WORLD_FIELDS = (
+    "geom_friction",
+    "body_mass",
+    "body_inertia",
+    "actuator_gainprm",
+    "actuator_biasprm",
+    "actuator_forcerange",
+    "opt.gravity",
+)
+
+
+def world_fields(cr: Creature, worlds) -> dict[str, np.ndarray]:
+    """{model field: (K, ...) values} of K worlds, from the nominal model: every geom's
+    sliding friction scaled; the torso's mass and inertia scaled by 1 + payload (a
+    payload spread like the torso); the servos' gain and force limit scaled by the
+    strength and their damping by its square root (the damping ratio holds); gravity
+    tilted by the slope about y, so that +x runs downhill for a positive slope."""
+    m = cr.model
+    k = len(worlds)
+    out = {}
+    f = np.repeat(m.geom_friction[None], k, axis=0)
+    f[:, :, 0] *= worlds.friction[:, None]
+    out["geom_friction"] = f
+    torso = m.body(TORSO).id
+    mass = np.repeat(m.body_mass[None], k, axis=0)
+    inertia = np.repeat(m.body_inertia[None], k, axis=0)
+    mass[:, torso] *= 1.0 + worlds.payload
+    inertia[:, torso] *= (1.0 + worlds.payload)[:, None]
+    out["body_mass"], out["body_inertia"] = mass, inertia
+    s = worlds.strength[:, None]
+    gain = np.repeat(m.actuator_gainprm[None], k, axis=0)
+    bias = np.repeat(m.actuator_biasprm[None], k, axis=0)
+    gain[:, :, 0] *= s
+    bias[:, :, 1] *= s
+    bias[:, :, 2] *= np.sqrt(s)
+    out["actuator_gainprm"], out["actuator_biasprm"] = gain, bias
+    out["actuator_forcerange"] = np.repeat(m.actuator_forcerange[None], k, axis=0) * s[:, :, None]
+    g = float(np.linalg.norm(m.opt.gravity))
+    out["opt.gravity"] = np.stack([g * np.sin(worlds.slope), np.zeros(k), -g * np.cos(worlds.slope)], axis=1)
+    return out
+
+
+def set_model_fields(model: mujoco.MjModel, fields: dict, i: int) -> None:
+    """Write world i of world_fields() into a model (a copy: the reference backend's)."""
+    for name, values in fields.items():
+        if name.startswith("opt."):
+            setattr(model.opt, name[4:], values[i])
+        else:
+            getattr(model, name)[:] = values[i]

@@ -43,17 +43,20 @@ class GAParams:
     mutation_sigma: float
     restart_stagnation: int = 0  # generations without a new best before a restart; 0: never
     restart_diversity: float = 0.0  # diversity below which to restart; 0: never
+    reevaluate_elites: bool = False  # True where evaluation changes between generations (randomised worlds)
 
     @classmethod
     def from_config(cls, ga) -> GAParams:
-        """From any object with these fields by name (config.GAConfig has them all)."""
-        return cls(**{f.name: getattr(ga, f.name) for f in dataclasses.fields(cls)})
+        """From any object with these fields by name (config.GAConfig has all but
+        reevaluate_elites, which is the experiment's to say)."""
+        return cls(**{f.name: getattr(ga, f.name) for f in dataclasses.fields(cls) if hasattr(ga, f.name)})
 
     def evaluations(self, generations: int) -> int:
         """Evaluations a run of `generations` makes: the whole first generation,
-        then all but the elites, whose fitness is known. A failed elite is re-run,
-        so with failures this is a lower bound."""
-        return self.population + (generations - 1) * (self.population - self.counts()[0])
+        then all but the elites, whose fitness is known (unless reevaluate_elites).
+        A failed elite is re-run, so with failures this is a lower bound."""
+        carried = 0 if self.reevaluate_elites else self.counts()[0]
+        return self.population + (generations - 1) * (self.population - carried)
 
     def counts(self) -> tuple[int, int, int, int]:
         """(elites, crossover children, BLX children, survivors); they sum to population."""
@@ -151,6 +154,8 @@ def tell(
     n_elite = params.counts()[0]
     known[:n_elite] = fit[order[:n_elite]]  # elites lead the new generation unchanged
     known[:n_elite][~np.isfinite(known[:n_elite])] = np.nan  # a failed elite is simply re-run
+    if params.reevaluate_elites:
+        known[:] = np.nan
     div = diversity(state.population, low, high)
     restarts = state.restarts
     if should_restart(params, state.generation, improved_at, div):

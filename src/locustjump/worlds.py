@@ -1,0 +1,78 @@
+"""Randomised worlds: what differs from the nominal world, per simulation, and how
+a generation's draws follow from the run's seed. No physics here: the backends
+turn a Worlds into model fields (creature.world_fields) and start states.
+
+A generation's draws depend only on (seed, stage, generation), never on an RNG
+state carried along, so a resumed run draws what it would have, bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from locustjump.config import STAGES, RandomizeConfig
+
+FIELDS = ("friction", "payload", "strength", "start_posture", "start_pitch", "slope")
+
+
+@dataclasses.dataclass(frozen=True)
+class Worlds:
+    """(K,) arrays, one value per world: factors of ground friction and actuator
+    strength, payload as a fraction of the torso's mass, the hind joints' start
+    offset (rad), the torso's start pitch (rad) and the ground's slope (rad,
+    positive downhill along +x)."""
+
+    friction: np.ndarray
+    payload: np.ndarray
+    strength: np.ndarray
+    start_posture: np.ndarray
+    start_pitch: np.ndarray
+    slope: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.friction)
+
+    def take(self, idx) -> Worlds:
+        return Worlds(**{f: getattr(self, f)[idx] for f in FIELDS})
+
+    def is_nominal(self) -> bool:
+        return bool(
+            np.all(self.friction == 1.0)
+            and np.all(self.strength == 1.0)
+            and not np.any(self.payload)
+            and not np.any(self.start_posture)
+            and not np.any(self.start_pitch)
+            and not np.any(self.slope)
+        )
+
+
+def nominal(k: int) -> Worlds:
+    one, zero = np.ones(k), np.zeros(k)
+    return Worlds(one, zero, one.copy(), zero.copy(), zero.copy(), zero.copy())
+
+
+def draw(r: RandomizeConfig, seed: int, stage: str, generation: int) -> Worlds:
+    """The r.draws worlds of one generation of one stage."""
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, STAGES.index(stage), generation, 7])))
+    k = r.draws
+
+    def uniform(lo, hi):
+        return rng.uniform(lo, hi, k)
+
+    return Worlds(
+        friction=uniform(*r.friction),
+        payload=uniform(*r.payload),
+        strength=uniform(*r.strength),
+        start_posture=uniform(-r.start_posture, r.start_posture),
+        start_pitch=np.deg2rad(uniform(-r.start_pitch_deg, r.start_pitch_deg)),
+        slope=np.deg2rad(uniform(-r.slope_deg, r.slope_deg)),
+    )
+
+
+def aggregate(fitness: np.ndarray, how: str) -> np.ndarray:
+    """(K, N) fitness of N genomes in K worlds -> (N,); NaN (a failed world) fails the genome."""
+    if how == "min":
+        return np.min(fitness, axis=0)
+    return np.mean(fitness, axis=0)

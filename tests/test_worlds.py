@@ -1,0 +1,133 @@
+"""Randomised worlds ([randomize]): draws as a pure function of seed, stage and
+generation; the model fields they set, with physical effects in the right direction;
+the batch backend equal to the reference one; fitness aggregated over draws."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from locustjump import config, creature, evaluate, experiments, worlds
+from locustjump.backends.batch import BatchBackend
+from locustjump.backends.reference import ReferenceBackend
+
+RANGES = [
+    "randomize.draws=3",
+    "randomize.friction=[0.7, 1.3]",
+    "randomize.payload=[0.0, 0.2]",
+    "randomize.strength=[0.8, 1.1]",
+    "randomize.start_posture=0.01",
+    "randomize.start_pitch_deg=2.0",
+    "randomize.slope_deg=5.0",
+]
+
+
+@pytest.fixture(scope="module")
+def pretrained():
+    cfg, genomes, _ = evaluate.load_pretrained()
+    return dataclasses.replace(cfg, worlds=dataclasses.replace(cfg.worlds, count=1)), genomes
+
+
+def test_draws_are_a_pure_function_of_seed_stage_and_generation():
+    r = config.load("tiny", overrides=RANGES).randomize
+    a, b = worlds.draw(r, 1, "takeoff", 4), worlds.draw(r, 1, "takeoff", 4)
+    for f in worlds.FIELDS:
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    for other in (worlds.draw(r, 2, "takeoff", 4), worlds.draw(r, 1, "landing", 4), worlds.draw(r, 1, "takeoff", 5)):
+        assert not np.array_equal(a.friction, other.friction)
+    assert len(a) == 3 and np.all((a.friction >= 0.7) & (a.friction <= 1.3))
+    assert np.all((a.payload >= 0) & (a.payload <= 0.2)) and np.all(np.abs(a.start_posture) <= 0.01)
+    assert np.all(np.abs(a.slope) <= np.deg2rad(5.0)) and not a.is_nominal() and worlds.nominal(2).is_nominal()
+
+
+def test_without_draws_a_generation_is_the_stage_experiment():
+    cfg = config.load("tiny")
+    exp = experiments.make(cfg, "takeoff")
+    assert experiments.for_generation(exp, cfg, 3) is exp
+    cfg = config.load("tiny", overrides=RANGES)
+    got = experiments.for_generation(experiments.make(cfg, "takeoff"), cfg, 3)
+    assert len(got.draws) == 3 and got.aggregate == "mean"
+
+
+def test_nominal_worlds_set_the_models_own_fields():
+    cr = creature.build(config.PhysicsConfig())
+    fields = creature.world_fields(cr, worlds.nominal(2))
+    for name, values in fields.items():
+        own = cr.model.opt.gravity if name == "opt.gravity" else getattr(cr.model, name)
+        np.testing.assert_array_equal(values[1], own, err_msg=name)
+
+
+def test_a_slope_tilts_gravity_downhill_along_x():
+    cr = creature.build(config.PhysicsConfig())
+    w = dataclasses.replace(worlds.nominal(1), slope=np.array([np.deg2rad(10.0)]))
+    g = creature.world_fields(cr, w)["opt.gravity"][0]
+    assert g[0] == pytest.approx(9.81 * np.sin(np.deg2rad(10.0))) and g[2] < 0
+    assert np.linalg.norm(g) == pytest.approx(9.81)
+
+
+def test_the_batch_backend_equals_the_reference_in_randomised_worlds(pretrained):
+    cfg, genomes = pretrained
+    cfg = dataclasses.replace(cfg, takeoff=dataclasses.replace(cfg.takeoff, steps=40))
+    draws = worlds.draw(config.load("tiny", overrides=RANGES).randomize, 3, "takeoff", 0)
+    exp = dataclasses.replace(experiments.make(cfg, "takeoff"), draws=draws)
+    rng = np.random.default_rng(0)
+    g = np.stack([genomes["takeoff"], genomes["takeoff"] + rng.normal(0, 0.05, genomes["takeoff"].shape)])
+    cr = creature.build(cfg.physics)
+    fb, tb = BatchBackend(cr, nthread=2).evaluate(exp, g)
+    fr, tr = ReferenceBackend(cr).evaluate(exp, g)
+    np.testing.assert_array_equal(fb, fr)
+    np.testing.assert_array_equal(tb.pos, tr.pos)
+    # the fitness is the mean of each world run on its own
+    alone = [
+        BatchBackend(cr, nthread=1).evaluate(dataclasses.replace(exp, draws=draws.take([k])), g)[0] for k in range(3)
+    ]
+    np.testing.assert_allclose(fb, np.mean(alone, axis=0), rtol=1e-12)
+    np.testing.assert_array_equal(
+        BatchBackend(cr, nthread=1).evaluate(dataclasses.replace(exp, aggregate="min"), g)[0], np.min(alone, axis=0)
+    )
+
+
+def _first_jump(cfg, genome, w):
+    exp = dataclasses.replace(experiments.make(cfg, "takeoff"), draws=w)
+    cr = creature.build(cfg.physics)
+    from locustjump.metrics import jump_metrics
+
+    _, traj = BatchBackend(cr, nthread=1).evaluate(exp, genome[None])
+    m = jump_metrics(traj, cr.body_length, gravity=cr.model.opt.gravity)
+    return m["jumps"][0], traj
+
+
+def test_a_payload_and_weaker_servos_shorten_the_shipped_take_off(pretrained):
+    cfg, genomes = pretrained
+    base, _ = _first_jump(cfg, genomes["takeoff"], worlds.nominal(1))
+    heavy, _ = _first_jump(cfg, genomes["takeoff"], dataclasses.replace(worlds.nominal(1), payload=np.array([0.3])))
+    weak, _ = _first_jump(cfg, genomes["takeoff"], dataclasses.replace(worlds.nominal(1), strength=np.array([0.7])))
+    assert heavy["takeoff_speed_mps"] < 0.97 * base["takeoff_speed_mps"]
+    assert weak["takeoff_speed_mps"] < 0.97 * base["takeoff_speed_mps"]
+
+
+def test_a_pitched_start_tilts_the_torso_at_the_first_sample(pretrained):
+    cfg, genomes = pretrained
+    w = dataclasses.replace(worlds.nominal(1), start_pitch=np.array([np.deg2rad(3.0)]))
+    _, traj = _first_jump(cfg, genomes["takeoff"], w)
+    _, flat = _first_jump(cfg, genomes["takeoff"], worlds.nominal(1))
+    assert traj.up[0, 0] == pytest.approx(np.cos(np.deg2rad(3.0)) * flat.up[0, 0], abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["randomize.draws=-1"], "randomize.draws must be >= 0"),
+        (["randomize.draws=2", "worlds.count=2"], "replaces the fixed worlds"),
+        (["randomize.aggregate=median"], "randomize.aggregate must be one of mean, min"),
+        (["randomize.friction=[1.2, 0.8]"], r"randomize.friction must be \[low, high\]"),
+        (["randomize.payload=[-1.0, 0.1]"], r"randomize.payload must be \[low, high\] with -1.0 < low"),
+        (["randomize.start_pitch_deg=45"], r"randomize.start_pitch_deg must lie in \[0, 10.0\]"),
+        (["randomize.slope_deg=-2"], r"randomize.slope_deg must lie in \[0, 20.0\]"),
+    ],
+)
+def test_bad_randomize_settings_are_named(overrides, message):
+    with pytest.raises(config.ConfigError, match=message):
+        config.load("tiny", overrides=overrides)
