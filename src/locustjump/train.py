@@ -12,7 +12,6 @@ Progress goes to an optional callback, one dict per event (brax's progress_fn):
 from __future__ import annotations
 
 import dataclasses
-
 import json
 import time
 from collections.abc import Callable
