@@ -185,6 +185,14 @@ def test_render_writes_every_file(reported_run):
         else:
             assert cycle is None and not (out / f"{stage}_jump_cycle.png").exists()
     assert (out / "fitness.png").exists()
+    # the compose stage's robustness replay: its files, and its section in the page
+    rob = json.loads((out / "robustness.json").read_text())
+    assert rob["stage"] == "compose" and rob["steps"] == 240 and isinstance(rob["below_bar"], list)
+    assert (out / "robustness.png").stat().st_size > 10_000
+    page = (reported_run / "report.html").read_text()
+    table = page[page.index("id='robustness-table'") : page.index("</table>", page.index("id='robustness-table'"))]
+    assert table.count("<tr") == 1 + len(rob["rows"]) == 1 + sum(len(v) for v in rob["grid"].values())
+    assert page.index("id='robustness-table'") < page.index("id='robustness-compose'")
     import imageio.v3 as iio
 
     frames = iio.imread(out / "takeoff.mp4", index=None)
@@ -253,6 +261,12 @@ def test_report_in_a_real_headless_browser(reported_run, tmp_path):
         assert len(videos) == 3
         for mime, can, ok, duration, width in videos:
             assert mime == "video/mp4" and can in ("maybe", "probably") and ok and duration > 0 and width > 0
+        robust = driver.execute_script(
+            "const t = document.getElementById('robustness-table'), i = document.getElementById('robustness-compose'),"
+            " b = document.getElementById('robustness-bar'); return [t && t.rows.length, i && i.naturalWidth, "
+            "b && b.querySelectorAll('li').length, Boolean(t && i && t.getBoundingClientRect().bottom <= "
+            "i.getBoundingClientRect().top)]"
+        )
         shown = driver.execute_script(
             "return Object.fromEntries(Array.from(document.querySelectorAll('.metric')).map(e => [e.dataset.key, "
             "JSON.parse(e.dataset.value)]))"
@@ -263,7 +277,12 @@ def test_report_in_a_real_headless_browser(reported_run, tmp_path):
         driver.quit()
     jumped = [json.loads((reported_run / "render" / f"{s}_metrics.json").read_text())["n_jumps"] > 0 for s in STAGES]
     assert any(jumped), "no stage of the fixture's run jumps: the jump strip is not checked"
-    assert len(sizes) == 2 * len(STAGES) + 1 + sum(jumped)  # strips and locus per stage, fitness, jump strips
+    # strips and locus per stage, fitness, jump strips, the compose stage's robustness plot
+    assert len(sizes) == 2 * len(STAGES) + 1 + sum(jumped) + 1
+    rob = json.loads((reported_run / "render" / "robustness.json").read_text())
+    rows, plot_width, bar_lines, table_above = robust
+    assert rows == 1 + len(rob["rows"]) and plot_width > 0 and table_above
+    assert bar_lines == max(1, len(rob["below_bar"]))
     for stage, jumps, (first, before, above, width) in zip(STAGES, jumped, order, strict=True):
         assert first == (f"jump-cycle-{stage}" if jumps else f"no-jump-{stage}"), stage
         assert before and above, stage

@@ -90,6 +90,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--factors", type=int, nargs="+", default=None, help="timestep divisors (default: 1 2 4)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
+    p = sub.add_parser(
+        "robustness",
+        help="replay a controller in changed worlds (friction, payload, strength, slope, start posture, timestep)",
+        description="One world parameter changed at a time; prints a table and where the compose stage misses the "
+        "robustness bar, and writes robustness.json and robustness.png. Exit status 0 whatever the figures.",
+    )
+    p.add_argument("run", metavar="RUN", nargs="?")
+    p.add_argument("--stage", metavar="STAGE", help="takeoff, landing or compose (default: compose)")
+    p.add_argument(
+        "--pretrained", metavar="NAME", help="a shipped controller instead of a run: takeoff, landing or compose"
+    )
+    p.add_argument(
+        "--out", metavar="DIR", help="output folder (default: RUN/robustness, or robustness-pretrained-STAGE)"
+    )
+    p.add_argument("--force", action="store_true", help="replace robustness.json and robustness.png where they exist")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+
     p = sub.add_parser("bench", help="measure evaluation speed against the physics limit and the naive loop")
     p.add_argument("--repeats", type=int, default=5, help="repeats per measurement; medians are reported")
     p.add_argument(
@@ -341,6 +358,36 @@ def cmd_fidelity(args, argv) -> int:
     return 1 if any(r["failures"] for r in results) else 0
 
 
+def cmd_robustness(args, argv) -> int:
+    from locustjump import evaluate, robustness
+
+    _source_args(args)
+    for flag, name in (("--stage", args.stage), ("--pretrained", args.pretrained)):
+        if name is not None and name not in STAGES:  # checked here, not by argparse: one line, not a usage block
+            raise ConfigError(f"{flag}: unknown stage '{name}' (known: {', '.join(STAGES)})")
+    if args.pretrained and args.stage and args.stage != args.pretrained:
+        raise ConfigError(f"--stage {args.stage} and --pretrained {args.pretrained} name different stages")
+    stage = args.pretrained or args.stage or "compose"
+    if args.pretrained:
+        cfg, genomes, _ = evaluate.load_pretrained()
+        source, out = "pretrained", Path(args.out or f"robustness-pretrained-{stage}")
+    else:
+        cfg, genomes = evaluate.load_run(Path(args.run))
+        source, out = str(args.run), Path(args.out) if args.out else Path(args.run) / "robustness"
+    if stage not in genomes:
+        raise evaluate.runs.RunError(f"{source}: has no {stage} genome (have: {', '.join(genomes) or 'none'})")
+    robustness.check_out(out, args.force)  # before the replays, which take a while
+    result = robustness.run(cfg, stage, genomes, source=source)
+    files = robustness.write(result, out, force=args.force)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(robustness.table(result))
+        print("\n".join(robustness.bar_lines(result)))
+    _say(f"{len(result['rows'])} grid points replayed in {result['wall_s']:.1f} s; wrote {', '.join(map(str, files))}")
+    return 0
+
+
 def cmd_bench(args, argv) -> int:
     from locustjump import bench
 
@@ -391,6 +438,7 @@ COMMANDS = {
     "report": cmd_report,
     "view": cmd_view,
     "fidelity": cmd_fidelity,
+    "robustness": cmd_robustness,
     "bench": cmd_bench,
     "model-table": cmd_model_table,
     "config": cmd_config,

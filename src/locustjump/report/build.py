@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from locustjump import config as config_mod
-from locustjump import creature, evaluate, gl, runs
+from locustjump import creature, evaluate, gl, robustness, runs
 from locustjump.config import CONTROL_DT, STAGES
 from locustjump.creature import JOINTS
 from locustjump.report import plots, render
@@ -154,6 +154,29 @@ def stage_html(stage: str, sm: dict, out: Path) -> list[str]:
     return parts
 
 
+def robustness_html(result: dict, out: Path) -> list[str]:
+    """The robustness section: the grid's table, the bar's verdict and the plot
+    (robustness.write's files in out)."""
+    e = html.escape
+    parts = [
+        f"<h2 id='robustness'>Robustness ({e(result['stage'])})</h2>",
+        "<p>The controller replayed with one parameter of the world changed at a time "
+        "(<code>locustjump robustness</code>); the bar: " + e(robustness.bar_text()) + ".</p>",
+        "<table class='robustness' id='robustness-table'><tr>"
+        + "".join(f"<th>{e(c)}</th>" for c in robustness.COLUMNS)
+        + "</tr>",
+    ]
+    for r in result["rows"]:
+        cls = " class='overturned'" if r["overturned"] else ""
+        parts.append(f"<tr{cls}>" + "".join(f"<td>{e(c)}</td>" for c in robustness.cells(r)) + "</tr>")
+    parts.append("</table>")
+    parts.append(
+        "<ul id='robustness-bar'>" + "".join(f"<li>{e(line)}</li>" for line in robustness.bar_lines(result)) + "</ul>"
+    )
+    parts.append(_image(result["stage"], "robustness", "robustness plot", out / robustness.FILES[1]))
+    return parts
+
+
 HEADLINE = (
     ("n_jumps", "jumps", "{:d}"),
     ("distance_bl", "distance (body lengths)", "{:.2f}"),
@@ -180,7 +203,8 @@ def write_report(run: Path, progress=None) -> Path:
         f"<title>locustjump report: {e(run.name)}</title>",
         "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
         "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}"
-        "img,video{max-width:100%}pre{background:#f6f6f6;padding:1em;overflow:auto}</style></head><body>",
+        "img,video{max-width:100%}pre{background:#f6f6f6;padding:1em;overflow:auto}"
+        "tr.overturned td{color:#b00}</style></head><body>",
         f"<h1>locustjump: {e(run.name)}</h1>",
         f"<h2>Headline ({e(last)}, {m['duration_s']:.1f} s trial)</h2><table id='headline'>",
     ]
@@ -197,6 +221,13 @@ def write_report(run: Path, progress=None) -> Path:
     )
     for stage, sm in metrics.items():
         parts += stage_html(stage, sm, out)
+    if "compose" in metrics:  # one batch for the world axes, plus the finer timesteps
+        _, genomes = evaluate.load_run(run)
+        rob = robustness.run(cfg, "compose", genomes, source=run.name)
+        robustness.write(rob, out, force=True)  # the render folder is the report's own, rewritten each time
+        if progress:
+            progress(f"[report] robustness: {len(rob['rows'])} grid points in {rob['wall_s']:.1f} s")
+        parts += robustness_html(rob, out)
     if (out / "fitness.png").exists():
         parts.append(
             f"<h2>Fitness</h2><p><img alt='fitness curves' src='{_data_uri(out / 'fitness.png', 'image/png')}'></p>"

@@ -1,4 +1,4 @@
-"""Matplotlib figures: filmstrip, trajectory locus (the paper's Fig. 7), fitness curves."""
+"""Matplotlib figures: filmstrip, trajectory locus (the paper's Fig. 7), fitness curves, robustness."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import matplotlib
 matplotlib.use("Agg")  # no display needed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from locustjump.metrics import Trajectory, flights, min_flight_steps  # noqa: E402
 
@@ -107,3 +108,50 @@ def fitness_curves(path: Path, metrics_by_stage: dict) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def robustness(path: Path, panels: list[dict], title: str, bar_jumps: int | None = None) -> dict:
+    """One panel per parameter (locustjump.robustness.panels): the jump count (left
+    axis) and the mean jump (right axis) against the value, overturned trials crossed
+    in red, the nominal value dotted, and the bar's jump count dashed where given.
+    Returns the (x, y) data of every line drawn, by panel title and label."""
+    cols = min(3, len(panels))
+    nrows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.4 * cols, 3.1 * nrows), squeeze=False)
+    drawn = {}
+    for ax, p in zip(axes.flat, panels, strict=False):
+        x = np.asarray(p["x"], dtype=float)
+        jumps = np.asarray(p["jumps"], dtype=float)
+        over = np.asarray(p["overturned"], dtype=bool)
+        right = ax.twinx()
+        ax.plot(x, jumps, "o-", color="tab:blue", label="jumps")
+        right.plot(x, p["mean_jump_bl"], "s--", color="tab:orange", label="mean jump (body lengths)")
+        if over.any():
+            ax.plot(x[over], jumps[over], "x", ms=11, mew=2.5, color="tab:red", label="overturned")
+        if bar_jumps is not None:
+            ax.axhline(bar_jumps, color="0.5", lw=0.8, ls="--", label=f"bar: {bar_jumps} jumps")
+        ax.axvline(p["nominal"], color="0.6", lw=0.8, ls=":")
+        if p.get("log2"):
+            ax.set_xscale("log", base=2)
+            ax.set_xticks(x, [f"dt/{v:g}" for v in x])
+            ax.minorticks_off()
+        ax.set_xlabel(p["title"])
+        ax.set_ylabel("jumps", color="tab:blue")
+        right.set_ylabel("mean jump (BL)", color="tab:orange")
+        ax.set_ylim(bottom=0, top=max(1.0, jumps.max() * 1.15, (bar_jumps or 0) * 1.15))
+        right.set_ylim(bottom=0, top=max(0.1, float(np.max(p["mean_jump_bl"])) * 1.15))
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.grid(alpha=0.3)
+        drawn[p["title"]] = {line.get_label(): np.asarray(line.get_xydata()) for line in ax.lines + right.lines}
+    for ax in axes.flat[len(panels) :]:
+        ax.set_visible(False)
+    handles = {}
+    for a in fig.axes:  # one legend for the figure: every label once
+        for h, label in zip(*a.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, h)
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncols=len(handles), fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return drawn
