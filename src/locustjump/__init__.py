@@ -10,7 +10,7 @@ the imports (lazy ones too) have no cycle. tests/test_layers.py reads this list.
   3. controllers, runs: genomes and ANNs; run folders and checkpoints
   4. experiments, rollout: the stage registry; the closed control loop
   5. backends: physics adapters that run the loop over a population
-  6. train, evaluate, fidelity, robustness, bench, report, envs: what the commands do; Gymnasium
+  6. train, evaluate, fidelity, robustness, study, bench, report, envs: what the commands do; Gymnasium
   7. cli: the command line, thin
 """
 

@@ -51,6 +51,21 @@ def build_parser() -> argparse.ArgumentParser:
     _config_args(p)
     p.add_argument("--no-report", action="store_true", help="skip the HTML report (and its rendering) at the end")
 
+    p = sub.add_parser("study", help="one pipeline per seed, run or resumed; a table of every seed against the bar")
+    p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="named preset (default: paper)")
+    p.add_argument("--config", metavar="FILE.toml", help="TOML file merged over the preset")
+    p.add_argument(
+        "--set", metavar="KEY=VALUE", action="append", default=[], help="dotted override, e.g. ga.generations=20"
+    )
+    p.add_argument("--backend", choices=BACKENDS, help="shorthand for --set eval.backend=NAME")
+    p.add_argument("--seeds", required=True, help="e.g. 1-5 or 1,3,5")
+    p.add_argument(
+        "--out", metavar="DIR", help="study folder: a run folder per seed, and the tables (default: runs/study-PRESET)"
+    )
+    p.add_argument("--no-robustness", action="store_true", help="skip the robustness replay of each seed")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no per-generation progress")
+
     p = sub.add_parser("render", help="write video, filmstrip, trajectory plot, fitness curves and jump table")
     p.add_argument("run", metavar="RUN", nargs="?")
     p.add_argument("--stage", choices=STAGES, action="append", help="stage(s) to render (default: all the run has)")
@@ -298,6 +313,36 @@ def cmd_resume(args, argv) -> int:
     return 0
 
 
+def cmd_study(args, argv) -> int:
+    from locustjump import study
+
+    try:
+        seeds = study.parse_seeds(args.seeds)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
+    args.seed = None
+    _load_config(args)  # a bad config is an error before anything runs
+    name = args.preset or "paper"
+    root = Path(args.out) if args.out else Path("runs") / f"study-{name}"
+    rows = []
+    for seed in seeds:
+        cfg = _load_config(argparse.Namespace(**{**vars(args), "seed": seed}))
+        run = study.seed_run(root, name, seed)
+        print(f"seed {seed}: {run}", file=sys.stderr)
+        study.check_same_config(cfg, run)
+        if not study.finished(run):
+            _training(run)
+            study.run_seed(cfg, run, ["locustjump"] + argv, _training_progress(args))
+        rows.append(study.seed_row(run, seed, robust=not args.no_robustness))
+    files = study.write(rows, root)
+    if args.json:
+        print(json.dumps({"rows": rows, "summary": study.summary(rows)}))
+    else:
+        print(study.table(rows, study.summary(rows)))
+    print("wrote " + ", ".join(str(f) for f in files), file=sys.stderr)
+    return 0
+
+
 def cmd_evaluate(args, argv) -> int:
     from locustjump import evaluate
 
@@ -432,6 +477,7 @@ def cmd_config(args, argv) -> int:
 COMMANDS = {
     "train": cmd_train,
     "reproduce": cmd_reproduce,
+    "study": cmd_study,
     "resume": cmd_resume,
     "evaluate": cmd_evaluate,
     "render": cmd_render,

@@ -1,0 +1,202 @@
+"""`locustjump study`: one pipeline per seed, run or resumed (each an ordinary run
+folder), then per seed the take-off and compose metrics, the robustness replay, the
+wall time and whether the seed passes the bar; the pass rate, medians and spreads;
+and best-so-far against evaluations for every seed.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+
+from locustjump import evaluate, fidelity, robustness, runs, train
+from locustjump.config import STAGES, Config
+from locustjump.fitness import TAKEOFF_UPRIGHT
+from locustjump.optim.rcga import GAParams
+
+# The bar a seed must clear (issue 14), defined once: judged at the training timestep
+# in the nominal world, and over the robustness replay (robustness.bar_shortfalls).
+SEED_TAKEOFF_MIN_BL = 0.8
+SEED_COMPOSE_MIN_JUMPS = 20
+SEED_COMPOSE_MIN_FADE = 0.5
+
+FILES = ("study.json", "study.md", "study.png")
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'1-5', '1,3,7' or '2' -> the seeds, in order, each once."""
+    seeds: list[int] = []
+    for part in str(text).split(","):
+        m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
+        if not m:
+            raise ValueError(f"--seeds: expected e.g. 1-5 or 1,3,5, got {text!r}")
+        lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
+        if hi < lo:
+            raise ValueError(f"--seeds: {part.strip()} runs backwards")
+        seeds += [s for s in range(lo, hi + 1) if s not in seeds]
+    return seeds
+
+
+def seed_run(root: Path, name: str, seed: int) -> Path:
+    return Path(root) / f"{name}-s{seed}"
+
+
+def finished(run: Path) -> bool:
+    return all(runs.stage_done(run, s) for s in STAGES)
+
+
+def check_same_config(cfg: Config, run: Path) -> None:
+    """An existing seed folder must hold this config: a study never mixes two protocols."""
+    if (Path(run) / "config.toml").exists() and runs.read_config(run) != cfg:
+        raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")
+
+
+def run_seed(cfg: Config, run: Path, command: list[str], progress=None) -> dict:
+    """Run the seed's pipeline in `run`, or resume it there."""
+    run = Path(run)
+    check_same_config(cfg, run)
+    if not (run / "config.toml").exists():
+        runs.prepare_run_dir(run, force=False)
+        runs.write_run(run, cfg, train.run_info(command, {"stages": list(STAGES), "study": True}))
+    return train.run_stages(cfg, run, list(STAGES), progress)
+
+
+def bar_failures(takeoff: dict, compose: dict, below_robustness: list[str]) -> list[str]:
+    """Where a seed misses the bar, one line each; empty when it passes."""
+    out = []
+    if takeoff["first_jump_bl"] < SEED_TAKEOFF_MIN_BL:
+        out.append(f"take-off: first jump {takeoff['first_jump_bl']:.3f} BL < {SEED_TAKEOFF_MIN_BL}")
+    if takeoff["min_up"] < TAKEOFF_UPRIGHT:
+        out.append(f"take-off: min S_y {takeoff['min_up']:.3f} < {TAKEOFF_UPRIGHT}")
+    if compose["n_jumps"] < SEED_COMPOSE_MIN_JUMPS:
+        out.append(f"compose: {compose['n_jumps']} jumps < {SEED_COMPOSE_MIN_JUMPS}")
+    if compose["overturned"]:
+        out.append("compose: overturned")
+    fade = compose["last3_over_first3"]
+    if fade is None or fade < SEED_COMPOSE_MIN_FADE:
+        shown = "fewer than 6 jumps" if fade is None else f"{fade:.3f}"
+        out.append(f"compose: last three / first three {shown} < {SEED_COMPOSE_MIN_FADE}")
+    out += [f"robustness: {line}" for line in below_robustness]
+    return out
+
+
+def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
+    cfg, genomes = evaluate.load_run(run)
+    take = fidelity.summary(evaluate.replay(cfg, "takeoff", genomes)[0])
+    comp = fidelity.summary(evaluate.replay(cfg, "compose", genomes)[0])
+    below = robustness.run(cfg, "compose", genomes, str(run))["below_bar"] if robust else []
+    wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
+    failures = bar_failures(take, comp, below)
+    return {
+        "seed": seed,
+        "run": str(run),
+        "takeoff": take,
+        "compose": comp,
+        "below_robustness_bar": below,
+        "robustness_checked": robust,
+        "wall_s": wall,
+        "failures": failures,
+        "passes": not failures,
+    }
+
+
+def summary(rows: list[dict]) -> dict:
+    """Pass rate; median, min and max of the headline figures over the seeds."""
+
+    def spread(values):
+        v = np.asarray(values, dtype=float)
+        return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
+
+    return {
+        "seeds": [r["seed"] for r in rows],
+        "passed": sum(r["passes"] for r in rows),
+        "pass_rate": sum(r["passes"] for r in rows) / len(rows),
+        "takeoff_first_jump_bl": spread([r["takeoff"]["first_jump_bl"] for r in rows]),
+        "takeoff_speed_mps": spread([r["takeoff"]["takeoff_speed_mps"] for r in rows]),
+        "compose_jumps": spread([r["compose"]["n_jumps"] for r in rows]),
+        "compose_mean_jump_bl": spread([r["compose"]["mean_jump_bl"] for r in rows]),
+        "wall_h": spread([r["wall_s"] / 3600 for r in rows]),
+    }
+
+
+def table(rows: list[dict], summ: dict) -> str:
+    lines = [
+        "| seed | take-off first jump (BL) | at (m/s) | min S_y | compose jumps | mean jump (BL) | overturned "
+        "| last3/first3 | robustness | wall (h) | passes |",
+        "|---" * 11 + "|",
+    ]
+    for r in rows:
+        t, c = r["takeoff"], r["compose"]
+        fade = "-" if c["last3_over_first3"] is None else f"{c['last3_over_first3']:.2f}"
+        rob = "not run" if not r["robustness_checked"] else ("ok" if not r["below_robustness_bar"] else "below")
+        lines.append(
+            f"| {r['seed']} | {t['first_jump_bl']:.3f} | {t['takeoff_speed_mps']:.3f} | {t['min_up']:.3f} "
+            f"| {c['n_jumps']} | {c['mean_jump_bl']:.3f} | {'yes' if c['overturned'] else 'no'} | {fade} | {rob} "
+            f"| {r['wall_s'] / 3600:.2f} | {'yes' if r['passes'] else 'no'} |"
+        )
+    s = summ
+    lines += [
+        "",
+        f"passed: {s['passed']} of {len(rows)} seeds ({100 * s['pass_rate']:.0f}%)",
+        *(
+            f"{name}: median {s[key]['median']:.3g} [{s[key]['min']:.3g}, {s[key]['max']:.3g}]"
+            for key, name in (
+                ("takeoff_first_jump_bl", "take-off first jump (BL)"),
+                ("compose_jumps", "compose jumps"),
+                ("compose_mean_jump_bl", "compose mean jump (BL)"),
+                ("wall_h", "wall time per seed (h)"),
+            )
+        ),
+    ]
+    for r in rows:
+        lines += [f"seed {r['seed']}: {f}" for f in r["failures"]]
+    return "\n".join(lines)
+
+
+def curve(run: Path, stage: str, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
+    """(evaluations so far, best fitness so far) after each generation of a stage."""
+    data = runs.read_metrics(Path(run) / stage / "metrics.csv")
+    gen = np.array([int(r["generation"]) for r in data])
+    best = np.array([r["best_ever"] for r in data])
+    if cfg.optimizer.kind == "rcga":
+        params = GAParams.from_config(cfg.ga)
+        evals = np.array([params.evaluations(int(g) + 1) for g in gen])
+    else:  # generations count budget units of ga.population (IPOP's larger ones count more)
+        done = json.loads((Path(run) / stage / "result.json").read_text())["generations"]
+        evals = np.r_[gen[1:], done] * cfg.ga.population
+    return evals, best
+
+
+def plot(rows: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(STAGES), figsize=(4 * len(STAGES), 3.2))
+    for r in rows:
+        cfg = runs.read_config(Path(r["run"]))
+        for ax, stage in zip(axes, STAGES, strict=True):
+            evals, best = curve(Path(r["run"]), stage, cfg)
+            ax.plot(evals, best, lw=1, label=f"seed {r['seed']}")
+    for ax, stage in zip(axes, STAGES, strict=True):
+        ax.set_title(stage)
+        ax.set_xlabel("evaluations")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("best fitness so far")
+    axes[-1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write(rows: list[dict], root: Path) -> list[Path]:
+    summ = summary(rows)
+    root.mkdir(parents=True, exist_ok=True)
+    runs.atomic_write(root / "study.json", (json.dumps({"rows": rows, "summary": summ}, indent=2) + "\n").encode())
+    runs.atomic_write(root / "study.md", (table(rows, summ) + "\n").encode())
+    plot(rows, root / "study.png")
+    return [root / f for f in FILES]

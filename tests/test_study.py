@@ -1,0 +1,85 @@
+"""`locustjump study`: seeds parsed, every seed an ordinary run folder, run or resumed,
+the table and its files, and the bar judged as defined once in locustjump.study."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from locustjump import runs, study
+
+
+def cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
+
+
+@pytest.mark.parametrize("text, seeds", [("1-5", [1, 2, 3, 4, 5]), ("2", [2]), ("1,3,2-4", [1, 3, 2, 4])])
+def test_seeds_parse(text, seeds):
+    assert study.parse_seeds(text) == seeds
+
+
+@pytest.mark.parametrize("text", ["", "a", "5-1", "1-", "1;2"])
+def test_bad_seeds_are_named(text):
+    with pytest.raises(ValueError, match="--seeds"):
+        study.parse_seeds(text)
+
+
+def row(first=0.9, min_up=0.8, jumps=25, overturned=False, fade=0.9):
+    take = {"first_jump_bl": first, "min_up": min_up}
+    comp = {"n_jumps": jumps, "overturned": overturned, "last3_over_first3": fade}
+    return take, comp
+
+
+def test_the_bar_passes_a_good_seed_and_names_each_shortfall():
+    assert study.bar_failures(*row(), []) == []
+    failures = study.bar_failures(
+        *row(first=0.7, min_up=0.4, jumps=12, overturned=True, fade=None), ["friction x0.8: 2"]
+    )
+    assert failures == [
+        "take-off: first jump 0.700 BL < 0.8",
+        "take-off: min S_y 0.400 < 0.5",
+        "compose: 12 jumps < 20",
+        "compose: overturned",
+        "compose: last three / first three fewer than 6 jumps < 0.5",
+        "robustness: friction x0.8: 2",
+    ]
+
+
+def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
+    root = tmp_path / "st"
+    res = cli("study", "--preset", "tiny", "--seeds", "1-2", "--out", root, "--quiet")
+    assert res.returncode == 0, res.stderr
+    for seed in (1, 2):
+        run = root / f"tiny-s{seed}"
+        assert study.finished(run) and runs.read_config(run).seed == seed
+    data = json.loads((root / "study.json").read_text())
+    assert [r["seed"] for r in data["rows"]] == [1, 2] and data["summary"]["seeds"] == [1, 2]
+    assert all(r["robustness_checked"] and r["below_robustness_bar"] for r in data["rows"])  # tiny gaits are not robust
+    assert (root / "study.png").stat().st_size > 0
+    assert res.stdout.startswith("| seed |") and "passed: 0 of 2 seeds" in res.stdout
+    # run again: nothing is trained again, and the table is the same
+    before = (root / "tiny-s1" / "compose" / "metrics.csv").read_bytes()
+    again = cli("study", "--preset", "tiny", "--seeds", "1-2", "--out", root, "--quiet")
+    assert again.returncode == 0 and again.stdout == res.stdout
+    assert (root / "tiny-s1" / "compose" / "metrics.csv").read_bytes() == before
+
+
+def test_a_study_never_mixes_two_configs_in_one_folder(tmp_path):
+    root = tmp_path / "st"
+    assert cli("study", "--preset", "tiny", "--seeds", "1", "--out", root, "--quiet", "--no-robustness").returncode == 0
+    res = cli("study", "--preset", "tiny", "--seeds", "1", "--set", "ga.population=10", "--out", root, "--quiet")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert (
+        res.stderr.strip().splitlines()[-1].endswith("holds a run of another config; move it, or choose another --out")
+    )
+
+
+def test_bad_study_input_is_a_one_line_error(tmp_path):
+    res = cli("study", "--preset", "tiny", "--seeds", "3-1", "--out", tmp_path / "x")
+    assert res.returncode == 2 and res.stderr.strip() == "locustjump: error: --seeds: 3-1 runs backwards"
+    assert not (tmp_path / "x").exists()
