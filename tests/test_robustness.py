@@ -8,39 +8,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_helpers import assert_clean_error, cli
 
 from locustjump import config, creature, evaluate, experiments, fidelity, robustness, worlds
 from locustjump.backends.batch import BatchBackend
 from locustjump.metrics import jump_metrics
 
 REPLAY_ONLY = ("stage", "fitness", "fitness_kind", "switches_to_takeoff")  # keys replay adds to jump_metrics
-
-
-def cli(*args, cwd=None):
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.run(
-        [sys.executable, "-m", "locustjump.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        env=env,
-        timeout=300,
-    )
-
-
-def assert_clean_error(res, *words):
-    assert res.returncode == 2, res.stderr
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in res.stderr, res.stderr
-    assert lines[0].startswith("locustjump: error:")
-    for w in words:
-        assert w in lines[0], lines[0]
 
 
 @pytest.fixture(scope="module")

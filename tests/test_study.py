@@ -4,18 +4,11 @@ the table and its files, and the bar judged as defined once in locustjump.study.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
+from cli_helpers import cli
 
 from locustjump import runs, study
-
-
-def cli(*args, cwd=None):
-    return subprocess.run(
-        [sys.executable, "-m", "locustjump.cli", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
-    )
 
 
 @pytest.mark.parametrize("text, seeds", [("1-5", [1, 2, 3, 4, 5]), ("2", [2]), ("1,3,2-4", [1, 3, 2, 4])])
