@@ -21,14 +21,19 @@ def _training(run: Path) -> None:
     _interrupt_hint[:] = [f"the last complete generation is checkpointed. Continue with: locustjump resume {run}"]
 
 
-def _config_args(p: argparse.ArgumentParser) -> None:
+def _config_source_args(p: argparse.ArgumentParser) -> None:
+    """Where a config comes from: preset, file, overrides, backend."""
     p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="named preset (default: paper)")
     p.add_argument("--config", metavar="FILE.toml", help="TOML file merged over the preset")
     p.add_argument(
         "--set", metavar="KEY=VALUE", action="append", default=[], help="dotted override, e.g. ga.generations=20"
     )
-    p.add_argument("--seed", type=int, help="shorthand for --set seed=N")
     p.add_argument("--backend", choices=BACKENDS, help="shorthand for --set eval.backend=NAME")
+
+
+def _config_args(p: argparse.ArgumentParser) -> None:
+    _config_source_args(p)
+    p.add_argument("--seed", type=int, help="shorthand for --set seed=N")
     p.add_argument("--out", metavar="DIR", help="run folder (default: runs/<kind>-s<seed>-<time>)")
     p.add_argument("--force", action="store_true", help="move an existing run folder aside instead of refusing")
     p.add_argument("--quiet", action="store_true", help="no per-generation progress")
@@ -52,12 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-report", action="store_true", help="skip the HTML report (and its rendering) at the end")
 
     p = sub.add_parser("study", help="one pipeline per seed, run or resumed; a table of every seed against the bar")
-    p.add_argument("--preset", default=None, choices=sorted(PRESETS), help="named preset (default: paper)")
-    p.add_argument("--config", metavar="FILE.toml", help="TOML file merged over the preset")
-    p.add_argument(
-        "--set", metavar="KEY=VALUE", action="append", default=[], help="dotted override, e.g. ga.generations=20"
-    )
-    p.add_argument("--backend", choices=BACKENDS, help="shorthand for --set eval.backend=NAME")
+    _config_source_args(p)
     p.add_argument("--seeds", required=True, help="e.g. 1-5 or 1,3,5")
     p.add_argument(
         "--out", metavar="DIR", help="study folder: a run folder per seed, and the tables (default: runs/study-PRESET)"
