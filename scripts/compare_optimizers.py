@@ -2,7 +2,8 @@
 
 usage: python3 scripts/compare_optimizers.py OUT.png RUN... [--json OUT.json]
 Per stage: best fitness at the evaluation budget both optimisers reached (the RCGA
-re-evaluates no elite, so its generations cost fewer evaluations than CMA-ES's),
+re-evaluates no elite outside randomised worlds, so its generations cost fewer
+evaluations than CMA-ES's),
 median and range over seeds; the final best's jump metrics at the training timestep;
 and its fidelity-gate verdict. Plots best-so-far against evaluations for every run.
 Prints Markdown.
@@ -11,7 +12,6 @@ Prints Markdown.
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 from pathlib import Path
 
@@ -21,24 +21,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from locustjump import evaluate, fidelity, runs  # noqa: E402
+from locustjump import evaluate, fidelity, runs, study  # noqa: E402
 from locustjump.config import STAGES  # noqa: E402
-from locustjump.optim.rcga import GAParams  # noqa: E402
 
 
 def curve(run: Path, stage: str, cfg) -> tuple[np.ndarray, np.ndarray]:
     """(evaluations so far, best fitness so far) after each generation of a stage."""
-    with open(run / stage / "metrics.csv") as f:
-        rows = list(csv.DictReader(f))
-    g = np.array([int(r["generation"]) for r in rows]) + 1
-    best = np.array([float(r["best_ever"]) for r in rows])
-    if cfg.optimizer.kind == "rcga":
-        params = GAParams.from_config(cfg.ga)
-        evals = np.array([params.evaluations(int(k)) for k in g])
-    else:  # a row's generation counts budget units of ga.population (IPOP's doubled populations cost two, four...)
-        done = json.loads((run / stage / "result.json").read_text())["generations"]
-        evals = np.r_[g[1:] - 1, done] * cfg.ga.population
-    return evals, best
+    return study.curve(run, stage, cfg)
 
 
 def main() -> None:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from locustjump import config, optim
+from locustjump.optim import cmaes as cmaes_mod
 from locustjump.optim import rcga
 from locustjump.optim.cmaes import CMAES
 from locustjump.optim.rcga import RCGA, GAParams
@@ -161,9 +162,9 @@ def test_cmaes_ranks_a_failed_sample_last():
         opt.tell(st2, fit[:5])
 
 
-def restarting_cmaes(mode, p=8, g=4, stagnation=2):
+def restarting_cmaes(mode, p=8, g=4, stagnation=2, budget=0):
     base = cmaes(p, g)
-    return CMAES(p, 0.5, base.low, base.high, base.init_low, base.init_high, mode, stagnation)
+    return CMAES(p, 0.5, base.low, base.high, base.init_low, base.init_high, mode, stagnation, budget)
 
 
 def worsening():
@@ -178,40 +179,57 @@ def worsening():
     return fitness
 
 
-@pytest.mark.parametrize("mode, sizes", [("restart", [8, 8, 8, 8, 8]), ("ipop", [8, 8, 16, 16, 32])])
-def test_cmaes_restarts_on_stagnation_and_ipop_doubles_the_population(mode, sizes):
+M = cmaes_mod.MIN_ES_ITERATIONS
+
+
+@pytest.mark.parametrize("mode", ["restart", "ipop"])
+def test_cmaes_restarts_on_stagnation_and_ipop_doubles_the_population(mode):
+    """Stagnation 2: the first restart when the first CMA-ES has run its minimum of
+    iterations; the next when the new one has too, counted in its own iterations."""
     opt = restarting_cmaes(mode)
     np.random.seed(5)
     caller = np.random.get_state()[1].copy()
-    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), worsening(), 10))
-    got = [len(st.population) for st, _ in steps]
-    # stagnation 2: a restart after generations 2 and 5 (the second stall counted in
-    # budget units from the first restart, at 3; a generation of 16 costs two)
-    assert got[:5] == sizes
-    gens = [st.generation for st, _ in steps]
-    units = [len(steps[i - 1][0].population) // 8 if i else 1 for i in range(len(steps))]
-    assert gens == list(np.cumsum(units))  # a generation of 2P costs two of the budget
-    assert steps[-1][0].restarts >= 2 and steps[-1][1]["restarts"] == steps[-1][0].restarts
+    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), worsening(), 40))
+    sizes = [len(st.population) for st, _ in steps]
+    grow = 2 if mode == "ipop" else 1
+    assert sizes[: M - 1] == [8] * (M - 1) and sizes[M - 1] == 8 * grow  # restarted after its M-th iteration
+    assert sizes[2 * M - 1] == 8 * grow**2 and sizes[2 * M - 2] == 8 * grow
+    units = [1] + [len(steps[i - 1][0].population) // 8 for i in range(1, len(steps))]
+    assert [st.generation for st, _ in steps] == list(np.cumsum(units))  # a generation of 2P costs two
+    assert steps[-1][1]["restarts"] == steps[-1][0].restarts >= 2
     np.testing.assert_array_equal(np.random.get_state()[1], caller)  # numpy's global generator untouched
+
+
+def test_a_plateau_restarts_at_most_every_minimum_run_and_ipop_keeps_to_the_budget():
+    """pycma's flat-fitness test fires at once on a plateau: no restart before the
+    minimum of iterations, and IPOP's population never outgrows the budget left."""
+    opt = restarting_cmaes("ipop", stagnation=0, budget=60)
+    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(2)), lambda g: np.zeros(len(g)), 60))
+    last = steps[-1][0]
+    assert last.restarts >= 1 and all(len(st.population) >= 8 for st, _ in steps)
+    assert last.generation <= 60 + max(len(st.population) // 8 for st, _ in steps) - 1
+    for (before, _), (after, _) in zip(steps, steps[1:], strict=False):
+        if after.restarts > before.restarts:  # a restart's population fits what is left of the budget
+            assert len(after.population) // 8 <= max(1, 60 - after.generation)
 
 
 def test_a_restarted_cmaes_resumes_exactly_from_its_checkpoint(tmp_path):
     from locustjump import runs
 
     opt = restarting_cmaes("ipop")
-    whole = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), worsening(), 12))
+    whole = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), worsening(), 40))
     fit = worsening()
-    part = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), fit, 5))
+    part = list(optim.evolve(opt, opt.init(rcga.make_rng(4)), fit, M + 4))
     assert part[-1][0].restarts >= 1
     runs.save_checkpoint(tmp_path / "c.ckpt", part[-1][0])
     back = runs.load_checkpoint(tmp_path / "c.ckpt")
     assert (back.restarts, back.improved_at) == (part[-1][0].restarts, part[-1][0].improved_at)
-    rest = list(optim.evolve(opt, back, fit, 12))
+    rest = list(optim.evolve(opt, back, fit, 40))
     assert np.array_equal(rest[-1][0].population, whole[-1][0].population)
     assert rest[-1][0].generation == whole[-1][0].generation
 
 
 def test_cmaes_without_restarts_ignores_its_stop_criteria():
     opt = restarting_cmaes("none")
-    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), lambda g: np.zeros(len(g)), 8))  # flat
-    assert [len(st.population) for st, _ in steps] == [8] * 8 and steps[-1][0].restarts == 0
+    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), lambda g: np.zeros(len(g)), 20))  # flat
+    assert [len(st.population) for st, _ in steps] == [8] * 20 and steps[-1][0].restarts == 0

@@ -31,9 +31,10 @@ def row(first=0.9, min_up=0.8, jumps=25, overturned=False, fade=0.9):
 def test_the_bar_passes_a_good_seed_and_names_each_shortfall():
     assert study.bar_failures(*row(), []) == []
     failures = study.bar_failures(
-        *row(first=0.7, min_up=0.4, jumps=12, overturned=True, fade=None), ["friction x0.8: 2"]
+        *row(first=0.7, min_up=0.4, jumps=12, overturned=True, fade=None), ["friction x0.8: 2"], ["upright differs"]
     )
     assert failures == [
+        "take-off gate: upright differs",
         "take-off: first jump 0.700 BL < 0.8",
         "take-off: min S_y 0.400 < 0.5",
         "compose: 12 jumps < 20",
@@ -41,6 +42,7 @@ def test_the_bar_passes_a_good_seed_and_names_each_shortfall():
         "compose: last three / first three fewer than 6 jumps < 0.5",
         "robustness: friction x0.8: 2",
     ]
+    assert study.bar_failures(*row(), None) == ["robustness: not replayed (--no-robustness)"]
 
 
 def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
@@ -65,6 +67,9 @@ def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
 def test_a_study_never_mixes_two_configs_in_one_folder(tmp_path):
     root = tmp_path / "st"
     assert cli("study", "--preset", "tiny", "--seeds", "1", "--out", root, "--quiet", "--no-robustness").returncode == 0
+    # another thread count evaluates the same: the folder is the same study's
+    same = cli("study", "--preset", "tiny", "--seeds", "1", "--set", "eval.nthread=1", "--out", root, "--no-robustness")
+    assert same.returncode == 0, same.stderr
     res = cli("study", "--preset", "tiny", "--seeds", "1", "--set", "ga.population=10", "--out", root, "--quiet")
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert (

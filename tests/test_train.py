@@ -55,7 +55,7 @@ class _Interrupting:
     [
         [],
         ["ga.restart_stagnation=1"],
-        ["optimizer.kind=cmaes", "optimizer.restarts=ipop", "ga.restart_stagnation=1"],
+        ["optimizer.kind=cmaes", "optimizer.restarts=ipop", "ga.restart_stagnation=1", "ga.generations=16"],
         ["randomize.draws=2", "randomize.friction=[0.8, 1.25]", "randomize.start_posture=0.005"],
     ],
     ids=["paper", "rcga-restarts", "cmaes-ipop", "randomised"],
@@ -74,7 +74,7 @@ def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path, extra):
     cut = runs.load_checkpoint(tmp_path / "cut" / "takeoff" / "checkpoint.ckpt")
     assert np.array_equal(cut.population, ref.population)
     assert (cut.improved_at, cut.restarts) == (ref.improved_at, ref.restarts)
-    if extra == ["ga.restart_stagnation=1"]:  # a restart after any generation without a new best
+    if "ga.restart_stagnation=1" in extra:  # a restart after any generation without a new best (CMA-ES: after 10)
         assert ref.restarts > 0
 
 

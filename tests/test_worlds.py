@@ -38,7 +38,7 @@ def test_draws_are_a_pure_function_of_seed_stage_and_generation():
     for other in (worlds.draw(r, 2, "takeoff", 4), worlds.draw(r, 1, "landing", 4), worlds.draw(r, 1, "takeoff", 5)):
         assert not np.array_equal(a.friction, other.friction)
     assert len(a) == 3 and np.all((a.friction >= 0.7) & (a.friction <= 1.3))
-    assert np.all((a.payload >= 0) & (a.payload <= 0.2)) and np.all(np.abs(a.start_posture) <= 0.01)
+    assert np.all((a.payload >= 0) & (a.payload <= 0.2)) and np.all((a.start_posture >= 0) & (a.start_posture <= 0.01))
     assert np.all(np.abs(a.slope) <= np.deg2rad(5.0)) and not a.is_nominal() and worlds.nominal(2).is_nominal()
 
 
@@ -108,12 +108,28 @@ def test_a_payload_and_weaker_servos_shorten_the_shipped_take_off(pretrained):
     assert weak["takeoff_speed_mps"] < 0.97 * base["takeoff_speed_mps"]
 
 
-def test_a_pitched_start_tilts_the_torso_at_the_first_sample(pretrained):
+@pytest.mark.parametrize("deg", [-3.0, 3.0])
+def test_a_pitched_start_tilts_the_torso_and_buries_nothing(pretrained, deg):
     cfg, genomes = pretrained
-    w = dataclasses.replace(worlds.nominal(1), start_pitch=np.array([np.deg2rad(3.0)]))
+    w = dataclasses.replace(worlds.nominal(1), start_pitch=np.array([np.deg2rad(deg)]))
     _, traj = _first_jump(cfg, genomes["takeoff"], w)
     _, flat = _first_jump(cfg, genomes["takeoff"], worlds.nominal(1))
-    assert traj.up[0, 0] == pytest.approx(np.cos(np.deg2rad(3.0)) * flat.up[0, 0], abs=1e-6)
+    assert traj.up[0, 0] == pytest.approx(np.cos(np.deg2rad(deg)) * flat.up[0, 0], abs=1e-6)
+    # the start state's deepest contact is no deeper than the crouch's own
+    cr = creature.build(cfg.physics)
+    import mujoco
+
+    from locustjump.rollout import move_start
+
+    def deepest(pitch):
+        d = mujoco.MjData(cr.model)
+        q = d.qpos[None].copy()
+        move_start(q, cr, None, np.array([pitch]))
+        d.qpos[:] = q[0]
+        mujoco.mj_forward(cr.model, d)
+        return min([c.dist for c in d.contact[: d.ncon]], default=0.0)
+
+    assert deepest(np.deg2rad(deg)) >= deepest(0.0) - 1e-5
 
 
 @pytest.mark.parametrize(
@@ -124,7 +140,7 @@ def test_a_pitched_start_tilts_the_torso_at_the_first_sample(pretrained):
         (["randomize.aggregate=median"], "randomize.aggregate must be one of mean, min"),
         (["randomize.friction=[1.2, 0.8]"], r"randomize.friction must be \[low, high\]"),
         (["randomize.payload=[-1.0, 0.1]"], r"randomize.payload must be \[low, high\] with -1.0 < low"),
-        (["randomize.start_pitch_deg=45"], r"randomize.start_pitch_deg must lie in \[0, 10.0\]"),
+        (["randomize.start_pitch_deg=45"], r"randomize.start_pitch_deg must lie in \[0, 5.0\]"),
         (["randomize.slope_deg=-2"], r"randomize.slope_deg must lie in \[0, 20.0\]"),
     ],
 )

@@ -161,9 +161,11 @@ class RandomizeConfig:
     """Actuator strength: every servo's gain and force limit times a factor drawn here
     (its damping times the square root, so the damping ratio holds)."""
     start_posture: float = 0.0
-    """rad: the hind joints start a uniform draw from [-x, x] away from the crouch."""
+    """rad: the hind joints start a uniform draw from [0, x] away from the crouch
+    (outward only: the crouch holds phi2 at its joint limit)."""
     start_pitch_deg: float = 0.0
-    """degrees: the torso starts pitched by a uniform draw from [-x, x]."""
+    """degrees: the torso starts pitched by a uniform draw from [-x, x], lifted clear
+    of the floor."""
     slope_deg: float = 0.0
     """degrees: the ground slopes along the jump direction by a uniform draw from
     [-x, x] (gravity tilted; positive is downhill)."""
@@ -331,7 +333,7 @@ def parse_override(text: str) -> dict:
 
 
 RANDOMIZE_AGGREGATES = ("mean", "min")
-MAX_START_PITCH_DEG = 10.0
+MAX_START_PITCH_DEG = 5.0
 MAX_SLOPE_DEG = 20.0
 
 

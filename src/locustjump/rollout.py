@@ -72,6 +72,23 @@ def pitch_quaternions(quat: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     return np.stack([c * w - s * y, c * x + s * z, c * y + s * w, c * z - s * x], axis=1)
 
 
+def move_start(qpos: np.ndarray, cr: Creature, start, pitch) -> bool:
+    """Move the reset states qpos (n, nq) into their worlds: hind joints by start (n,)
+    rad, torso pitched by pitch (n,) rad; True if anything moved."""
+    moved = False
+    if start is not None and start.any():
+        hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
+        qpos[:, hind] += start[:, None]
+        moved = True
+    if pitch is not None and pitch.any():
+        qpos[:, 3:7] = pitch_quaternions(qpos[:, 3:7], pitch)
+        # lifted by what the torso's lower end sank, so that no part starts buried in
+        # the floor: the locust drops the rest onto its feet in the first steps
+        qpos[:, 2] += 0.5 * cr.body_length * np.abs(np.sin(pitch))
+        moved = True
+    return moved
+
+
 def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None, pitch=None) -> Trajectory:
     """Drive n simulations for `steps` control steps with `policy`; their trajectory.
 
@@ -90,17 +107,7 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
         raise ValueError(f"max_delta: expected {ctl.N_JOINTS} values, got shape {max_delta.shape}")
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
-    start = check_start(start, n)
-    pitch = check_start(pitch, n)
-    moved = False
-    if start is not None and start.any():
-        hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
-        qpos[:, hind] += start[:, None]
-        moved = True
-    if pitch is not None and pitch.any():
-        qpos[:, 3:7] = pitch_quaternions(qpos[:, 3:7], pitch)
-        moved = True
-    if moved:
+    if move_start(qpos, cr, check_start(start, n), check_start(pitch, n)):
         phys.forward()  # contacts and sensors of the moved posture, for the first sample
     tilt = np.empty((n, 3))
     hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout

@@ -6,6 +6,7 @@ and best-so-far against evaluations for every seed.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -18,7 +19,8 @@ from locustjump.fitness import TAKEOFF_UPRIGHT
 from locustjump.optim.rcga import GAParams
 
 # The bar a seed must clear (issue 14), defined once: judged at the training timestep
-# in the nominal world, and over the robustness replay (robustness.bar_shortfalls).
+# in the nominal world, the take-off through the fidelity gate too, and the compose
+# over the robustness replay (robustness.bar_shortfalls).
 SEED_TAKEOFF_MIN_BL = 0.8
 SEED_COMPOSE_MIN_JUMPS = 20
 SEED_COMPOSE_MIN_FADE = 0.5
@@ -49,8 +51,12 @@ def finished(run: Path) -> bool:
 
 
 def check_same_config(cfg: Config, run: Path) -> None:
-    """An existing seed folder must hold this config: a study never mixes two protocols."""
-    if (Path(run) / "config.toml").exists() and runs.read_config(run) != cfg:
+    """An existing seed folder must hold this config, but for how it is evaluated
+    ([eval]: backend and threads give the same result): a study never mixes two protocols."""
+    if not (Path(run) / "config.toml").exists():
+        return
+    have = runs.read_config(run)
+    if dataclasses.replace(have, eval=cfg.eval) != cfg:
         raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")
 
 
@@ -64,9 +70,11 @@ def run_seed(cfg: Config, run: Path, command: list[str], progress=None) -> dict:
     return train.run_stages(cfg, run, list(STAGES), progress)
 
 
-def bar_failures(takeoff: dict, compose: dict, below_robustness: list[str]) -> list[str]:
-    """Where a seed misses the bar, one line each; empty when it passes."""
-    out = []
+def bar_failures(takeoff: dict, compose: dict, below_robustness: list[str] | None, gate=()) -> list[str]:
+    """Where a seed misses the bar, one line each; empty when it passes. gate: the
+    take-off's fidelity-gate failures (a gait true only at the training timestep);
+    below_robustness None: not replayed, so not passed."""
+    out = [f"take-off gate: {line}" for line in gate]
     if takeoff["first_jump_bl"] < SEED_TAKEOFF_MIN_BL:
         out.append(f"take-off: first jump {takeoff['first_jump_bl']:.3f} BL < {SEED_TAKEOFF_MIN_BL}")
     if takeoff["min_up"] < TAKEOFF_UPRIGHT:
@@ -79,7 +87,10 @@ def bar_failures(takeoff: dict, compose: dict, below_robustness: list[str]) -> l
     if fade is None or fade < SEED_COMPOSE_MIN_FADE:
         shown = "fewer than 6 jumps" if fade is None else f"{fade:.3f}"
         out.append(f"compose: last three / first three {shown} < {SEED_COMPOSE_MIN_FADE}")
-    out += [f"robustness: {line}" for line in below_robustness]
+    if below_robustness is None:
+        out.append("robustness: not replayed (--no-robustness)")
+    else:
+        out += [f"robustness: {line}" for line in below_robustness]
     return out
 
 
@@ -87,15 +98,17 @@ def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
     cfg, genomes = evaluate.load_run(run)
     take = fidelity.summary(evaluate.replay(cfg, "takeoff", genomes)[0])
     comp = fidelity.summary(evaluate.replay(cfg, "compose", genomes)[0])
-    below = robustness.run(cfg, "compose", genomes, str(run))["below_bar"] if robust else []
+    below = robustness.run(cfg, "compose", genomes, str(run))["below_bar"] if robust else None
+    gate = fidelity.failures("takeoff", fidelity.replays(cfg, "takeoff", genomes))
     wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
-    failures = bar_failures(take, comp, below)
+    failures = bar_failures(take, comp, below, gate)
     return {
         "seed": seed,
         "run": str(run),
         "takeoff": take,
         "compose": comp,
-        "below_robustness_bar": below,
+        "below_robustness_bar": below or [],
+        "takeoff_gate_failures": gate,
         "robustness_checked": robust,
         "wall_s": wall,
         "failures": failures,
@@ -161,8 +174,8 @@ def curve(run: Path, stage: str, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     data = runs.read_metrics(Path(run) / stage / "metrics.csv")
     gen = np.array([int(r["generation"]) for r in data])
     best = np.array([r["best_ever"] for r in data])
-    if cfg.optimizer.kind == "rcga":
-        params = GAParams.from_config(cfg.ga)
+    if cfg.optimizer.kind == "rcga":  # in randomised worlds the elites are scored again
+        params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=cfg.randomize.draws > 0)
         evals = np.array([params.evaluations(int(g) + 1) for g in gen])
     else:  # generations count budget units of ga.population (IPOP's larger ones count more)
         done = json.loads((Path(run) / stage / "result.json").read_text())["generations"]

@@ -37,7 +37,13 @@ def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
     if cfg.optimizer.kind == "cmaes":
         o = cfg.optimizer
         return CMAES(
-            cfg.ga.population, o.sigma0, *exp.bounds(cfg), *exp.init_bounds(cfg), o.restarts, cfg.ga.restart_stagnation
+            cfg.ga.population,
+            o.sigma0,
+            *exp.bounds(cfg),
+            *exp.init_bounds(cfg),
+            o.restarts,
+            cfg.ga.restart_stagnation,
+            cfg.generations(exp.stage),
         )
     # in freshly drawn worlds an elite's fitness is of other worlds: score it again
     params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=cfg.randomize.draws > 0)

@@ -65,7 +65,7 @@ def draw(r: RandomizeConfig, seed: int, stage: str, generation: int) -> Worlds:
         friction=uniform(*r.friction),
         payload=uniform(*r.payload),
         strength=uniform(*r.strength),
-        start_posture=uniform(-r.start_posture, r.start_posture),
+        start_posture=uniform(0.0, r.start_posture),  # the crouch folds phi2 to its limit: only outward
         start_pitch=np.deg2rad(uniform(-r.start_pitch_deg, r.start_pitch_deg)),
         slope=np.deg2rad(uniform(-r.slope_deg, r.slope_deg)),
     )

@@ -13,11 +13,13 @@ inside them). pycma minimises; fitness here is maximised, and a failed (NaN)
 individual ranks below every real value, as in the RCGA.
 
 Restarts (opt-in, optimizer.restarts): "restart" starts a fresh CMA-ES from a new
-mean drawn in the initial range when pycma's own termination criteria fire or the
-best has not improved for `stagnation` generations; "ipop" also doubles the
-population each time (Auger and Hansen's IPOP-CMA-ES, as pycma's fmin does it with
-incpopsize=2). A generation counts population / base population budget units, so a
-run's budget stays its evaluations: generations x base population.
+mean drawn in the initial range when pycma's own termination criteria fire, or the
+current CMA-ES has gone `stagnation` iterations without a new best of its own, after
+at least MIN_ES_ITERATIONS iterations; "ipop" also doubles the population each time
+(Auger and Hansen's IPOP-CMA-ES, as pycma's fmin does it with incpopsize=2), never
+past the budget left. A generation counts population / base population budget
+units, so a run's budget stays its evaluations: generations x base population (the
+last generation may run over by less than its own size).
 """
 
 from __future__ import annotations
@@ -39,8 +41,11 @@ class CMAState:
     np_state: tuple  # numpy's global generator (MT19937) as pycma left it
     best_genome: np.ndarray  # (G,), best ever seen
     best_fitness: float
-    improved_at: int = 0  # the generation (budget units) of the last new best, or restart
+    improved_at: int = 0  # the generation (budget units) of the last new best ever
     restarts: int = 0
+
+
+MIN_ES_ITERATIONS = 10  # before any restart: on a plateau pycma's flat-fitness test fires at once
 
 
 @contextlib.contextmanager
@@ -72,7 +77,8 @@ class CMAES:
     init_low: np.ndarray  # (G,) where the initial mean is drawn
     init_high: np.ndarray
     restarts: str = "none"  # none, restart or ipop (config.CMA_RESTARTS)
-    stagnation: int = 0  # generations without a new best that also trigger a restart; 0: never
+    stagnation: int = 0  # iterations of one CMA-ES without a new best of its own that restart it; 0: never
+    budget: int = 0  # the stage's generations: a restart's population never outgrows what is left; 0: unknown
 
     def _new_es(self, x0: np.ndarray, popsize: int, seed: int):
         """A CMA-ES at x0; call inside _global_rng (pycma seeds numpy's global generator)."""
@@ -87,6 +93,7 @@ class CMAES:
             "seed": seed,
             "randn": np.random.RandomState(seed).randn,  # its samples, from its own generator
             "verbose": -9,  # silent; pycma's stop criteria are consulted only for restarts
+            "signals_filename": False,  # no cma_signals.in read from the working directory
         }
         es = cma.CMAEvolutionStrategy(x0, self.sigma0, opts)
         es.sent_solutions = StableArchive()  # still empty: nothing sampled yet
@@ -105,11 +112,21 @@ class CMAES:
         """What evaluating state.population costs, in generations of the base population."""
         return max(1, len(state.population) // self.population)
 
-    def should_restart(self, es, generation: int, improved_at: int) -> bool:
-        if self.restarts == "none":
+    def should_restart(self, es, budget_left: int) -> bool:
+        """After a tell: has this CMA-ES stalled (pycma's own criteria, or `stagnation`
+        iterations without a new best of its own), with budget left for another?"""
+        if self.restarts == "none" or es.countiter < MIN_ES_ITERATIONS or budget_left <= 0:
             return False
-        stalled = self.stagnation > 0 and generation - improved_at >= self.stagnation
+        best_iteration = es.best.evals // es.popsize + 1
+        stalled = self.stagnation > 0 and es.countiter - best_iteration >= self.stagnation
         return stalled or bool(es.stop())
+
+    def restart_popsize(self, restarts: int, budget_left: int) -> int:
+        """IPOP doubles the population at each restart, never past the budget left."""
+        grow = 2**restarts if self.restarts == "ipop" else 1
+        if self.budget:
+            grow = min(grow, max(1, budget_left))
+        return self.population * grow
 
     def ask(self, state: CMAState) -> np.ndarray:
         return state.population
@@ -130,12 +147,12 @@ class CMAES:
         restarts = state.restarts
         with _global_rng(state.np_state) as after:
             es.tell(list(state.population), cost.tolist())
-            if self.should_restart(es, state.generation, improved_at):
+            left = (self.budget - generation) if self.budget else 1
+            if self.should_restart(es, left):
                 restarts += 1
-                grow = 2**restarts if self.restarts == "ipop" else 1
                 x0 = np.random.uniform(self.init_low, self.init_high)  # pycma's generator, checkpointed
-                es = self._new_es(x0, self.population * grow, int(np.random.randint(1, 2**31 - 1)))
-                improved_at = generation  # the stall is counted afresh
+                popsize = self.restart_popsize(restarts, left)
+                es = self._new_es(x0, popsize, int(np.random.randint(1, 2**31 - 1)))
             pop = _sample(es, state.population.shape[1])
             es_bytes = pickle.dumps(es)
         metrics = generation_metrics(
