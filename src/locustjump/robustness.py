@@ -154,7 +154,7 @@ def measure(cfg: Config, stage: str, genomes: dict, grid: dict = GRID, steps=Non
     batch = []
     if keys:
         ws = [worlds.nominal(1) if k == "nominal" else _world(*k) for k in keys]
-        w = worlds.Worlds(**{f: np.concatenate([getattr(x, f) for x in ws]) for f in worlds.FIELDS})
+        w = worlds.Worlds.concat(ws)
         batch = measure_worlds(cfg, stage, genomes, w, steps, nthread)
     out = []
     for param, values in grid.items():

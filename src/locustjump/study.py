@@ -96,10 +96,11 @@ def bar_failures(takeoff: dict, compose: dict, below_robustness: list[str] | Non
 
 def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
     cfg, genomes = evaluate.load_run(run)
-    take = fidelity.summary(evaluate.replay(cfg, "takeoff", genomes)[0])
+    takeoff_rows = fidelity.replays(cfg, "takeoff", genomes)  # the training timestep, and finer for the gate
+    take = takeoff_rows[1]
     comp = fidelity.summary(evaluate.replay(cfg, "compose", genomes)[0])
     below = robustness.run(cfg, "compose", genomes, str(run))["below_bar"] if robust else None
-    gate = fidelity.failures("takeoff", fidelity.replays(cfg, "takeoff", genomes))
+    gate = fidelity.failures("takeoff", takeoff_rows)
     wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
     failures = bar_failures(take, comp, below, gate)
     return {

@@ -37,6 +37,11 @@ class Worlds:
     def take(self, idx) -> Worlds:
         return Worlds(**{f: getattr(self, f)[idx] for f in FIELDS})
 
+    @classmethod
+    def concat(cls, parts: list[Worlds]) -> Worlds:
+        """The worlds of every part, in order."""
+        return cls(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in FIELDS})
+
     def is_nominal(self) -> bool:
         return bool(
             np.all(self.friction == 1.0)
