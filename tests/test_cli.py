@@ -158,6 +158,10 @@ def test_evaluate_pretrained_replays_the_shipped_pipeline():
     want = evaluate.replay(cfg, "compose", genomes)[0]
     assert m["n_jumps"] == want["n_jumps"] and m["fitness"] == want["fitness"]
     assert [j["distance_m"] for j in m["jumps"]] == [j["distance_m"] for j in want["jumps"]]
+    # the smoothness keys (issue 14), from the same jumps
+    assert m["mean_jump_bl"] == pytest.approx(np.mean([j["distance_bl"] for j in m["jumps"]]), rel=1e-12)
+    assert m["bounces"] == sum(j["distance_bl"] < 0.25 for j in m["jumps"])
+    assert 0.0 <= m["interval_cv"] < 1.0
 
 
 def test_model_file_that_does_not_compile_names_the_file(tmp_path):

@@ -112,16 +112,16 @@ def test_jump_metrics_of_the_other_individual():
     assert m0["n_jumps"] == 1 and m0["jumps"][0]["apex_m"] == 0.3
 
 
-def seven_jumps_trajectory(dists, extra_hop=True):
-    """Each jump: 4 contact samples, then 8 airborne; x moves by the jump's distance."""
-    n_per = 12
-    steps = n_per * len(dists) + 12
+def seven_jumps_trajectory(dists, extra_hop=True, rests=None):
+    """Each jump: rests[k] (default 4) contact samples, then 8 airborne; x moves by the jump's distance."""
+    rests = [4] * len(dists) if rests is None else rests
+    steps = sum(rests) + 8 * len(dists) + 12
     tr = grounded(1, steps)
     tr.pos[0, :, 2] = 0.02
     x, t = 0.0, 0
-    for d in dists:
+    for d, rest in zip(dists, rests, strict=True):
         tr.pos[0, t:, 0] = x
-        t += 4
+        t += rest
         tr.contacts[0, t : t + 8] = 0
         tr.pos[0, t : t + 8, 0] = x + d * np.arange(1, 9) / 9
         tr.pos[0, t : t + 8, 2] = 0.2
@@ -156,6 +156,28 @@ def test_jump_metrics_fade_needs_six_jumps():
     assert m["n_jumps"] == 5 and m["last3_over_first3"] is None
     m = jump_metrics(seven_jumps_trajectory([0.1] * 6), body_length=0.1)
     assert m["n_jumps"] == 6 and m["last3_over_first3"] == pytest.approx(1.0, rel=1e-12)
+
+
+def test_smoothness_of_an_even_gait_and_of_an_uneven_one():
+    # even: every take-off 12 samples after the last, every jump 1 BL
+    m = jump_metrics(seven_jumps_trajectory([0.1] * 4), body_length=0.1)
+    assert m["mean_jump_bl"] == pytest.approx(1.0, rel=1e-12)
+    assert m["interval_cv"] == pytest.approx(0.0, abs=1e-9)
+    assert m["bounces"] == 0
+    # uneven: rests of 4, 4, 16 and 28 samples give take-off gaps of 12, 24 and 36 samples,
+    # whose population std / mean is sqrt(96) / 24; two jumps under 0.25 BL are bounces
+    dists = [0.1, 0.02, 0.024, 0.2]
+    m = jump_metrics(seven_jumps_trajectory(dists, rests=[4, 4, 16, 28]), body_length=0.1)
+    np.testing.assert_allclose([j["takeoff_s"] for j in m["jumps"]], np.array([3, 15, 39, 75]) / 120, atol=1e-6)
+    assert m["interval_cv"] == pytest.approx(np.sqrt(96) / 24, rel=1e-4)
+    assert m["mean_jump_bl"] == pytest.approx(np.mean(dists) / 0.1, rel=1e-12)
+    assert m["bounces"] == 2
+
+
+def test_smoothness_needs_two_intervals_for_a_cv():
+    assert jump_metrics(seven_jumps_trajectory([0.1, 0.1]), body_length=0.1)["interval_cv"] is None
+    m = jump_metrics(grounded(1, 20), body_length=0.1)
+    assert (m["mean_jump_bl"], m["interval_cv"], m["bounces"]) == (0.0, None, 0)
 
 
 # ----- take-off ----------------------------------------------------------------------------

@@ -15,7 +15,7 @@ from locustjump import experiments, rollout, runs
 from locustjump.backends.batch import BatchBackend
 from locustjump.backends.reference import rollout_with_qpos
 from locustjump.config import STAGES, Config
-from locustjump.metrics import jump_metrics
+from locustjump.metrics import BOUNCE_BL, jump_metrics
 
 PRETRAINED_FILE = "pretrained.npz"
 
@@ -127,4 +127,9 @@ def summary_lines(m: dict) -> list[str]:
         )
     if m.get("last3_over_first3") is not None:
         lines.append(f"last three jumps / first three: {m['last3_over_first3']:.2f}")
+    if m["n_jumps"] >= 2:
+        cv = "n/a" if m["interval_cv"] is None else f"{m['interval_cv']:.2f}"
+        lines.append(
+            f"mean jump {m['mean_jump_bl']:.2f} BL   interval CV {cv}   bounces (under {BOUNCE_BL} BL): {m['bounces']}"
+        )
     return lines

@@ -22,8 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
-
 from locustjump import evaluate
 from locustjump.config import Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
@@ -49,10 +47,12 @@ def summary(m: dict) -> dict:
         "first_jump_bl": first["distance_bl"] if first else 0.0,
         "apex_bl": max((j["apex_bl"] for j in jumps), default=0.0),
         "n_jumps": m["n_jumps"],
-        "mean_jump_bl": float(np.mean([j["distance_bl"] for j in jumps])) if jumps else 0.0,
+        "mean_jump_bl": m["mean_jump_bl"],
         "min_up": m["min_up"],
         "overturned": m["overturned"],
         "last3_over_first3": m.get("last3_over_first3"),
+        "interval_cv": m["interval_cv"],
+        "bounces": m["bounces"],
     }
 
 

@@ -13,6 +13,7 @@ import dataclasses
 import numpy as np
 
 MIN_FLIGHT_S = 0.050
+BOUNCE_BL = 0.25  # a jump shorter than this (body lengths) is a bounce, not a stride
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)  # for hand-made trajectories; replays pass the model's
 
 
@@ -112,8 +113,9 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STAND
     model's (m/s^2), for the launch velocity."""
     pos, up = traj.pos[i], traj.up[i]
     airborne = traj.contacts[i] == 0
-    jumps = []
+    jumps, starts = [], []
     for s, e in flights(airborne, min_flight_steps(traj.dt)):
+        starts.append((s - 1) * traj.dt)
         d = float(np.linalg.norm(pos[e, :2] - pos[s - 1, :2]))
         apex = float(pos[s:e, 2].max())
         v = launch_velocity(traj.com_vel[i], s, e, traj.dt, gravity, traj.sensor_lag)
@@ -136,6 +138,7 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STAND
     fade = None
     if len(dists) >= 6:
         fade = float(np.mean(dists[-3:]) / max(np.mean(dists[:3]), 1e-12))
+    smooth = smoothness(starts, [d / body_length for d in dists])
     return {
         "steps": traj.steps,
         "duration_s": traj.steps * traj.dt,
@@ -152,4 +155,19 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STAND
         # when S_y first fell below 0 (None: never), to tell a fall from a last-moment flip
         "overturned_at_s": round(float(upside_down[0] * traj.dt), 6) if upside_down.size else None,
         "last3_over_first3": fade,
+        **smooth,
+    }
+
+
+def smoothness(takeoff_s, distances_bl) -> dict:
+    """How even a run of jumps is (the paper's "smoother continuous jumps"): the mean
+    jump, the coefficient of variation (population std / mean) of the times between
+    take-offs, None with fewer than two intervals, and the count of bounces."""
+    d = np.asarray(distances_bl, dtype=float)
+    gaps = np.diff(np.asarray(takeoff_s, dtype=float))
+    cv = float(gaps.std() / gaps.mean()) if gaps.size >= 2 and gaps.mean() > 0 else None
+    return {
+        "mean_jump_bl": float(d.mean()) if d.size else 0.0,
+        "interval_cv": cv,
+        "bounces": int((d < BOUNCE_BL).sum()),
     }

@@ -139,16 +139,18 @@ def summary(rows: list[dict]) -> dict:
 def table(rows: list[dict], summ: dict) -> str:
     lines = [
         "| seed | take-off first jump (BL) | at (m/s) | min S_y | compose jumps | mean jump (BL) | overturned "
-        "| last3/first3 | robustness | wall (h) | passes |",
-        "|---" * 11 + "|",
+        "| last3/first3 | interval CV | bounces | robustness | wall (h) | passes |",
+        "|---" * 13 + "|",
     ]
     for r in rows:
         t, c = r["takeoff"], r["compose"]
         fade = "-" if c["last3_over_first3"] is None else f"{c['last3_over_first3']:.2f}"
+        cv = "-" if c["interval_cv"] is None else f"{c['interval_cv']:.2f}"
         rob = "not run" if not r["robustness_checked"] else ("ok" if not r["below_robustness_bar"] else "below")
         lines.append(
             f"| {r['seed']} | {t['first_jump_bl']:.3f} | {t['takeoff_speed_mps']:.3f} | {t['min_up']:.3f} "
-            f"| {c['n_jumps']} | {c['mean_jump_bl']:.3f} | {'yes' if c['overturned'] else 'no'} | {fade} | {rob} "
+            f"| {c['n_jumps']} | {c['mean_jump_bl']:.3f} | {'yes' if c['overturned'] else 'no'} | {fade} | {cv} "
+            f"| {c['bounces']} | {rob} "
             f"| {r['wall_s'] / 3600:.2f} | {'yes' if r['passes'] else 'no'} |"
         )
     s = summ
