@@ -17,6 +17,7 @@ FITNESS_KINDS = ("paper", "robust")
 BACKENDS = ("batch", "reference", "ray")
 OPTIMIZERS = ("rcga", "cmaes")
 CMA_RESTARTS = ("none", "restart", "ipop")  # optimizer.restarts
+STEERING = ("none", "split")  # controller.steering
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
 MAX_WORLD_OFFSET = 0.1  # rad: worlds are small perturbations of the crouch, not other postures
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
@@ -66,6 +67,11 @@ class ControllerConfig:
     """Generation 0 draws weights uniformly from [-init_bound, init_bound]."""
     temperature_bounds: tuple[float, float] = (0.2, 5.0)
     """Range of the evolved sigmoid temperature."""
+    steering: str = "none"
+    """none: the paper's locust, left and right driven together, so it cannot turn;
+    split: the steerable locust, each hind joint driven per side (7 outputs, each at
+    its joint's rate limit) and 3 more inputs (the hind joints' left-right asymmetry
+    and a turn command); docs/model.md."""
 
 
 @dataclass(frozen=True)
@@ -440,6 +446,8 @@ def validate(cfg: Config) -> None:
     c = cfg.controller
     if c.hidden < 1:
         raise ConfigError(f"controller.hidden must be at least 1, got {c.hidden}")
+    if c.steering not in STEERING:
+        raise ConfigError(f"controller.steering must be one of {', '.join(STEERING)}, got '{c.steering}'")
     if len(c.max_delta_deg) != 5 or any(v <= 0 for v in c.max_delta_deg):
         raise ConfigError(f"controller.max_delta_deg must be 5 positive values, got {list(c.max_delta_deg)}")
     if not 0 < c.init_bound <= c.weight_bound:

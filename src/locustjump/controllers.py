@@ -14,9 +14,9 @@ import dataclasses
 import numpy as np
 
 from locustjump import kernels
-from locustjump.creature import N_OBS
+from locustjump.creature import JOINTS, N_OBS, N_OBS_SPLIT, drive_channels, n_channels
 
-N_JOINTS = 5
+N_JOINTS = 5  # the paper's drive: one output per mirrored joint pair (creature.drive_channels)
 N_SELECT = 2  # the upper ANN's outputs: take-off, landing
 
 
@@ -58,12 +58,38 @@ class Layout:
         return g
 
 
-def lower_layout(hidden: int = 15) -> Layout:
-    return Layout(N_OBS, hidden, N_JOINTS)
+def n_inputs(steering: str = "none") -> int:
+    return N_OBS if steering == "none" else N_OBS_SPLIT
 
 
-def upper_layout(hidden: int = 15) -> Layout:
-    return Layout(N_OBS, hidden, N_SELECT)
+def lower_layout(hidden: int = 15, steering: str = "none") -> Layout:
+    """A skill's ANN: the observation in, one angle change per drive channel out."""
+    return Layout(n_inputs(steering), hidden, n_channels(steering))
+
+
+def upper_layout(hidden: int = 15, steering: str = "none") -> Layout:
+    return Layout(n_inputs(steering), hidden, N_SELECT)
+
+
+def channel_limits(max_delta_deg, steering: str = "none") -> np.ndarray:
+    """(C,) rad: each drive channel's largest angle change per control step, its
+    joint's (a hind joint split per side keeps the paper's limit on each side)."""
+    per_joint = np.deg2rad(np.asarray(max_delta_deg, dtype=float))
+    return np.array([per_joint[JOINTS.index(j)] for _, j, _ in drive_channels(steering)])
+
+
+def mirrored_split(genome: np.ndarray, hidden: int = 15) -> np.ndarray:
+    """The steerable locust's genome that drives it exactly as the paper's genome
+    does (bit for bit): zero weights from the 3 new inputs, and each hind output's
+    weights copied to its left and right channel. A start for steering skills."""
+    sym, split = lower_layout(hidden), lower_layout(hidden, "split")
+    net = MLP.from_genomes(genome, sym)
+    w1 = np.zeros((split.n_in, hidden))
+    w1[: sym.n_in - 1] = net.w1[0, :-1]
+    w1[-1] = net.w1[0, -1]  # the bias input stays last
+    cols = [JOINTS.index(j) for _, j, _ in drive_channels("split")]
+    temperature = sym.check(genome)[0, -1]
+    return np.concatenate([w1.ravel(), net.w2[0][:, cols].ravel(), net.b2[0][cols], [temperature]])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -131,43 +157,56 @@ class MLP:
 # ----- policies: what drives the joints at each control step --------------------------------
 #
 # A policy holds the lower ANNs it may run (nets), chooses one per individual at
-# each step, and carries the output scaling: max_delta (5,) radians, the largest
-# angle change per control step, so that each output y in (0, 1) becomes
-# (2y - 1) * max_delta.
+# each step, and carries the output scaling: max_delta (C,) radians, one per drive
+# channel (5 for the paper's locust, 7 for the steerable one), the largest angle
+# change per control step, so that each output y in (0, 1) becomes
+# (2y - 1) * max_delta. A steerable locust's lower ANNs also read a turn command
+# in [-1, 1] per individual: the policy's `command` (None: 0, straight on).
+
+
+def _taken(command, idx):
+    return None if command is None else command[idx]
 
 
 class Single:
     """One lower ANN for the whole trial."""
 
-    def __init__(self, net: MLP, max_delta: np.ndarray):
+    def __init__(self, net: MLP, max_delta: np.ndarray, command: np.ndarray | None = None):
         self.nets = (net,)
         self.max_delta = max_delta
+        self.command = command
 
     def choose(self, step: int, obs: np.ndarray, prev: np.ndarray) -> np.ndarray:
         return np.zeros(obs.shape[0], dtype=np.int8)
 
     def take(self, idx):
-        return Single(self.nets[0].take(idx), self.max_delta)
+        return Single(self.nets[0].take(idx), self.max_delta, _taken(self.command, idx))
 
 
 class Sequence:
     """Take-off ANN before handover_step, landing ANN from it on."""
 
-    def __init__(self, takeoff: MLP, landing: MLP, handover_step: int, max_delta: np.ndarray):
+    def __init__(
+        self, takeoff: MLP, landing: MLP, handover_step: int, max_delta: np.ndarray, command: np.ndarray | None = None
+    ):
         self.nets = (takeoff, landing)
         self.handover_step = handover_step
         self.max_delta = max_delta
+        self.command = command
 
     def choose(self, step, obs, prev):
         return np.full(obs.shape[0], 0 if step < self.handover_step else 1, dtype=np.int8)
 
     def take(self, idx):
-        return Sequence(self.nets[0].take(idx), self.nets[1].take(idx), self.handover_step, self.max_delta)
+        nets = [net.take(idx) for net in self.nets]
+        return Sequence(*nets, self.handover_step, self.max_delta, _taken(self.command, idx))
 
 
 class Composed:
     """Behavior Composed: every `switch_every` steps the upper ANN's larger output
     picks take-off (0) or landing (1) for the next `switch_every` steps."""
+
+    command = None  # the composed gait goes straight on
 
     def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray):
         self.nets = (takeoff, landing)

@@ -33,8 +33,8 @@ FitnessFn = Callable[[Trajectory], np.ndarray]
 class Stage:
     needs: tuple[str, ...]
     """Stages whose best genomes this one runs, frozen."""
-    layout: Callable[[int], ctl.Layout]
-    """hidden units -> the layout of the genome this stage evolves."""
+    layout: Callable[[int, str], ctl.Layout]
+    """(hidden units, controller.steering) -> the layout of the genome this stage evolves."""
     policy: Callable[[Experiment, ctl.MLP, dict], object]
     """(experiment, evolved nets, frozen nets by stage) -> the policy of the trials."""
     fitness: dict[str, Callable[[Config], FitnessFn]]
@@ -92,7 +92,7 @@ def needs(stage: str) -> tuple[str, ...]:
 
 def layout(cfg: Config, stage: str) -> ctl.Layout:
     """The layout of the genome `stage` evolves."""
-    return REGISTRY[stage].layout(cfg.controller.hidden)
+    return REGISTRY[stage].layout(cfg.controller.hidden, cfg.controller.steering)
 
 
 def genome_size(cfg: Config, stage: str) -> int:
@@ -122,7 +122,7 @@ class Experiment:
     fitness: FitnessFn
     frozen: dict  # stage name -> (G,) genome of an earlier stage
     frozen_layouts: dict  # stage name -> its Layout
-    max_delta: np.ndarray  # (5,) rad: the largest angle change per control step
+    max_delta: np.ndarray  # (C,) rad: each drive channel's largest angle change per control step
     handover_step: int  # the step the landing ANN takes over (landing)
     switch_every: int  # the upper ANN chooses every this many steps (compose)
     start_offsets: tuple[float, ...] = (0.0,)  # per world: the hind joints' start angle, rad
@@ -179,7 +179,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         fitness=fitness_fn(cfg, stage),
         frozen=genomes,
         frozen_layouts=layouts,
-        max_delta=np.deg2rad(np.asarray(cfg.controller.max_delta_deg, dtype=float)),
+        max_delta=ctl.channel_limits(cfg.controller.max_delta_deg, cfg.controller.steering),
         handover_step=cfg.takeoff.steps,
         switch_every=cfg.compose.switch_every,
         start_offsets=tuple(k * cfg.worlds.hind_start_offset for k in range(cfg.worlds.count)),

@@ -46,6 +46,18 @@ def observe(angles, qpos, sens, touch_adr, tilt, body_len, obs):
 
 
 @_jit
+def observe_steering(qpos, hind_qpos, command, obs):
+    """The steerable locust's extra inputs, just before the bias: obs[:, -4:-1] <-
+    each hind joint's (left - right) / 2, and the turn command."""
+    n_hind = hind_qpos.shape[0]
+    base = obs.shape[1] - 2 - n_hind
+    for s in range(qpos.shape[0]):
+        for j in range(n_hind):
+            obs[s, base + j] = (qpos[s, hind_qpos[j, 0]] - qpos[s, hind_qpos[j, 1]]) * 0.5
+        obs[s, base + n_hind] = command[s]
+
+
+@_jit
 def hidden_preact(x, w1, inv_t, out):
     """out (N, H) <- 0.5 * ((sum_i x_i w1_ih) * inv_t): the argument of the hidden
     layer's tanh, the sum taken input by input, as numpy's sum over axis 1 of
@@ -75,7 +87,8 @@ def output_preact(t_hidden, w2, b2, inv_t, out):
 @_jit
 def act(t_out, max_delta, low, high, cmd, ctrl, ctrl_joint):
     """Finish the output sigmoid, map it to an angle change, accumulate and hold
-    the command in range, and write it to both sides' actuators."""
+    the command in range, and write it to the channel's two actuators (both sides
+    of a pair, or one side's twice: creature.Drive)."""
     n, n_joints = cmd.shape
     for s in range(n):
         for j in range(n_joints):
@@ -91,7 +104,7 @@ def act(t_out, max_delta, low, high, cmd, ctrl, ctrl_joint):
 
 
 @_jit
-def record(k, qpos, qvel, sens, qpos_joint, ground_adr, com_adr, tilt, pos, vel, com_vel, up, angles, contacts):
+def record(k, qpos, qvel, sens, qpos_joint, ground_adr, com_adr, tilt, pos, vel, com_vel, up, yaw, angles, contacts):
     """tilt <- up_row of the torso; sample k of the trajectory <- the state."""
     n = qpos.shape[0]
     for s in range(n):
@@ -99,6 +112,7 @@ def record(k, qpos, qvel, sens, qpos_joint, ground_adr, com_adr, tilt, pos, vel,
         tilt[s, 0] = 2 * (x * z - w * y)
         tilt[s, 1] = 2 * (y * z + w * x)
         tilt[s, 2] = 1 - 2 * (x * x + y * y)
+        yaw[s, k] = np.arctan2(2 * (x * y + w * z), 1 - 2 * (y * y + z * z))
         for d in range(3):
             pos[s, k, d] = qpos[s, d]
             vel[s, k, d] = qvel[s, d]

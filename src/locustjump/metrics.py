@@ -12,6 +12,8 @@ import dataclasses
 
 import numpy as np
 
+from locustjump.tasks import wrap_angle
+
 MIN_FLIGHT_S = 0.050
 BOUNCE_BL = 0.25  # a jump shorter than this (body lengths) is a bounce, not a stride
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)  # for hand-made trajectories; replays pass the model's
@@ -23,6 +25,7 @@ class Trajectory:
     vel: np.ndarray  # (N, T+1, 3) torso linear velocity, m/s
     com_vel: np.ndarray  # (N, T+1, 3) the whole creature's centre-of-mass velocity, m/s
     up: np.ndarray  # (N, T+1) S_y: vertical component of the torso's up axis
+    yaw: np.ndarray  # (N, T+1) heading, rad: the torso's x axis (head forward) about the vertical, from +x
     angles: np.ndarray  # (N, T+1, 5) joint angles (mean of left and right), rad
     contacts: np.ndarray  # (N, T+1) number of creature-floor contacts
     choice: np.ndarray  # (N, T) lower ANN in charge at each step (0 take-off, 1 landing)
@@ -37,6 +40,7 @@ class Trajectory:
             vel=np.zeros((n, steps + 1, 3)),
             com_vel=np.zeros((n, steps + 1, 3)),
             up=np.zeros((n, steps + 1)),
+            yaw=np.zeros((n, steps + 1)),
             angles=np.zeros((n, steps + 1, 5)),
             contacts=np.zeros((n, steps + 1), dtype=np.int32),
             choice=np.zeros((n, steps), dtype=np.int8),
@@ -74,7 +78,7 @@ class Trajectory:
         idx = np.minimum(t[None, :], k[:, None])  # (N, T+1)
         later = t[None, :] > k[:, None]
         r = rows[:, None]
-        out = {a: getattr(self, a)[r, idx] for a in ("pos", "vel", "com_vel", "up", "angles", "contacts")}
+        out = {a: getattr(self, a)[r, idx] for a in STATE}
         for a in ("vel", "com_vel"):
             out[a][later] = 0.0
         out["choice"] = self.choice[r, np.minimum(t[None, :-1], np.maximum(k[:, None] - 1, 0))]
@@ -83,6 +87,8 @@ class Trajectory:
 
 # the per-individual fields; dt and sensor_lag are shared by all
 ARRAYS = tuple(f.name for f in dataclasses.fields(Trajectory) if f.name not in ("dt", "sensor_lag"))
+# the state recorded at every sample (kernels.record)
+STATE = ("pos", "vel", "com_vel", "up", "yaw", "angles", "contacts")
 
 
 def flights(airborne: np.ndarray, min_steps: int) -> list[tuple[int, int]]:
@@ -114,9 +120,11 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STAND
     pos, up = traj.pos[i], traj.up[i]
     airborne = traj.contacts[i] == 0
     jumps, starts = [], []
+    yaw = np.unwrap(traj.yaw[i])
     for s, e in flights(airborne, min_flight_steps(traj.dt)):
         starts.append((s - 1) * traj.dt)
-        d = float(np.linalg.norm(pos[e, :2] - pos[s - 1, :2]))
+        step = pos[e, :2] - pos[s - 1, :2]
+        d = float(np.linalg.norm(step))
         apex = float(pos[s:e, 2].max())
         v = launch_velocity(traj.com_vel[i], s, e, traj.dt, gravity, traj.sensor_lag)
         vh = float(np.linalg.norm(v[:2]))
@@ -130,6 +138,9 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STAND
                 "flight_s": (e - s) * traj.dt,
                 "takeoff_speed_mps": float(np.linalg.norm(v)),
                 "takeoff_angle_deg": float(np.degrees(np.arctan2(v[2], vh))),
+                # the turn over the jump, and where it went relative to the heading at take-off (+: left)
+                "heading_change_deg": float(np.degrees(yaw[e] - yaw[s - 1])),
+                "direction_deg": float(np.degrees(wrap_angle(np.arctan2(step[1], step[0]) - yaw[s - 1]))),
             }
         )
     total = float(np.linalg.norm(pos[-1, :2] - pos[0, :2]))
@@ -148,6 +159,7 @@ def jump_metrics(traj: Trajectory, body_length: float, i: int = 0, gravity=STAND
         "distance_m": total,
         "distance_bl": total / body_length,
         "forward_m": float(pos[-1, 0] - pos[0, 0]),
+        "heading_change_deg": float(np.degrees(yaw[-1] - yaw[0])),  # the whole trial's turn, +: left
         "body_length_m": body_length,
         "min_up": float(up.min()),
         "final_up": float(up[-1]),

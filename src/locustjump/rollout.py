@@ -38,6 +38,7 @@ def record(traj: Trajectory, k: int, cr: Creature, qpos, qvel, sens, tilt) -> No
         traj.vel,
         traj.com_vel,
         traj.up,
+        traj.yaw,
         traj.angles,
         traj.contacts,
     )
@@ -103,33 +104,44 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     that far from the reset state (rad) before the first sample: its world.
     """
     max_delta = np.asarray(policy.max_delta, dtype=float)
-    if max_delta.shape != (ctl.N_JOINTS,):  # the kernels do not check bounds
-        raise ValueError(f"max_delta: expected {ctl.N_JOINTS} values, got shape {max_delta.shape}")
+    if max_delta.ndim != 1:
+        raise ValueError(f"max_delta: expected one value per drive channel, got shape {max_delta.shape}")
+    drive = cr.drive_of(max_delta.size)  # the kernels do not check bounds: this does
+    n_obs = policy.nets[0].w1.shape[1]
+    steering = n_obs != N_OBS
+    if n_obs != ctl.n_inputs("split" if len(drive) != ctl.N_JOINTS else "none"):
+        raise ValueError(f"a {n_obs}-input ANN does not drive the {len(drive)}-channel locust")
+    command = np.zeros(n) if policy.command is None else np.asarray(policy.command, dtype=float)
+    if command.shape != (n,):
+        raise ValueError(f"command: expected {n} values, got shape {command.shape}")
+    hind_qpos = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]]
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
     if move_start(qpos, cr, check_start(start, n), check_start(pitch, n)):
         phys.forward()  # contacts and sensors of the moved posture, for the first sample
     tilt = np.empty((n, 3))
     hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout
-    out = np.empty((n, ctl.N_JOINTS))
+    out = np.empty((n, len(drive)))
     record(traj, 0, cr, qpos, qvel, sens, tilt)
-    cmd = np.zeros((n, ctl.N_JOINTS))  # zero is the crouch: every joint starts at 0
+    cmd = np.zeros((n, len(drive)))  # zero is the crouch: every joint starts at 0
     choice = np.zeros(n, dtype=np.int8)
     net = None
-    obs = np.empty((n, N_OBS))
+    obs = np.empty((n, n_obs))
     alive = np.ones(n, dtype=bool)
     ids = None
     for k in range(steps):
         if INTERRUPT.is_set() or (stop is not None and stop.is_set()):
             break
         kernels.observe(traj.angles[:, k], qpos, sens, cr.touch_adr, tilt, cr.body_length, obs)
+        if steering:
+            kernels.observe_steering(qpos, hind_qpos, command, obs)
         new = policy.choose(k, obs, choice)
         if net is None or (new is not choice and not np.array_equal(new, choice)):
             net = ctl.active_net(policy, new)
         choice = new
         traj.choice[:, k] = choice
         net.output_tanh(obs, hidden, out)
-        kernels.act(out, max_delta, cr.joint_low, cr.joint_high, cmd, ctrl, cr.ctrl_joint)
+        kernels.act(out, max_delta, drive.low, drive.high, cmd, ctrl, drive.ctrl)
         failed = phys.step(ids)
         bad = (failed | phys.unstable()) & alive
         if bad.any():

@@ -5,7 +5,10 @@ masses, joint ranges and actuator gains. Everything else reads them from the
 compiled model. build() compiles it from the physics config.
 
 The observation (12 inputs: 5 joint angles, 1/(H+1), the torso's tilt ip1..3,
-front and hind foot contact, bias) is computed by locustjump.kernels.
+front and hind foot contact, bias) is computed by locustjump.kernels. The steerable
+locust (controller.steering = "split") drives each hind joint per side, and reads 3
+more inputs before the bias: each hind joint's left-right half-difference, and a
+turn command (docs/model.md).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from importlib import resources
 import mujoco
 import numpy as np
 
-from locustjump.config import INTEGRATORS, MODEL_INTEGRATOR, PhysicsConfig, substeps_for
+from locustjump.config import INTEGRATORS, MODEL_INTEGRATOR, STEERING, PhysicsConfig, substeps_for
 
 MODEL_FILE = "locust.xml"
 # The five driven joints, in the paper's order; each drives a left/right pair.
@@ -30,6 +33,7 @@ TOUCH_SENSORS = (("touch_front_left", "touch_front_right"), ("touch_hind_left", 
 GROUND_SENSOR = "ground_contacts"
 COM_SENSOR = "com_velocity"
 N_OBS = 12
+N_OBS_SPLIT = N_OBS + len(HIND_JOINTS) + 1  # and the hind joints' asymmetry, and the turn command
 
 
 class ModelError(ValueError):
@@ -88,6 +92,40 @@ def build(physics: PhysicsConfig) -> Creature:
 
 
 @dataclasses.dataclass(frozen=True)
+class Drive:
+    """What the lower ANN's outputs drive: channel c commands the actuators ctrl[c]
+    (a left/right pair, or one actuator named twice) within [low[c], high[c]], at
+    most max_delta[joint[c]] per control step, where joint[c] indexes JOINTS."""
+
+    names: tuple[str, ...]
+    ctrl: np.ndarray  # (C, 2) actuator indices
+    low: np.ndarray  # (C,) rad
+    high: np.ndarray
+    joint: np.ndarray  # (C,) index into JOINTS
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+def drive_channels(steering: str) -> list[tuple[str, str, tuple[str, str]]]:
+    """(channel name, joint, (left actuator side, right actuator side)) of a drive:
+    the paper's five mirrored pairs, or the front pairs and each hind joint per side."""
+    if steering not in STEERING:
+        raise ValueError(f"controller.steering must be one of {', '.join(STEERING)}, got '{steering}'")
+    out = []
+    for j in JOINTS:
+        if steering == "split" and j in HIND_JOINTS:
+            out += [(f"{j}_{side}", j, (side, side)) for side in SIDES]
+        else:
+            out.append((j, j, SIDES))
+    return out
+
+
+def n_channels(steering: str) -> int:
+    return len(drive_channels(steering))
+
+
+@dataclasses.dataclass(frozen=True)
 class Creature:
     """Index maps into qpos/qvel/ctrl/sensordata, read once from a compiled model."""
 
@@ -126,6 +164,20 @@ class Creature:
             com_adr=int(model.sensor_adr[com.id]),
             body_length=body_length(model),
         )
+
+    def drive(self, steering: str = "none") -> Drive:
+        chans = drive_channels(steering)
+        ctrl = np.array([[self.model.actuator(f"{j}_{side}").id for side in sides] for _, j, sides in chans])
+        joint = np.array([JOINTS.index(j) for _, j, _ in chans])
+        return Drive(tuple(c for c, _, _ in chans), ctrl, self.joint_low[joint], self.joint_high[joint], joint)
+
+    def drive_of(self, n_outputs: int) -> Drive:
+        """The drive whose channels a policy's n_outputs angle limits cover."""
+        for steering in STEERING:
+            if n_channels(steering) == n_outputs:
+                return self.drive(steering)
+        known = ", ".join(f"{n_channels(s)} ({s})" for s in STEERING)
+        raise ValueError(f"max_delta: expected one value per drive channel, {known}; got {n_outputs}")
 
 
 def body_length(model: mujoco.MjModel) -> float:

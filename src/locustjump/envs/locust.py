@@ -27,8 +27,14 @@ def resolve_config(config, overrides=()) -> Config:
     if isinstance(config, Config):
         if overrides:
             raise ValueError("overrides apply to a preset name, not to a Config")
-        return config
-    return config_mod.load(config or DEFAULT_PRESET, overrides=list(overrides))
+        cfg = config
+    else:
+        cfg = config_mod.load(config or DEFAULT_PRESET, overrides=list(overrides))
+    if cfg.controller.steering != "none":  # its action and observation spaces are the paper's locust's
+        raise ValueError(
+            f"the environments drive the paper's locust (controller.steering = 'none'), got '{cfg.controller.steering}'"
+        )
+    return cfg
 
 
 def check_stage(stage: str) -> str:

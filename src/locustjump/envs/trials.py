@@ -22,7 +22,7 @@ from locustjump import controllers as ctl
 from locustjump import experiments, kernels
 from locustjump.config import CONTROL_DT, Config
 from locustjump.creature import HIND_JOINTS, JOINTS, N_OBS, Creature
-from locustjump.metrics import Trajectory
+from locustjump.metrics import STATE, Trajectory
 
 N_SENSORS = N_OBS - 1  # what the ANN reads, less its constant bias input
 
@@ -76,11 +76,12 @@ class Trials:
             s.vel,
             s.com_vel,
             s.up,
+            s.yaw,
             s.angles,
             s.contacts,
         )
         k = self.k[rows]
-        for a in ("pos", "vel", "com_vel", "up", "angles", "contacts"):
+        for a in STATE:
             getattr(self.traj, a)[rows, k] = getattr(s, a)[rows, 0]
 
     def observe(self, rows: np.ndarray) -> np.ndarray:
@@ -130,7 +131,7 @@ class Trials:
             p.forward(rows)
         self.k[rows] = 0
         self.cmd[rows] = 0.0
-        for a in ("pos", "vel", "com_vel", "up", "angles", "contacts", "choice"):
+        for a in (*STATE, "choice"):
             getattr(self.traj, a)[rows] = 0
         self.traj.failed[rows] = False
         self._record(rows)

@@ -1,0 +1,258 @@
+"""The steerable locust (controller.steering = "split"), heading, and target sensors."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from locustjump import config as config_mod
+from locustjump import controllers as ctl
+from locustjump import creature as creature_mod
+from locustjump import evaluate, experiments, kernels, tasks
+from locustjump.backends.batch import BatchBackend
+from locustjump.config import ConfigError, PhysicsConfig
+from locustjump.creature import HIND_JOINTS, JOINTS
+from locustjump.metrics import STATE, Trajectory, jump_metrics
+
+
+@pytest.fixture(scope="module")
+def creature():
+    return creature_mod.build(PhysicsConfig())
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    cfg, genomes, _ = evaluate.load_pretrained()
+    return cfg, genomes
+
+
+def split_cfg(cfg):
+    return dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, steering="split"))
+
+
+# ----- the drive and its rate limits -------------------------------------------------------
+
+
+def test_the_split_drive_drives_each_hind_joint_per_side(creature):
+    sym, split = creature.drive(), creature.drive("split")
+    assert np.array_equal(sym.ctrl, creature.ctrl_joint) and len(sym) == ctl.N_JOINTS
+    assert split.names == ("theta1", "theta2", "theta3", "phi1_left", "phi1_right", "phi2_left", "phi2_right")
+    m = creature.model
+    for c, name in enumerate(split.names):
+        actuators = {m.actuator(int(a)).name for a in split.ctrl[c]}
+        assert actuators == ({f"{name}_left", f"{name}_right"} if name in JOINTS else {name})
+    # the same joint limits, and the paper's rate limit on each side
+    limits = ctl.channel_limits((2.0, 2.0, 2.0, 10.0, 10.0), "split")
+    np.testing.assert_array_equal(np.rad2deg(limits).round(12), [2, 2, 2, 10, 10, 10, 10])
+    np.testing.assert_array_equal(split.low, sym.low[split.joint])
+    assert ctl.lower_layout(15, "split") == ctl.Layout(15, 15, 7)
+    assert ctl.upper_layout(15, "split") == ctl.Layout(15, 15, 2)
+
+
+def test_every_commanded_angle_keeps_its_rate_limit_and_range(creature):
+    """Random outputs, and outputs held at the extremes: per control step, each side's
+    command moves at most its joint's limit, exactly the limit at +-1, and stays in
+    the joint's range; the two sides of a hind joint are commanded apart."""
+    drive = creature.drive("split")
+    max_delta = ctl.channel_limits((2.0, 2.0, 2.0, 10.0, 10.0), "split")
+    rng = np.random.default_rng(0)
+    n = 8
+    cmd = np.zeros((n, len(drive)))
+    ctrl = np.zeros((n, creature.model.nu))
+    prev = cmd.copy()
+    for k in range(60):
+        t = rng.uniform(-1, 1, (n, len(drive))) if k % 3 else np.sign(rng.uniform(-1, 1, (n, len(drive))))
+        kernels.act(t, max_delta, drive.low, drive.high, cmd, ctrl, drive.ctrl)
+        step = np.abs(cmd - prev)
+        assert np.all(step <= max_delta + 1e-15)
+        inside = (cmd > drive.low) & (cmd < drive.high) & (prev > drive.low) & (prev < drive.high)
+        if k % 3 == 0:  # outputs of +-1: a full step wherever no limit was touched
+            np.testing.assert_allclose(step[inside], np.broadcast_to(max_delta, step.shape)[inside], rtol=1e-12)
+        assert np.all(cmd >= drive.low) and np.all(cmd <= drive.high)
+        for c in range(len(drive)):
+            np.testing.assert_array_equal(ctrl[:, drive.ctrl[c, 0]], cmd[:, c])
+            np.testing.assert_array_equal(ctrl[:, drive.ctrl[c, 1]], cmd[:, c])
+        prev = cmd.copy()
+    m = creature.model
+    left, right = (ctrl[:, m.actuator(f"phi2_{s}").id] for s in ("left", "right"))
+    assert np.any(left != right)
+
+
+def test_a_policy_for_another_locust_is_refused(creature, shipped):
+    cfg, genomes = shipped
+    exp = experiments.make(cfg, "takeoff")
+    policy = exp.policy(genomes["takeoff"][None])
+    policy.max_delta = ctl.channel_limits(cfg.controller.max_delta_deg, "split")
+    with pytest.raises(ValueError, match="does not drive the 7-channel locust"):
+        BatchBackend(creature, nthread=1).rollout(policy, 1, 5)
+    policy.max_delta = np.ones(6)
+    with pytest.raises(ValueError, match="expected one value per drive channel"):
+        BatchBackend(creature, nthread=1).rollout(policy, 1, 5)
+
+
+def test_steering_is_validated_and_the_environments_refuse_it():
+    with pytest.raises(ConfigError, match="controller.steering must be one of none, split"):
+        config_mod.load("tiny", overrides=['controller.steering="left"'])
+    cfg = config_mod.load("tiny", overrides=['controller.steering="split"'])
+    assert experiments.genome_size(cfg, "takeoff") == 15 * 15 + 15 * 7 + 7 + 1
+    pytest.importorskip("gymnasium")
+    from locustjump.envs.locust import resolve_config
+
+    with pytest.raises(ValueError, match="the paper's locust"):
+        resolve_config(cfg)
+
+
+# ----- the steerable locust in the physics -------------------------------------------------
+
+
+def rollout(cfg, creature, genome, command=None, steps=None):
+    exp = experiments.make(cfg, "takeoff")
+    policy = exp.policy(np.asarray(genome)[None])
+    policy.command = command
+    return BatchBackend(creature, nthread=1).rollout(policy, 1, steps or exp.steps)
+
+
+def test_a_mirrored_split_genome_is_the_paper_locust_bit_for_bit(creature, shipped):
+    cfg, genomes = shipped
+    paper = rollout(cfg, creature, genomes["takeoff"])
+    split = rollout(split_cfg(cfg), creature, ctl.mirrored_split(genomes["takeoff"], cfg.controller.hidden))
+    for a in (*STATE, "failed"):
+        np.testing.assert_array_equal(getattr(split, a), getattr(paper, a), err_msg=a)
+    assert jump_metrics(paper, creature.body_length)["n_jumps"] >= 1
+    # a straight jump does not turn
+    assert np.max(np.abs(paper.yaw)) < 1e-6
+
+
+def test_the_hind_legs_driven_apart_turn_the_jump(creature, shipped):
+    """The shipped take-off with one hip (phi1) driven faster than the other veers
+    away from the stronger leg, by about 27 degrees, and the mirror image the other
+    way; driven together it goes straight (previous test)."""
+    cfg, genomes = shipped
+    scfg = split_cfg(cfg)
+    base = ctl.mirrored_split(genomes["takeoff"], cfg.controller.hidden)
+    lay = ctl.lower_layout(cfg.controller.hidden, "split")
+    b2 = lay.n_in * lay.n_hidden + lay.n_hidden * lay.n_out  # the output biases
+    names = creature.drive("split").names
+    veer = {}
+    for stronger, sign in (("left", 1.0), ("right", -1.0)):
+        g = base.copy()
+        g[b2 + names.index("phi1_left")] += sign
+        g[b2 + names.index("phi1_right")] -= sign
+        m = jump_metrics(rollout(scfg, creature, g), creature.body_length)
+        assert m["n_jumps"] >= 1
+        veer[stronger] = m["jumps"][0]["direction_deg"]
+    assert veer["left"] < -10.0 < 10.0 < veer["right"]  # away from the stronger leg
+    assert abs(veer["left"] + veer["right"]) < 0.05 * abs(veer["left"])  # mirror images
+
+
+def test_the_asymmetry_inputs_read_the_hind_joints_and_the_command(creature):
+    m = creature.model
+    d = mujoco.MjData(m)
+    hind = creature.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]]
+    d.qpos[hind[0, 0]], d.qpos[hind[0, 1]] = 0.3, 0.1  # phi1 left, right
+    d.qpos[hind[1, 0]], d.qpos[hind[1, 1]] = 0.2, 0.5  # phi2
+    obs = np.full((1, ctl.n_inputs("split")), np.nan)
+    kernels.observe_steering(d.qpos[None], hind, np.array([-0.75]), obs)
+    np.testing.assert_allclose(obs[0, 11:14], [0.1, -0.15, -0.75], rtol=1e-12)
+    assert np.isnan(obs[0, :11]).all() and np.isnan(obs[0, 14])  # the other kernel's columns
+
+
+def test_the_turn_command_reaches_the_ann_only_through_its_weights(creature, shipped):
+    cfg, genomes = shipped
+    scfg = split_cfg(cfg)
+    g = ctl.mirrored_split(genomes["takeoff"], cfg.controller.hidden)
+    straight = rollout(scfg, creature, g)
+    np.testing.assert_array_equal(rollout(scfg, creature, g, command=np.array([1.0])).pos, straight.pos)
+    lay = ctl.lower_layout(cfg.controller.hidden, "split")
+    g2 = g.copy()
+    g2[13 * lay.n_hidden : 14 * lay.n_hidden] = 1.0  # the command input's row of W1
+    assert not np.array_equal(rollout(scfg, creature, g2, command=np.array([1.0])).pos, straight.pos)
+    with pytest.raises(ValueError, match="command: expected 1 values"):
+        rollout(scfg, creature, g, command=np.zeros(2))
+
+
+# ----- heading -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 30.0, 135.0, -90.0, 179.0])
+def test_the_recorded_yaw_is_the_torso_heading(creature, yaw_deg):
+    m = creature.model
+    d = mujoco.MjData(m)
+    q = np.zeros(4)
+    # a heading, and some pitch on top, which does not change it
+    mujoco.mju_euler2Quat(q, np.deg2rad([0.0, 10.0, yaw_deg]), "XYZ")  # pitch, then the heading about the world z
+    d.qpos[3:7] = q
+    tr = Trajectory.empty(1, 0, 1 / 120)
+    kernels.record(
+        0,
+        d.qpos[None],
+        d.qvel[None],
+        d.sensordata[None],
+        creature.qpos_joint,
+        creature.ground_adr,
+        creature.com_adr,
+        np.empty((1, 3)),
+        tr.pos,
+        tr.vel,
+        tr.com_vel,
+        tr.up,
+        tr.yaw,
+        tr.angles,
+        tr.contacts,
+    )
+    mujoco.mj_kinematics(m, d)
+    x_axis = d.xmat[m.body("torso").id].reshape(3, 3)[:, 0]
+    assert tr.yaw[0, 0] == pytest.approx(np.arctan2(x_axis[1], x_axis[0]), abs=1e-12)
+    assert tr.yaw[0, 0] == pytest.approx(tasks.wrap_angle(np.deg2rad(yaw_deg)), abs=1e-12)
+
+
+def test_jump_heading_and_direction_on_a_hand_made_trajectory():
+    """Facing 90 deg (+y), a jump to the north-west: 45 deg left of the heading, while
+    the body turns by 30 deg, and by 60 deg over the whole trial through +-180."""
+    tr = Trajectory.empty(1, 30, 1 / 120)
+    tr.contacts[:] = 4
+    tr.up[:] = 1.0
+    tr.yaw[0, :] = np.pi / 2
+    tr.contacts[0, 10:20] = 0
+    tr.pos[0, 20:, :2] = [-0.1, 0.1]
+    tr.yaw[0, 20:] = np.pi / 2 + np.pi / 6
+    tr.yaw[0, 25:] = tasks.wrap_angle(np.pi / 2 + np.pi / 3 + np.pi)  # a half turn on top, wrapped
+    tr.yaw[0, 23:25] = tasks.wrap_angle(np.pi / 2 + np.pi / 3 + np.pi / 2)
+    (j,) = jump_metrics(tr, body_length=0.1)["jumps"]
+    assert j["direction_deg"] == pytest.approx(45.0, abs=1e-9)
+    assert j["heading_change_deg"] == pytest.approx(30.0, abs=1e-9)
+    assert jump_metrics(tr, body_length=0.1)["heading_change_deg"] == pytest.approx(240.0, abs=1e-9)
+
+
+# ----- target sensors ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "where, target, bearing_deg, sin_cos",
+    [
+        ("ahead", (1.0, 0.0), 0.0, (0.0, 1.0)),
+        ("behind", (-1.0, 0.0), -180.0, (0.0, -1.0)),
+        ("left", (0.0, 1.0), 90.0, (1.0, 0.0)),
+        ("right", (0.0, -1.0), -90.0, (-1.0, 0.0)),
+    ],
+)
+@pytest.mark.parametrize("heading_deg", [0.0, 90.0, -135.0])
+def test_a_light_ahead_behind_left_and_right(where, target, bearing_deg, sin_cos, heading_deg):
+    """A torso at (0.2, -0.3) facing heading_deg; the light 0.3 m away in the body
+    frame's direction `where` (left: counter-clockwise from the heading)."""
+    h = np.deg2rad(heading_deg)
+    rot = np.array([[np.cos(h), -np.sin(h)], [np.sin(h), np.cos(h)]])
+    pos = np.array([[0.2, -0.3]])
+    light = pos + 0.3 * (rot @ np.asarray(target))[None]
+    b, dist = tasks.bearing_distance(pos, np.array([h]), light)
+    assert dist[0] == pytest.approx(0.3, abs=1e-12)
+    assert tasks.wrap_angle(b[0] - np.deg2rad(bearing_deg)) == pytest.approx(0.0, abs=1e-9)  # behind: either side
+    x = tasks.target_inputs(b, dist, body_length=0.15)
+    np.testing.assert_allclose(x[0, :2], sin_cos, atol=1e-9)
+    assert x[0, 2] == pytest.approx(1.0 / (0.3 / 0.15 + 1.0), rel=1e-12)  # 1/3: two body lengths away
+
+
+def test_target_proximity_is_one_at_the_target_and_falls_with_distance():
+    x = tasks.target_inputs(np.zeros(3), np.array([0.0, 0.15, 1.5]), body_length=0.15)
+    np.testing.assert_allclose(x[:, 2], [1.0, 0.5, 1.0 / 11.0], rtol=1e-12)
