@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from locustjump import config, evaluate, fidelity
+from locustjump.metrics import smoothness
 
 
 def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up=0.9, fade=None):
@@ -75,11 +76,13 @@ def test_summary_of_a_replay():
         "n_jumps": 2,
         "min_up": 0.7,
         "overturned": False,
+        **smoothness([0.1, 0.6], [1.2, 0.4]),
     }
     s = fidelity.summary(m)
-    assert s == row(1.5, 1.2, 2, pytest.approx(0.8), False, 0.6, 0.7)
+    assert s == {**row(1.5, 1.2, 2, pytest.approx(0.8), False, 0.6, 0.7), "interval_cv": None, "bounces": 0}
     assert fidelity.summary({**m, "last3_over_first3": 0.9})["last3_over_first3"] == 0.9
-    assert fidelity.summary({"jumps": [], "n_jumps": 0, "min_up": 1.0, "overturned": False})["first_jump_bl"] == 0.0
+    none = {"jumps": [], "n_jumps": 0, "min_up": 1.0, "overturned": False, **smoothness([], [])}
+    assert fidelity.summary(none)["first_jump_bl"] == 0.0
 
 
 def test_replays_at_factor_one_are_evaluates_own_and_finer_ones_use_finer_physics():

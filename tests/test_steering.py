@@ -256,3 +256,135 @@ def test_a_light_ahead_behind_left_and_right(where, target, bearing_deg, sin_cos
 def test_target_proximity_is_one_at_the_target_and_falls_with_distance():
     x = tasks.target_inputs(np.zeros(3), np.array([0.0, 0.15, 1.5]), body_length=0.15)
     np.testing.assert_allclose(x[:, 2], [1.0, 0.5, 1.0 / 11.0], rtol=1e-12)
+
+
+# ----- the steering take-off -----------------------------------------------------------------
+
+
+def aimed_jump(direction_deg, command, dist=0.2, n_rows=1):
+    """Grounded to sample 9, airborne 10..19 (apex 0.1 m above the start), touching down
+    `dist` away at direction_deg from the start heading (+x); command throughout."""
+    tr = Trajectory.empty(n_rows, 30, 1 / 120)
+    tr.contacts[:] = 4
+    tr.up[:] = 1.0
+    tr.pos[:, :, 2] = 0.02
+    tr.contacts[:, 10:20] = 0
+    tr.pos[:, 10:20, 2] = 0.12
+    a = np.deg2rad(direction_deg)
+    tr.pos[:, 20:, :2] = dist * np.array([np.cos(a), np.sin(a)])
+    tr.command[:] = command
+    return tr
+
+
+@pytest.mark.parametrize(
+    "direction, command, credit",
+    [
+        (30.0, 1.0, 1.0),  # dead on the aim
+        (0.0, 1.0, 0.5 * np.cos(np.deg2rad(30.0))),  # straight, aimed 30 left: half credit, and projected
+        (-30.0, 1.0, 0.0),  # the wrong way: 60 degrees off
+        (-30.0, -1.0, 1.0),
+        (0.0, 0.0, 1.0),
+        (15.0, 0.5, 1.0),
+    ],
+)
+def test_the_turning_take_off_pays_for_the_jump_along_its_aim(direction, command, credit):
+    from locustjump import fitness
+
+    e = fitness.takeoff_turn(aimed_jump(direction, command), turn_deg=30.0, tolerance_deg=60.0)
+    assert e[0] == pytest.approx(0.2 * 0.1 * credit, rel=1e-9, abs=1e-15)
+
+
+def test_the_turning_take_off_of_a_straight_command_is_the_robust_take_off():
+    from locustjump import fitness
+
+    for direction in (0.0, 10.0, -20.0):
+        tr = aimed_jump(direction, 0.0)
+        straight = fitness.takeoff_robust(tr, upright_margin=0.25)[0]
+        turn = fitness.takeoff_turn(tr, turn_deg=30.0, tolerance_deg=180.0, upright_margin=0.25)[0]
+        # along the aim is forward; the credit of a wide tolerance is nearly 1
+        assert turn == pytest.approx(straight * (1.0 - abs(direction) / 180.0), rel=1e-9)
+
+
+def test_a_turning_somersault_earns_nothing():
+    from locustjump import fitness
+
+    tr = aimed_jump(30.0, 1.0)
+    tr.up[0, 12:16] = -0.5  # over and back to upright, still landing on the aim
+    assert fitness.takeoff_turn(tr, turn_deg=30.0, tolerance_deg=60.0)[0] == 0.0
+
+
+def test_turn_commands_are_validated():
+    base = ['controller.steering="split"', 'takeoff.fitness="robust"']
+    for overrides, msg in [
+        (["takeoff.turn_commands=[1.0]"], "needs the steerable locust"),
+        ([base[0], "takeoff.turn_commands=[1.0]"], "scores with the robust take-off"),
+        ([*base, "takeoff.turn_commands=[1.5]"], "distinct values in \\[-1, 1\\]"),
+        ([*base, "takeoff.turn_commands=[1.0, 1.0]"], "distinct values"),
+        ([*base, "takeoff.turn_commands=[1.0]", "takeoff.turn_deg=0.0"], "takeoff.turn_deg must lie in"),
+    ]:
+        with pytest.raises(ConfigError, match=msg):
+            config_mod.load("tiny", overrides=overrides)
+
+
+def test_every_genome_jumps_once_per_command_and_scores_the_worst(creature, shipped):
+    """The grid of commands x fixed worlds in one batch gives, per genome, the worst
+    of what each command alone gives, bit for bit, and the trajectory of the first."""
+    cfg, genomes = shipped
+    scfg = dataclasses.replace(
+        split_cfg(cfg),
+        takeoff=dataclasses.replace(cfg.takeoff, turn_commands=(-1.0, 0.0, 1.0), steps=60),
+        worlds=dataclasses.replace(cfg.worlds, count=2),
+    )
+    g = ctl.mirrored_split(genomes["takeoff"], cfg.controller.hidden)
+    lay = ctl.lower_layout(cfg.controller.hidden, "split")
+    g2 = g.copy()
+    g2[13 * lay.n_hidden : 14 * lay.n_hidden] += 0.5  # reads the command
+    G = np.stack([g, g2])
+    exp = experiments.make(scfg, "takeoff")
+    assert exp.commands == (-1.0, 0.0, 1.0) and exp.worlds == 2
+    backend = BatchBackend(creature, nthread=1)
+    fitness, traj = backend.evaluate(exp, G)
+    alone = [backend.evaluate(dataclasses.replace(exp, commands=(u,)), G) for u in exp.commands]
+    np.testing.assert_array_equal(fitness, np.min([f for f, _ in alone], axis=0))
+    np.testing.assert_array_equal(traj.pos, alone[0][1].pos)
+    np.testing.assert_array_equal(traj.command[:, 0], [-1.0, -1.0])
+    assert len(set(np.round([f[1] for f, _ in alone], 12))) == 3  # the second genome's commands differ
+    # and the replay of one command is that command's trial
+    m, tr = evaluate.replay(scfg, "takeoff", {"takeoff": g2}, command=1.0)
+    np.testing.assert_array_equal(tr.pos[0], alone[2][1].pos[1])
+    assert m["fitness"] == alone[2][0][1]
+
+
+def test_a_steering_skill_trains_and_replays_per_command_from_the_cli(tmp_path):
+    import json
+
+    from cli_helpers import assert_clean_error, cli
+
+    run = tmp_path / "steer"
+    res = cli(
+        "train",
+        "takeoff",
+        "--preset",
+        "tiny",
+        "--set",
+        'controller.steering="split"',
+        "--set",
+        'takeoff.fitness="robust"',
+        "--set",
+        "takeoff.turn_commands=[-1.0, 0.0, 1.0]",
+        "--out",
+        run,
+        "--quiet",
+    )
+    assert res.returncode == 0, res.stderr
+    best = json.loads((run / "takeoff" / "result.json").read_text())["best_fitness"]
+    res = cli("evaluate", run, "--json")
+    assert res.returncode == 0, res.stderr
+    turns = json.loads(res.stdout)["turns"]
+    assert [t["command"] for t in turns] == [-1.0, 0.0, 1.0]
+    assert min(t["fitness"] for t in turns) == best  # training scored the worst command
+    one = json.loads(cli("evaluate", run, "--command", "1", "--json").stdout)
+    assert one["command"] == 1.0 and one["fitness"] == turns[2]["fitness"]
+    assert "turn command +1" in cli("evaluate", run).stdout
+    assert_clean_error(cli("evaluate", run, "--command", "2"), "--command", "[-1, 1]")
+    assert_clean_error(cli("evaluate", "--pretrained", "takeoff", "--command", "1"), "steerable locust")

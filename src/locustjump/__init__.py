@@ -5,7 +5,7 @@ fitness -> optimiser. The modules are layered the same way. Layers, lowest
 first; a module imports only from its own layer and the layers before it, and
 the imports (lazy ones too) have no cycle. tests/test_layers.py reads this list.
 
-  1. gl, config, kernels, metrics, optim, worlds: ground; no physics model
+  1. gl, config, kernels, tasks, metrics, optim, worlds: ground; no physics model; targets
   2. creature, fitness: the MJCF and its accessors; fitness from trajectories
   3. controllers, runs: genomes and ANNs; run folders and checkpoints
   4. experiments, rollout: the stage registry; the closed control loop

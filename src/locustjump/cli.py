@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from locustjump import __version__, gl
-from locustjump.config import BACKENDS, PRESETS, STAGES, ConfigError
+from locustjump.config import ALL_STAGES, BACKENDS, PRESETS, STAGES, TASK_STAGES, ConfigError
 
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
@@ -46,10 +46,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"locustjump {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("train", help="run one stage (landing and compose take earlier runs)")
-    p.add_argument("stage", choices=STAGES)
-    p.add_argument("--takeoff", metavar="RUN", help="run with a finished take-off stage (landing, compose)")
-    p.add_argument("--landing", metavar="RUN", help="run with a finished landing stage (compose)")
+    p = sub.add_parser("train", help="run one stage (the later stages take earlier runs)")
+    p.add_argument("stage", choices=ALL_STAGES)
+    p.add_argument("--takeoff", metavar="RUN", help="run with a finished take-off stage (every later stage)")
+    p.add_argument("--landing", metavar="RUN", help="run with a finished landing stage (compose, goal, light, follow)")
     _config_args(p)
 
     p = sub.add_parser("reproduce", help="run take-off, landing and compose in order into one run folder")
@@ -68,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("render", help="write video, filmstrip, trajectory plot, fitness curves and jump table")
     p.add_argument("run", metavar="RUN", nargs="?")
-    p.add_argument("--stage", choices=STAGES, action="append", help="stage(s) to render (default: all the run has)")
+    p.add_argument("--stage", choices=ALL_STAGES, action="append", help="stage(s) to render (default: all the run has)")
     p.add_argument("--pretrained", choices=STAGES, metavar="NAME", help="render a shipped controller instead of a run")
     p.add_argument("--out", metavar="DIR", help="output folder (default: RUN/render, or render-pretrained)")
 
@@ -86,11 +86,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="replay a saved controller and print its jump metrics")
     p.add_argument("run", metavar="RUN", nargs="?")
-    p.add_argument("--stage", choices=STAGES, help="which stage to replay (default: the last one the run has)")
+    p.add_argument("--stage", choices=ALL_STAGES, help="which stage to replay (default: the last one the run has)")
     p.add_argument(
         "--pretrained", choices=STAGES, metavar="NAME", help="replay a shipped controller: takeoff, landing or compose"
     )
     p.add_argument("--steps", type=int, help="trial length in control steps (default: the stage's)")
+    p.add_argument(
+        "--command",
+        dest="turn_command",  # args.command names the subcommand
+        type=float,
+        metavar="U",
+        help="a steerable take-off's turn command in [-1, 1] (default: one replay per command it was trained on)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
     p = sub.add_parser(
@@ -101,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("runs", metavar="RUN", nargs="*", help="run folders (every stage each has)")
     p.add_argument("--controllers", metavar="FILE.npz", action="append", default=[], help="a controllers file")
     p.add_argument("--pretrained", action="store_true", help="the shipped controllers")
-    p.add_argument("--stage", choices=STAGES, action="append", help="stage(s) to check (default: all there are)")
+    p.add_argument("--stage", choices=ALL_STAGES, action="append", help="stage(s) to check (default: all there are)")
     p.add_argument("--factors", type=int, nargs="+", default=None, help="timestep divisors (default: 1 2 4)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -355,10 +362,24 @@ def cmd_evaluate(args, argv) -> int:
         stage = args.pretrained
     else:
         cfg, genomes = evaluate.load_run(Path(args.run))
-        stage = args.stage or next((s for s in reversed(STAGES) if s in genomes), None)
+        stage = args.stage or next((s for s in reversed(ALL_STAGES) if s in genomes), None)
         if stage is None:
             raise evaluate.runs.RunError(f"{args.run}: has no finished stage to evaluate")
-    metrics, _ = evaluate.replay(cfg, stage, genomes, args.steps)
+    if stage in TASK_STAGES and args.steps is None and args.turn_command is None:
+        report, _ = evaluate.task_report(cfg, stage, genomes)
+        print(json.dumps(report) if args.json else "\n".join(evaluate.task_lines(report)))
+        return 0
+    if args.turn_command is not None and not -1.0 <= args.turn_command <= 1.0:
+        raise ConfigError(f"--command must lie in [-1, 1], got {args.turn_command}")
+    commands = cfg.takeoff.turn_commands if stage == "takeoff" and args.turn_command is None else ()
+    if len(commands) > 1:  # a steering skill: one trial per command
+        turns = [evaluate.replay(cfg, stage, genomes, args.steps, command=u)[0] for u in commands]
+        if args.json:
+            print(json.dumps({"stage": stage, "turns": turns}))
+        else:
+            print("\n\n".join("\n".join(evaluate.summary_lines(m)) for m in turns))
+        return 0
+    metrics, _ = evaluate.replay(cfg, stage, genomes, args.steps, command=args.turn_command)
     if args.json:
         print(json.dumps(metrics))
     else:
@@ -380,17 +401,20 @@ def cmd_fidelity(args, argv) -> int:
         raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
     results = []
     for name, cfg, genomes in sources:
-        for stage in [s for s in (args.stage or STAGES) if s in genomes]:
-            rows = fidelity.replays(cfg, stage, genomes, factors)
-            results.append(
-                {
-                    "name": name,
-                    "stage": stage,
-                    "rows": rows,
-                    "failures": fidelity.failures(stage, rows),
-                    "below_shipped_bar": fidelity.shipped_shortfalls(stage, rows),  # shown; the status is the gate's
-                }
-            )
+        for stage in [s for s in (args.stage or ALL_STAGES) if s in genomes]:
+            # a steering take-off: each command it was trained on
+            commands = cfg.takeoff.turn_commands if stage == "takeoff" else ()
+            for command in commands or (None,):
+                rows = fidelity.replays(cfg, stage, genomes, factors, command=command)
+                results.append(
+                    {
+                        "name": name if command is None else f"{name} (turn {command:+g})",
+                        "stage": stage,
+                        "rows": rows,
+                        "failures": fidelity.failures(stage, rows),
+                        "below_shipped_bar": fidelity.shipped_shortfalls(stage, rows),  # shown; the gate decides
+                    }
+                )
     if args.json:
         print(json.dumps(results))
     else:

@@ -21,7 +21,9 @@ STEERING = ("none", "split")  # controller.steering
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
 MAX_WORLD_OFFSET = 0.1  # rad: worlds are small perturbations of the crouch, not other postures
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
-STAGES = ("takeoff", "landing", "compose")
+STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reproduce runs
+TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
+ALL_STAGES = STAGES + TASK_STAGES  # appended: a stage's index seeds its generator, so old runs keep theirs
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
 
 
@@ -118,6 +120,14 @@ class TakeoffConfig:
     """Robust fitness: the jump earns full credit only if S_y stays this far above
     its bar of 0.5 all trial long, and proportionally less nearer it (0: a step)."""
     generations: int | None = None
+    turn_commands: tuple[float, ...] = ()
+    """A steering take-off (controller.steering = "split", robust fitness): every
+    genome jumps once per command u in [-1, 1], aimed u * turn_deg to the left of its
+    start heading, and scores the worst of them. Empty: no turning (command 0)."""
+    turn_deg: float = 30.0
+    """The aim of command 1, degrees to the left."""
+    turn_tolerance_deg: float = 60.0
+    """The heading credit falls linearly from 1 on the aim to 0 this far from it."""
 
 
 @dataclass(frozen=True)
@@ -138,6 +148,55 @@ class ComposeConfig:
     segments: int = 5
     """Robust fitness: the trial is cut into this many segments; the worst counts."""
     generations: int | None = None
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """A goal-directed stage: the upper ANN reads a target on the ground (its bearing
+    and distance, locustjump.tasks) and drives the frozen steerable take-off and
+    landing skills: which one, and the take-off's turn command."""
+
+    steps: int = 1500
+    switch_every: int = 10
+    fitness: str = "robust"
+    generations: int | None = None
+    targets: int = 4
+    """Targets each genome is scored on, drawn afresh every generation from the
+    run's seed; its fitness is their mean."""
+    distance: tuple[float, float] = (0.5, 2.0)
+    """m: a target's start distance from the locust, drawn uniformly."""
+    bearing_deg: tuple[float, float] = (-120.0, 120.0)
+    """degrees from the start heading (+: left), drawn uniformly."""
+    radius: float = 0.0
+    """m: 0, a still target; else the light runs on a circle of this radius, starting
+    on it at the drawn point and heading away from the locust."""
+    speed: float = 0.0
+    """m/s along that circle."""
+    rest_window: int = 0
+    """Control steps at the end whose progress counts as much as the whole trial's
+    (the goal: reach it and stay); 0: the whole trial only."""
+    eval_targets: int = 20
+    """The fixed, seeded targets `evaluate --stage` replays: never drawn in training."""
+    reach_bl: float = 1.0
+    """Body lengths: a target within this is reached."""
+
+
+@dataclass(frozen=True)
+class GoalConfig(TaskConfig):
+    rest_window: int = 240
+
+
+@dataclass(frozen=True)
+class LightConfig(TaskConfig):
+    pass
+
+
+@dataclass(frozen=True)
+class FollowConfig(TaskConfig):
+    steps: int = 3000
+    distance: tuple[float, float] = (0.2, 0.4)
+    radius: float = 0.5
+    speed: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -195,6 +254,9 @@ class Config:
     takeoff: TakeoffConfig = field(default_factory=TakeoffConfig)
     landing: LandingConfig = field(default_factory=LandingConfig)
     compose: ComposeConfig = field(default_factory=ComposeConfig)
+    goal: GoalConfig = field(default_factory=GoalConfig)
+    light: LightConfig = field(default_factory=LightConfig)
+    follow: FollowConfig = field(default_factory=FollowConfig)
     worlds: WorldsConfig = field(default_factory=WorldsConfig)
     randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -227,6 +289,9 @@ PRESETS: dict[str, dict] = {
         "ga": {"population": 8, "generations": 2},
         "landing": {"steps": 160},
         "compose": {"steps": 240},
+        "goal": {"steps": 240, "targets": 2, "eval_targets": 3, "rest_window": 40},
+        "light": {"steps": 240, "targets": 2, "eval_targets": 3},
+        "follow": {"steps": 240, "targets": 2, "eval_targets": 3},
     },
 }
 
@@ -343,6 +408,50 @@ MAX_START_PITCH_DEG = 5.0
 MAX_SLOPE_DEG = 20.0
 
 
+def stage_fitness_kinds(stage: str) -> tuple[str, ...]:
+    """The goal-directed stages have no paper formula to keep: robust only."""
+    return ("robust",) if stage in TASK_STAGES else FITNESS_KINDS
+
+
+def validate_tasks(cfg: Config) -> None:
+    for stage in TASK_STAGES:
+        t = getattr(cfg, stage)
+        if not 1 <= t.switch_every <= t.steps:
+            raise ConfigError(f"{stage}.switch_every must lie in [1, {stage}.steps], got {t.switch_every}")
+        if t.targets < 1 or t.eval_targets < 1:
+            raise ConfigError(f"{stage}.targets and {stage}.eval_targets must be at least 1")
+        lo, hi = t.distance
+        if not 0.0 < lo <= hi:
+            raise ConfigError(f"{stage}.distance must satisfy 0 < low <= high (m), got {[lo, hi]}")
+        lo, hi = t.bearing_deg
+        if not -180.0 <= lo <= hi <= 180.0:
+            raise ConfigError(f"{stage}.bearing_deg must satisfy -180 <= low <= high <= 180, got {[lo, hi]}")
+        if t.radius < 0 or t.speed < 0 or (t.speed > 0) != (t.radius > 0):
+            raise ConfigError(
+                f"{stage}.radius and {stage}.speed: both 0 (a still target) or both > 0, got {t.radius}, {t.speed}"
+            )
+        if not 0 <= t.rest_window <= t.steps:
+            raise ConfigError(f"{stage}.rest_window must lie in [0, {stage}.steps], got {t.rest_window}")
+        if not t.reach_bl > 0:
+            raise ConfigError(f"{stage}.reach_bl must be > 0, got {t.reach_bl}")
+
+
+def validate_turns(cfg: Config) -> None:
+    t = cfg.takeoff
+    if not t.turn_commands:
+        return
+    if cfg.controller.steering == "none":
+        raise ConfigError('takeoff.turn_commands needs the steerable locust: set controller.steering = "split"')
+    if t.fitness != "robust":
+        raise ConfigError('takeoff.turn_commands scores with the robust take-off: set takeoff.fitness = "robust"')
+    if any(not -1.0 <= u <= 1.0 for u in t.turn_commands) or len(set(t.turn_commands)) != len(t.turn_commands):
+        raise ConfigError(f"takeoff.turn_commands must be distinct values in [-1, 1], got {list(t.turn_commands)}")
+    if not 0.0 < t.turn_deg <= 90.0:
+        raise ConfigError(f"takeoff.turn_deg must lie in (0, 90], got {t.turn_deg}")
+    if not 0.0 < t.turn_tolerance_deg <= 180.0:
+        raise ConfigError(f"takeoff.turn_tolerance_deg must lie in (0, 180], got {t.turn_tolerance_deg}")
+
+
 def validate_randomize(cfg: Config) -> None:
     r = cfg.randomize
     if r.draws < 0:
@@ -455,16 +564,19 @@ def validate(cfg: Config) -> None:
     lo, hi = c.temperature_bounds
     if not 0 < lo < hi:
         raise ConfigError(f"controller.temperature_bounds must satisfy 0 < low < high, got {[lo, hi]}")
-    for stage in STAGES:
+    for stage in ALL_STAGES:
         s = getattr(cfg, stage)
-        if s.fitness not in FITNESS_KINDS:
-            raise ConfigError(f"{stage}.fitness must be one of {', '.join(FITNESS_KINDS)}, got '{s.fitness}'")
+        kinds = stage_fitness_kinds(stage)
+        if s.fitness not in kinds:
+            raise ConfigError(f"{stage}.fitness must be one of {', '.join(kinds)}, got '{s.fitness}'")
         if s.generations is not None and s.generations < 1:
             raise ConfigError(f"{stage}.generations must be at least 1, got {s.generations}")
         if s.steps < 1:
             raise ConfigError(f"{stage}.steps must be at least 1, got {s.steps}")
     if not 0.0 <= cfg.takeoff.upright_margin <= 0.5:
         raise ConfigError(f"takeoff.upright_margin must lie in [0, 0.5], got {cfg.takeoff.upright_margin}")
+    validate_turns(cfg)
+    validate_tasks(cfg)
     validate_randomize(cfg)
     if cfg.landing.steps <= cfg.takeoff.steps:
         raise ConfigError(

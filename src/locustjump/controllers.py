@@ -15,6 +15,7 @@ import numpy as np
 
 from locustjump import kernels
 from locustjump.creature import JOINTS, N_OBS, N_OBS_SPLIT, drive_channels, n_channels
+from locustjump.tasks import N_TARGET_INPUTS
 
 N_JOINTS = 5  # the paper's drive: one output per mirrored joint pair (creature.drive_channels)
 N_SELECT = 2  # the upper ANN's outputs: take-off, landing
@@ -69,6 +70,12 @@ def lower_layout(hidden: int = 15, steering: str = "none") -> Layout:
 
 def upper_layout(hidden: int = 15, steering: str = "none") -> Layout:
     return Layout(n_inputs(steering), hidden, N_SELECT)
+
+
+def seeking_layout(hidden: int = 15, steering: str = "split") -> Layout:
+    """A goal-directed upper ANN: the observation and the target's 3 inputs in; the
+    two choices and the turn command out."""
+    return Layout(n_inputs(steering) + N_TARGET_INPUTS, hidden, N_SELECT + 1)
 
 
 def channel_limits(max_delta_deg, steering: str = "none") -> np.ndarray:
@@ -171,6 +178,8 @@ def _taken(command, idx):
 class Single:
     """One lower ANN for the whole trial."""
 
+    targets = None  # no target to seek (Seeking has one)
+
     def __init__(self, net: MLP, max_delta: np.ndarray, command: np.ndarray | None = None):
         self.nets = (net,)
         self.max_delta = max_delta
@@ -185,6 +194,8 @@ class Single:
 
 class Sequence:
     """Take-off ANN before handover_step, landing ANN from it on."""
+
+    targets = None
 
     def __init__(
         self, takeoff: MLP, landing: MLP, handover_step: int, max_delta: np.ndarray, command: np.ndarray | None = None
@@ -207,6 +218,7 @@ class Composed:
     picks take-off (0) or landing (1) for the next `switch_every` steps."""
 
     command = None  # the composed gait goes straight on
+    targets = None
 
     def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray):
         self.nets = (takeoff, landing)
@@ -224,6 +236,35 @@ class Composed:
         return Composed(
             self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.switch_every, self.max_delta
         )
+
+
+class Seeking:
+    """Behavior Composed toward a target: every `switch_every` steps the upper ANN
+    reads the observation and the target (`sensed`, tasks.target_inputs, which the
+    control loop sets from `targets` before each choice), picks take-off (0) or
+    landing (1) by its larger first two outputs, and sets the turn command the
+    steerable skills read to 2 y - 1 of its third, until its next choice."""
+
+    def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray, targets=None):
+        self.nets = (takeoff, landing)
+        self.upper = upper
+        self.switch_every = switch_every
+        self.max_delta = max_delta
+        self.targets = targets  # tasks.Targets, one per individual
+        self.command = np.zeros(len(upper))
+        self.sensed = None
+
+    def choose(self, step, obs, prev):
+        if step % self.switch_every:
+            return prev
+        out = self.upper(np.concatenate([obs, self.sensed], axis=1))
+        self.command = 2.0 * out[:, 2] - 1.0
+        return (out[:, 1] > out[:, 0]).astype(np.int8)
+
+    def take(self, idx):
+        nets = [net.take(idx) for net in (*self.nets, self.upper)]
+        targets = None if self.targets is None else self.targets.take(idx)
+        return Seeking(*nets, self.switch_every, self.max_delta, targets)
 
 
 def active_net(policy, choice: np.ndarray) -> MLP:

@@ -14,8 +14,8 @@ from locustjump import creature as creature_mod
 from locustjump import experiments, rollout, runs
 from locustjump.backends.batch import BatchBackend
 from locustjump.backends.reference import rollout_with_qpos
-from locustjump.config import STAGES, Config
-from locustjump.metrics import BOUNCE_BL, jump_metrics
+from locustjump.config import ALL_STAGES, STAGES, Config
+from locustjump.metrics import BOUNCE_BL, jump_metrics, target_metrics, target_summary
 
 PRETRAINED_FILE = "pretrained.npz"
 
@@ -27,7 +27,7 @@ def load_run(run: Path) -> tuple[Config, dict]:
         raise runs.RunError(f"{run}: run folder not found")
     cfg = runs.read_config(run)
     genomes = {}
-    for stage in STAGES:
+    for stage in ALL_STAGES:
         if runs.stage_done(run, stage) or (run / "inputs" / f"{stage}.npy").exists():
             # a bad file is an error, not a gap
             genomes[stage] = runs.stage_genome(run, stage, experiments.genome_size(cfg, stage))
@@ -82,48 +82,111 @@ def save_controllers(path: Path, cfg: Config, genomes: dict, provenance: dict) -
     runs.atomic_write(Path(path), buf.getvalue())
 
 
-def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, with_qpos: bool = False):
+def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, with_qpos: bool = False, command=None):
     """Run one trial of `stage` with the given genomes; (metrics, trajectory), and
-    the full qpos of every control step as a third value if with_qpos."""
+    the full qpos of every control step as a third value if with_qpos. A steering
+    take-off trained on turn commands replays its first, or `command` (its fitness
+    then that command's alone)."""
     if stage not in genomes:
         raise runs.RunError(f"no {stage} genome to replay (have: {', '.join(genomes) or 'none'})")
     frozen = {s: genomes[s] for s in experiments.needs(stage) if s in genomes}
     exp = experiments.make(cfg, stage, frozen)
     if steps is not None:
         exp = dataclasses.replace(exp, steps=steps)
+    if command is not None:
+        if cfg.controller.steering == "none":
+            raise runs.RunError("a turn command needs the steerable locust (controller.steering = split)")
+        exp = dataclasses.replace(exp, commands=(float(command),))
     creature = creature_mod.build(cfg.physics)
     if with_qpos:  # the reference loop, bit-identical to the batch one
-        traj, qpos = rollout_with_qpos(creature, exp.policy(genomes[stage][None]), exp.steps)
+        policy = exp.policy(genomes[stage][None])
+        if exp.commands:
+            policy.command = np.array(exp.commands[:1])
+        traj, qpos = rollout_with_qpos(creature, policy, exp.steps)
         if rollout.INTERRUPT.is_set():  # cut short by Ctrl-C: not a whole trial
             raise KeyboardInterrupt
         fitness = exp.fitness(traj)
-        if exp.worlds > 1:  # the worst world's, as training scored it
+        if exp.worlds > 1 or len(exp.commands) > 1:  # the worst world's, as training scored it
             fitness = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])[0]
     else:  # one trial: a single-threaded batch, whatever the run trained with
         fitness, traj = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])
     out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}
     out.update(jump_metrics(traj, creature.body_length, gravity=creature.model.opt.gravity))
     out["switches_to_takeoff"] = int(((traj.choice[0, 1:] == 0) & (traj.choice[0, :-1] == 1)).sum())
+    if cfg.controller.steering != "none":
+        out["command"] = float(traj.command[0, 0]) if traj.steps else 0.0
     if with_qpos:
         return out, traj, qpos
     return out, traj
 
 
+def task_report(cfg: Config, stage: str, genomes: dict) -> dict:
+    """A goal-directed stage's controller on its fixed evaluation targets (never
+    drawn in training), all in one batch: per target and in summary
+    (metrics.target_metrics, target_summary)."""
+    frozen = {s: genomes[s] for s in experiments.needs(stage) if s in genomes}
+    exp = experiments.make(cfg, stage, frozen)
+    creature = creature_mod.build(cfg.physics)
+    n = len(exp.targets)
+    policy = exp.policy(np.repeat(genomes[stage][None], n, axis=0))
+    policy.targets = exp.targets
+    traj = BatchBackend(creature, nthread=1).rollout(policy, n, exp.steps)
+    if rollout.INTERRUPT.is_set():
+        raise KeyboardInterrupt
+    section = getattr(cfg, stage)
+    rows = [target_metrics(traj, creature.body_length, section.reach_bl, i) for i in range(n)]
+    for row, start in zip(rows, exp.targets.start, strict=True):
+        row["target_m"] = [float(start[0]), float(start[1])]
+    return {
+        "stage": stage,
+        "steps": exp.steps,
+        "moving": bool(np.any(exp.targets.radius > 0)),
+        "targets": rows,
+        "summary": target_summary(rows),
+    }, traj
+
+
+def task_lines(report: dict) -> list[str]:
+    s = report["summary"]
+    t = "-" if s["median_time_to_reach_s"] is None else f"{s['median_time_to_reach_s']:.2f} s"
+    p = "-" if s["median_path_over_straight"] is None else f"{s['median_path_over_straight']:.2f}"
+    lines = [
+        f"stage {report['stage']}: {s['targets']} evaluation targets, {report['steps']} steps each",
+        f"reached: {s['reached']} of {s['targets']} ({100 * s['success_rate']:.0f}%)   median time {t}   "
+        f"median path / straight line {p}   overturns {s['overturns']}",
+        f"distance to the target: mean {s['mean_distance_bl']:.2f} BL, worst {s['worst_distance_bl']:.2f} BL",
+        "| target (m) | start (BL) | reached | time (s) | path / straight | overturns | final (BL) | mean (BL) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in report["targets"]:
+        time = "-" if r["time_to_reach_s"] is None else f"{r['time_to_reach_s']:.2f}"
+        lines.append(
+            f"| ({r['target_m'][0]:+.2f}, {r['target_m'][1]:+.2f}) | {r['start_distance_bl']:.2f} | "
+            f"{'yes' if r['reached'] else 'no'} | {time} | {r['path_over_straight']:.2f} | {r['overturns']} | "
+            f"{r['final_distance_bl']:.2f} | {r['mean_distance_bl']:.2f} |"
+        )
+    return lines
+
+
 def summary_lines(m: dict) -> list[str]:
     bl = m["body_length_m"]
     overturned = f"yes, at {m['overturned_at_s']:.2f} s" if m["overturned"] else "no"
+    turn = f", turn command {m['command']:+g}" if "command" in m else ""
     lines = [
-        f"stage {m['stage']}: {m['steps']} steps ({m['duration_s']:.2f} s), fitness {m['fitness']:.5g} "
+        f"stage {m['stage']}{turn}: {m['steps']} steps ({m['duration_s']:.2f} s), fitness {m['fitness']:.5g} "
         f"({m['fitness_kind']})",
         f"jumps: {m['n_jumps']}   total distance {m['distance_m']:.3f} m = {m['distance_bl']:.2f} body lengths (body "
         f"{bl * 1000:.1f} mm)",
         f"min S_y {m['min_up']:.3f}   final S_y {m['final_up']:.3f}   overturned: {overturned}",
     ]
+    if "command" in m:
+        lines.append(f"heading: turned {m['heading_change_deg']:+.1f} deg over the trial (+: left)")
     for k, j in enumerate(m["jumps"]):
+        way = f", {j['direction_deg']:+.1f} deg from the heading" if "command" in m else ""
         lines.append(
             f"  jump {k + 1:2d} at {j['takeoff_s']:6.2f} s: {j['distance_m'] * 100:6.1f} cm ({j['distance_bl']:.2f} "
             "BL), "
-            f"apex {j['apex_m'] * 100:5.1f} cm, flight {j['flight_s'] * 1000:4.0f} ms"
+            f"apex {j['apex_m'] * 100:5.1f} cm, flight {j['flight_s'] * 1000:4.0f} ms{way}"
         )
     if m.get("last3_over_first3") is not None:
         lines.append(f"last three jumps / first three: {m['last3_over_first3']:.2f}")

@@ -5,6 +5,10 @@
            landing ANN until landing.steps
   compose  the frozen take-off and landing ANNs, chosen every switch_every
            steps by the evolved upper ANN, for compose.steps
+  goal, light, follow   (the steerable locust) the frozen take-off and landing
+           skills, chosen, and the take-off's turn command set, by an upper ANN
+           that also reads a target: reach a goal and stay, approach a light,
+           follow a moving light
 
 A stage is one entry of REGISTRY: the stages it needs, the layout of the genome
 it evolves, its policy, its fitness kinds and its trial length. Its numbers live
@@ -21,8 +25,9 @@ import numpy as np
 
 from locustjump import controllers as ctl
 from locustjump import fitness as fit
+from locustjump import tasks
 from locustjump import worlds as worlds_mod
-from locustjump.config import Config
+from locustjump.config import ALL_STAGES, TASK_STAGES, Config, ConfigError
 from locustjump.metrics import Trajectory
 from locustjump.worlds import Worlds
 
@@ -53,7 +58,16 @@ REGISTRY: dict[str, Stage] = {
         policy=lambda exp, net, frozen: ctl.Single(net, exp.max_delta),
         fitness={
             "paper": lambda cfg: fit.takeoff_paper,
-            "robust": lambda cfg: functools.partial(fit.takeoff_robust, upright_margin=cfg.takeoff.upright_margin),
+            "robust": lambda cfg: (
+                functools.partial(
+                    fit.takeoff_turn,
+                    turn_deg=cfg.takeoff.turn_deg,
+                    tolerance_deg=cfg.takeoff.turn_tolerance_deg,
+                    upright_margin=cfg.takeoff.upright_margin,
+                )
+                if cfg.takeoff.turn_commands
+                else functools.partial(fit.takeoff_robust, upright_margin=cfg.takeoff.upright_margin)
+            ),
         },
         steps=lambda cfg: cfg.takeoff.steps,
         settled={"robust": fit.takeoff_robust_settled},
@@ -82,6 +96,26 @@ REGISTRY: dict[str, Stage] = {
         settled={"robust": fit.compose_robust_settled},
     ),
 }
+
+
+def _task_stage(name: str, fitness_fn) -> Stage:
+    """A goal-directed stage: the seeking upper ANN on the frozen steerable skills."""
+    return Stage(
+        needs=("takeoff", "landing"),
+        layout=ctl.seeking_layout,
+        policy=lambda exp, net, frozen: ctl.Seeking(
+            frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta
+        ),
+        fitness={"robust": fitness_fn},
+        steps=lambda cfg: getattr(cfg, name).steps,
+    )
+
+
+REGISTRY["goal"] = _task_stage("goal", lambda cfg: functools.partial(fit.goal_robust, rest_window=cfg.goal.rest_window))
+REGISTRY["light"] = _task_stage("light", lambda cfg: fit.light_robust)
+REGISTRY["follow"] = _task_stage(
+    "follow", lambda cfg: fit.light_robust
+)  # the light moves (follow.radius, follow.speed)
 # The config names the stages and fitness kinds that it validates; the registry
 # covers exactly those (tested: test_experiments.py).
 
@@ -128,6 +162,8 @@ class Experiment:
     start_offsets: tuple[float, ...] = (0.0,)  # per world: the hind joints' start angle, rad
     draws: Worlds | None = None  # randomised worlds of one generation (for_generation), or none
     aggregate: str = "mean"  # how a genome's fitness sums up its draws (randomize.aggregate)
+    commands: tuple[float, ...] = ()  # turn commands: every genome runs once per command, scored by the worst
+    targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
 
     @property
     def worlds(self) -> int:
@@ -154,11 +190,21 @@ class Experiment:
 
 def for_generation(exp: Experiment, cfg: Config, generation: int) -> Experiment:
     """The experiment of one generation of training: with its randomised worlds, drawn
-    from the seed, the stage and the generation, where [randomize] is on."""
+    from the seed, the stage and the generation, where [randomize] is on, and a
+    goal-directed stage's targets, drawn alike."""
+    if exp.stage in TASK_STAGES:
+        targets = tasks.training_targets(getattr(cfg, exp.stage), cfg.seed, ALL_STAGES.index(exp.stage), generation)
+        exp = dataclasses.replace(exp, targets=targets)
     if not cfg.randomize.draws:
         return exp
     draws = worlds_mod.draw(cfg.randomize, cfg.seed, exp.stage, generation)
     return dataclasses.replace(exp, draws=draws, aggregate=cfg.randomize.aggregate)
+
+
+def check_stage(cfg: Config, stage: str) -> None:
+    """A stage this config cannot run is a ConfigError, named."""
+    if stage in TASK_STAGES and cfg.controller.steering == "none":
+        raise ConfigError(f'stage {stage} drives the steerable locust: set controller.steering = "split"')
 
 
 def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
@@ -170,6 +216,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
     missing = [s for s in spec.needs if s not in frozen]
     if missing:
         raise ValueError(f"stage {stage} needs the {' and '.join(missing)} genome(s) of an earlier run")
+    check_stage(cfg, stage)
     layouts = {s: layout(cfg, s) for s in spec.needs}
     genomes = {s: layouts[s].check(frozen[s], f"{s} genome")[0] for s in spec.needs}
     return Experiment(
@@ -181,6 +228,9 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         frozen_layouts=layouts,
         max_delta=ctl.channel_limits(cfg.controller.max_delta_deg, cfg.controller.steering),
         handover_step=cfg.takeoff.steps,
-        switch_every=cfg.compose.switch_every,
+        switch_every=(getattr(cfg, stage) if stage in TASK_STAGES else cfg.compose).switch_every,
         start_offsets=tuple(k * cfg.worlds.hind_start_offset for k in range(cfg.worlds.count)),
+        commands=cfg.takeoff.turn_commands if stage == "takeoff" else (),
+        # replays seek the fixed evaluation targets; training draws its own (for_generation)
+        targets=tasks.eval_targets(getattr(cfg, stage), ALL_STAGES.index(stage)) if stage in TASK_STAGES else None,
     )

@@ -23,13 +23,16 @@ from __future__ import annotations
 import dataclasses
 
 from locustjump import evaluate
-from locustjump.config import Config
+from locustjump.config import TASK_STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
 
 FACTORS = (1, 2, 4)  # timestep divisors: the training step, half and a quarter of it
 TAKEOFF_TOL = 0.10
 COMPOSE_TOL = 0.15
 COLUMNS = ("takeoff_speed_mps", "first_jump_bl", "apex_bl", "n_jumps", "mean_jump_bl", "min_up", "overturned")
+# a goal-directed stage: its success rate may differ by 2 of 20 targets, its mean distance by COMPOSE_TOL
+TASK_COLUMNS = ("success_rate", "mean_distance_bl", "median_path_over_straight", "overturns", "overturned")
+TASK_SUCCESS_TOL = 0.10
 
 # The bar a shipped controller must clear, beyond the gate (issue 13), at every
 # timestep the gate replays. One definition: the pretrained tests use it.
@@ -61,9 +64,24 @@ def at_factor(cfg: Config, factor: int) -> Config:
     return dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / factor))
 
 
-def replays(cfg: Config, stage: str, genomes: dict, factors=FACTORS) -> dict[int, dict]:
-    """{factor: summary} of one controller replayed at each timestep."""
-    return {f: summary(evaluate.replay(at_factor(cfg, f), stage, genomes)[0]) for f in factors}
+def task_summary(report: dict) -> dict:
+    """The gate's columns of a goal-directed stage (evaluate.task_report)."""
+    s = report["summary"]
+    return {
+        "success_rate": s["success_rate"],
+        "mean_distance_bl": s["mean_distance_bl"],
+        "median_path_over_straight": s["median_path_over_straight"],
+        "overturns": s["overturns"],
+        "overturned": s["overturns"] > 0,
+    }
+
+
+def replays(cfg: Config, stage: str, genomes: dict, factors=FACTORS, command=None) -> dict[int, dict]:
+    """{factor: summary} of one controller replayed at each timestep: a goal-directed
+    stage on its evaluation targets, a steering take-off at one turn command."""
+    if stage in TASK_STAGES:
+        return {f: task_summary(evaluate.task_report(at_factor(cfg, f), stage, genomes)[0]) for f in factors}
+    return {f: summary(evaluate.replay(at_factor(cfg, f), stage, genomes, command=command)[0]) for f in factors}
 
 
 def _off_by(value: float, reference: float) -> float:
@@ -99,19 +117,43 @@ def failures(stage: str, rows: dict[int, dict]) -> list[str]:
     if stage == "compose":
         within("n_jumps", COMPOSE_TOL)
         within("mean_jump_bl", COMPOSE_TOL)
+    if stage in TASK_STAGES:
+        f = min(rows)
+        off = abs(rows[f]["success_rate"] - ref["success_rate"])
+        if off > TASK_SUCCESS_TOL + 1e-12:
+            out.append(
+                f"success_rate at dt/{f}: {rows[f]['success_rate']:.2f} vs {ref['success_rate']:.2f} at dt/{finest} "
+                f"({off:.2f} > {TASK_SUCCESS_TOL})"
+            )
+        within("mean_distance_bl", COMPOSE_TOL)
     same_verdict("overturned", lambda row: row["overturned"])
     return out
 
 
 def table(results: list[dict]) -> str:
-    """Markdown: one row per controller and timestep, then the verdict."""
-    lines = ["| controller | stage | dt | " + " | ".join(COLUMNS) + " | gate |", "|---" * (len(COLUMNS) + 4) + "|"]
+    """Markdown: one row per controller and timestep, then the verdict; the
+    goal-directed stages in a table of their own columns."""
+    out = []
+    for columns in (COLUMNS, TASK_COLUMNS):
+        some = [r for r in results if (r["stage"] in TASK_STAGES) == (columns is TASK_COLUMNS)]
+        if some:
+            out.append(_table(some, columns))
+    return "\n\n".join(out)
+
+
+def _cell(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if v is None:
+        return "-"
+    return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+
+def _table(results: list[dict], columns) -> str:
+    lines = ["| controller | stage | dt | " + " | ".join(columns) + " | gate |", "|---" * (len(columns) + 4) + "|"]
     for r in results:
         for f, row in r["rows"].items():
-            cells = [
-                f"{v:.3f}" if isinstance(v, float) else ("yes" if v is True else "no" if v is False else str(v))
-                for v in (row[c] for c in COLUMNS)
-            ]
+            cells = [_cell(row[c]) for c in columns]
             verdict = ("pass" if not r["failures"] else "FAIL") if f == max(r["rows"]) else ""
             lines.append(f"| {r['name']} | {r['stage']} | dt/{f} | " + " | ".join(cells) + f" | {verdict} |")
     return "\n".join(lines)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from locustjump.metrics import Trajectory, flights, min_flight_steps
+from locustjump.tasks import wrap_angle
 
 _TINY = 1e-9
 TAKEOFF_UPRIGHT = 0.5  # robust take-off: S_y must stay at least this high for the whole trial
@@ -77,6 +78,41 @@ def takeoff_robust(traj: Trajectory, upright_margin: float = 0.0) -> np.ndarray:
             d = traj.pos[i, -1, 0] - traj.pos[i, 0, 0]
             h = traj.pos[i, :, 2].max() - z0[i]
             e[i] = 0.1 * max(d, 0.0) * max(h, 0.0)
+    upright = upright_credit(traj.up.min(axis=1), upright_margin)
+    return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
+
+
+def heading_credit(error: np.ndarray, tolerance: float) -> np.ndarray:
+    """1 for a jump dead on its aim, falling linearly to 0 at `tolerance` rad off it."""
+    return np.clip(1.0 - np.abs(error) / tolerance, 0.0, 1.0)
+
+
+def takeoff_turn(traj: Trajectory, turn_deg: float, tolerance_deg: float, upright_margin: float = 0.0) -> np.ndarray:
+    """The robust take-off of a steering skill: each trial's command u (traj.command
+    at its first step) aims it u * turn_deg to the left of its start heading.
+
+    As takeoff_robust, with "forward" read along the aim: D is the first flight's
+    displacement projected on the aim (without a flight, the last step's, a tenth),
+    times heading_credit of the angle between where the flight went and the aim.
+    So a straight jump earns a turning command little, and a jump the wrong way
+    nothing."""
+    n = traj.pos.shape[0]
+    aim = traj.yaw[:, 0] + np.deg2rad(turn_deg) * traj.command[:, 0]
+    unit = np.stack([np.cos(aim), np.sin(aim)], axis=1)
+    tolerance = np.deg2rad(tolerance_deg)
+    e = np.zeros(n)
+    k = min_flight_steps(traj.dt)
+    z0 = traj.pos[:, 0, 2]
+    for i in range(n):
+        fl = flights(traj.contacts[i] == 0, k)
+        if fl:
+            s, t = fl[0]
+            step, h, share = traj.pos[i, t, :2] - traj.pos[i, s - 1, :2], traj.pos[i, s:t, 2].max() - z0[i], 1.0
+        else:
+            step, h, share = traj.pos[i, -1, :2] - traj.pos[i, 0, :2], traj.pos[i, :, 2].max() - z0[i], 0.1
+        along = float(step @ unit[i])
+        credit = heading_credit(wrap_angle(np.arctan2(step[1], step[0]) - aim[i]), tolerance)
+        e[i] = share * max(along, 0.0) * max(h, 0.0) * credit
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
@@ -149,3 +185,30 @@ def compose_robust_settled(traj: Trajectory) -> np.ndarray:
     """(N,) bool: the robust compose fitness is fixed, whatever follows: the torso
     has overturned, and overturned_since pays nothing from then on."""
     return (traj.up < 0.0).any(axis=1)
+
+
+# ----- goal-directed stages (issue 16) -----------------------------------------------------
+
+
+def target_progress(traj: Trajectory) -> np.ndarray:
+    """(N, T+1): how much of the way to its target each sample has come, 1 - d_t / d_0
+    (d: the torso's horizontal distance to where the target is then), in [-1, 1];
+    -1, the worst, at every sample from the first overturn on, upright again or not."""
+    d = np.linalg.norm(traj.pos[:, :, :2] - traj.target, axis=2)
+    p = np.clip(1.0 - d / np.maximum(d[:, :1], _TINY), -1.0, 1.0)
+    return np.where(overturned_since(traj.up), -1.0, p)
+
+
+def light_robust(traj: Trajectory) -> np.ndarray:
+    """Toward a light, still or moving: the mean progress over the trial, so that
+    getting there sooner, and staying near, earn more."""
+    return _finish(target_progress(traj).mean(axis=1), traj)
+
+
+def goal_robust(traj: Trajectory, rest_window: int) -> np.ndarray:
+    """Reach the goal and stay there: (the mean progress over the trial + its mean
+    over the last rest_window samples) / 2, so that a locust passing the goal or
+    leaving it at the end earns less than one that stops on it."""
+    p = target_progress(traj)
+    end = p[:, -rest_window:].mean(axis=1) if rest_window else p.mean(axis=1)
+    return _finish((p.mean(axis=1) + end) / 2.0, traj)

@@ -29,6 +29,8 @@ class Trajectory:
     angles: np.ndarray  # (N, T+1, 5) joint angles (mean of left and right), rad
     contacts: np.ndarray  # (N, T+1) number of creature-floor contacts
     choice: np.ndarray  # (N, T) lower ANN in charge at each step (0 take-off, 1 landing)
+    command: np.ndarray  # (N, T) the turn command the steerable locust's ANNs read at each step (else 0)
+    target: np.ndarray  # (N, T+1, 2) where a goal-directed stage's target was at each sample, m (else 0)
     failed: np.ndarray  # (N,) simulation went non-finite or unstable
     dt: float  # control step, s
     sensor_lag: float = 0.0  # s: sensors (contacts, com_vel) are from the start of a sample's last physics step
@@ -44,6 +46,8 @@ class Trajectory:
             angles=np.zeros((n, steps + 1, 5)),
             contacts=np.zeros((n, steps + 1), dtype=np.int32),
             choice=np.zeros((n, steps), dtype=np.int8),
+            command=np.zeros((n, steps)),
+            target=np.zeros((n, steps + 1, 2)),
             failed=np.zeros(n, dtype=bool),
             dt=dt,
             sensor_lag=sensor_lag,
@@ -70,7 +74,7 @@ class Trajectory:
     def held(self, k, rows=None) -> Trajectory:
         """The whole trial of the individuals rows (None: all) as if individual i had
         frozen at sample k[i]: every later sample repeats that one, at rest (zero
-        velocities), and later choices repeat the last. A stage's fitness of it is
+        velocities), and later choices and commands repeat the last. A stage's fitness of it is
         what the trial has earned so far (the per-step reward of locustjump.envs)."""
         rows = np.arange(len(self.failed)) if rows is None else np.asarray(rows, dtype=np.intp)
         k = np.broadcast_to(np.asarray(k, dtype=np.intp), rows.shape)
@@ -78,10 +82,11 @@ class Trajectory:
         idx = np.minimum(t[None, :], k[:, None])  # (N, T+1)
         later = t[None, :] > k[:, None]
         r = rows[:, None]
-        out = {a: getattr(self, a)[r, idx] for a in STATE}
+        out = {a: getattr(self, a)[r, idx] for a in (*STATE, "target")}
         for a in ("vel", "com_vel"):
             out[a][later] = 0.0
-        out["choice"] = self.choice[r, np.minimum(t[None, :-1], np.maximum(k[:, None] - 1, 0))]
+        last = np.minimum(t[None, :-1], np.maximum(k[:, None] - 1, 0))
+        out["choice"], out["command"] = self.choice[r, last], self.command[r, last]
         return dataclasses.replace(self, failed=self.failed[rows], **out)
 
 
@@ -182,4 +187,48 @@ def smoothness(takeoff_s, distances_bl) -> dict:
         "mean_jump_bl": float(d.mean()) if d.size else 0.0,
         "interval_cv": cv,
         "bounces": int((d < BOUNCE_BL).sum()),
+    }
+
+
+def target_metrics(traj: Trajectory, body_length: float, reach_bl: float = 1.0, i: int = 0) -> dict:
+    """How individual i did at its target (traj.target): reached it (within reach_bl
+    body lengths, upright (S_y >= 0.5) and not overturned before), when, by how long
+    a path (the torso's horizontal path to there, or the whole trial's, over the
+    start distance), how often it overturned (separate spells of S_y < 0), and its
+    distance to the target over the trial, in body lengths."""
+    d = np.linalg.norm(traj.pos[i, :, :2] - traj.target[i], axis=1)
+    up = traj.up[i]
+    fell = np.logical_or.accumulate(up < 0.0)
+    near = (d <= reach_bl * body_length) & (up >= 0.5) & ~fell
+    reached = int(np.argmax(near)) if near.any() else None
+    end = traj.up.shape[1] - 1 if reached is None else reached
+    path = float(np.linalg.norm(np.diff(traj.pos[i, : end + 1, :2], axis=0), axis=1).sum())
+    below = (up < 0.0).astype(np.int8)
+    return {
+        "start_distance_bl": float(d[0] / body_length),
+        "reached": reached is not None,
+        "time_to_reach_s": None if reached is None else round(reached * traj.dt, 6),
+        "path_over_straight": path / max(float(d[0]), 1e-12),
+        "overturns": int((np.diff(np.concatenate([[0], below])) == 1).sum()),
+        "final_distance_bl": float(d[-1] / body_length),
+        "mean_distance_bl": float(d.mean() / body_length),
+        "worst_distance_bl": float(d.max() / body_length),
+        "failed": bool(traj.failed[i]),
+    }
+
+
+def target_summary(rows: list[dict]) -> dict:
+    """Over a set of targets: the success rate; medians of the time to reach and
+    path ratio of those reached; overturns in all; mean and worst distance."""
+    hit = [r for r in rows if r["reached"]]
+    return {
+        "targets": len(rows),
+        "reached": len(hit),
+        "success_rate": len(hit) / len(rows),
+        "median_time_to_reach_s": float(np.median([r["time_to_reach_s"] for r in hit])) if hit else None,
+        "median_path_over_straight": float(np.median([r["path_over_straight"] for r in hit])) if hit else None,
+        "overturns": sum(r["overturns"] for r in rows),
+        "mean_distance_bl": float(np.mean([r["mean_distance_bl"] for r in rows])),
+        "worst_distance_bl": float(np.max([r["worst_distance_bl"] for r in rows])),
+        "failed": sum(r["failed"] for r in rows),
     }

@@ -12,7 +12,7 @@ import threading
 import numpy as np
 
 from locustjump import controllers as ctl
-from locustjump import kernels
+from locustjump import kernels, tasks
 from locustjump.config import CONTROL_DT
 from locustjump.creature import HIND_JOINTS, JOINTS, N_OBS, Creature
 from locustjump.metrics import Trajectory
@@ -111,9 +111,18 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     steering = n_obs != N_OBS
     if n_obs != ctl.n_inputs("split" if len(drive) != ctl.N_JOINTS else "none"):
         raise ValueError(f"a {n_obs}-input ANN does not drive the {len(drive)}-channel locust")
-    command = np.zeros(n) if policy.command is None else np.asarray(policy.command, dtype=float)
-    if command.shape != (n,):
-        raise ValueError(f"command: expected {n} values, got shape {command.shape}")
+    no_command = np.zeros(n)
+
+    def turn_command() -> np.ndarray:  # the policy's, which a goal-seeking one may change as it chooses
+        c = no_command if policy.command is None else np.asarray(policy.command, dtype=float)
+        if c.shape != (n,):
+            raise ValueError(f"command: expected {n} values, got shape {c.shape}")
+        return c
+
+    command = turn_command()
+    targets = policy.targets  # a goal-directed policy's, one per simulation
+    if targets is not None and len(targets) != n:
+        raise ValueError(f"targets: expected {n}, got {len(targets)}")
     hind_qpos = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]]
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
@@ -135,11 +144,17 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
         kernels.observe(traj.angles[:, k], qpos, sens, cr.touch_adr, tilt, cr.body_length, obs)
         if steering:
             kernels.observe_steering(qpos, hind_qpos, command, obs)
+        if targets is not None:
+            sense_targets(policy, traj, k, cr.body_length)
         new = policy.choose(k, obs, choice)
         if net is None or (new is not choice and not np.array_equal(new, choice)):
             net = ctl.active_net(policy, new)
         choice = new
         traj.choice[:, k] = choice
+        if steering:  # the lower ANN reads the command just chosen
+            command = turn_command()
+            kernels.observe_steering(qpos, hind_qpos, command, obs)
+            traj.command[:, k] = command
         net.output_tanh(obs, hidden, out)
         kernels.act(out, max_delta, drive.low, drive.high, cmd, ctrl, drive.ctrl)
         failed = phys.step(ids)
@@ -149,4 +164,15 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
             traj.failed |= bad
             ids = np.flatnonzero(alive)
         record(traj, k + 1, cr, qpos, qvel, sens, tilt)
+    if targets is not None:
+        traj.target[:, traj.steps] = targets.at(traj.steps * traj.dt)
     return traj
+
+
+def sense_targets(policy, traj: Trajectory, k: int, body_length: float) -> None:
+    """Record where the policy's targets are at sample k, and set what its upper ANN
+    senses of them then (tasks.target_inputs) from the recorded torso pose."""
+    xy = policy.targets.at(k * traj.dt)
+    traj.target[:, k] = xy
+    bearing, distance = tasks.bearing_distance(traj.pos[:, k, :2], traj.yaw[:, k], xy)
+    policy.sensed = tasks.target_inputs(bearing, distance, body_length)

@@ -21,7 +21,7 @@ import numpy as np
 
 from locustjump import __version__, creature, experiments, optim, runs
 from locustjump import backends as backends_mod
-from locustjump.config import STAGES, Config, ConfigError
+from locustjump.config import ALL_STAGES, Config, ConfigError
 from locustjump.optim.cmaes import CMAES
 from locustjump.optim.rcga import RCGA, GAParams
 
@@ -29,7 +29,7 @@ Progress = Callable[[dict], None]
 
 
 def stage_rng(seed: int, stage: str) -> np.random.Generator:
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(STAGES.index(stage),))))
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(ALL_STAGES.index(stage),))))
 
 
 def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
@@ -139,6 +139,7 @@ def run_stages(cfg: Config, run: Path, stages, progress: Progress | None = None)
 def check_sources(stage: str, sources: dict, cfg: Config) -> dict:
     """The earlier stages' genomes that `train stage` takes from other runs, read
     and checked against this config before anything is written: need -> (genome, run)."""
+    experiments.check_stage(cfg, stage)
     extra = [s for s, v in sources.items() if v is not None and s not in experiments.needs(stage)]
     if extra:
         raise ConfigError(f"train {stage} takes no --{extra[0]} run")

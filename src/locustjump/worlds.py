@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from locustjump.config import STAGES, RandomizeConfig
+from locustjump.config import ALL_STAGES, RandomizeConfig
 
 FIELDS = ("friction", "payload", "strength", "start_posture", "start_pitch", "slope")
 
@@ -60,7 +60,7 @@ def nominal(k: int) -> Worlds:
 
 def draw(r: RandomizeConfig, seed: int, stage: str, generation: int) -> Worlds:
     """The r.draws worlds of one generation of one stage."""
-    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, STAGES.index(stage), generation, 7])))
+    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, ALL_STAGES.index(stage), generation, 7])))
     k = r.draws
 
     def uniform(lo, hi):

@@ -42,7 +42,10 @@ class Backend:
         """(fitness (N,), trajectory of the first world) of N genomes. With several
         worlds (experiment.start_offsets, or the randomised experiment.draws) every
         genome runs in each, in one rollout, and its fitness is the worst of the fixed
-        worlds, or the draws' aggregate; a failed world (NaN) fails the genome."""
+        worlds, or the draws' aggregate; a failed world (NaN) fails the genome. With
+        turn commands (experiment.commands) all of that runs once per command, and
+        the worst command counts; with targets (experiment.targets), once per
+        target, and the mean counts."""
         genomes = experiment.layout.check(genomes, f"{experiment.stage} genomes")
         n = genomes.shape[0]
         start, worlds = None, None
@@ -56,17 +59,30 @@ class Backend:
             genomes = np.tile(genomes, (k, 1))
         else:
             k = 1
+        # the tasks: turn commands (the worst counts) or targets (the mean counts)
+        targets = experiment.targets
+        c = len(experiment.commands) or (0 if targets is None else len(targets))
+        if c:  # every world once per task, task-major
+            genomes = np.tile(genomes, (c, 1))
+            start = None if start is None else np.tile(start, c)
+            worlds = None if worlds is None else worlds.take(np.tile(np.arange(k * n), c))
         policy = experiment.policy(genomes)
+        task = np.repeat(np.arange(c), k * n)
+        if experiment.commands:
+            policy.command = np.asarray(experiment.commands, dtype=float)[task]
+        elif targets is not None:
+            policy.targets = targets.take(task)
         traj = self.rollout(policy, genomes.shape[0], experiment.steps, start, worlds)
         if INTERRUPT.is_set():  # the rollout stopped early: its result is not a generation
             raise KeyboardInterrupt
-        fitness = experiment.fitness(traj)
-        if k > 1:
-            per_world = fitness.reshape(k, n)
-            if worlds is not None:
-                fitness = aggregate(per_world, experiment.aggregate)
-            else:
-                fitness = np.min(per_world, axis=0)  # np.min keeps NaN
+        fitness = experiment.fitness(traj).reshape(max(c, 1), k, n)
+        if k > 1 and worlds is not None:
+            fitness = np.stack([aggregate(f, experiment.aggregate) for f in fitness])
+        else:
+            fitness = np.min(fitness, axis=1)  # np.min keeps NaN
+        # np.mean and np.min keep NaN: a failed trial fails the genome
+        fitness = np.mean(fitness, axis=0) if targets is not None else np.min(fitness, axis=0)
+        if k > 1 or c > 1:
             traj = traj.select(np.arange(n))
         return fitness, traj
 

@@ -131,7 +131,7 @@ class Trials:
             p.forward(rows)
         self.k[rows] = 0
         self.cmd[rows] = 0.0
-        for a in (*STATE, "choice"):
+        for a in (*STATE, "choice", "command"):
             getattr(self.traj, a)[rows] = 0
         self.traj.failed[rows] = False
         self._record(rows)

@@ -10,8 +10,9 @@ import time
 from pathlib import Path
 
 from locustjump import config as config_mod
-from locustjump import creature, evaluate, gl, robustness, runs
-from locustjump.config import CONTROL_DT, STAGES
+from locustjump import creature, evaluate, experiments, gl, robustness, runs
+from locustjump.backends.reference import rollout_with_qpos
+from locustjump.config import ALL_STAGES, CONTROL_DT, STAGES, TASK_STAGES
 from locustjump.creature import JOINTS
 from locustjump.report import plots, render
 
@@ -85,6 +86,64 @@ def render_stage(cfg, stage: str, genomes: dict, out: Path, label: str, video: b
     return metrics
 
 
+def render_task(cfg, stage: str, genomes: dict, out: Path, label: str, video: bool = True, progress=None) -> dict:
+    """A goal-directed stage on its evaluation targets: the top-down plot of every
+    path, the table, and a video of the first trial with the light drawn, from a
+    camera that keeps light and locust in view."""
+    out.mkdir(parents=True, exist_ok=True)
+    report, traj = evaluate.task_report(cfg, stage, genomes)
+    files = {"paths": f"{stage}_paths.png"}
+    plots.target_paths(out / files["paths"], traj, report, f"{label}: {stage}, the evaluation targets")
+    t0 = time.perf_counter()
+    if video:
+        frozen = {s: genomes[s] for s in experiments.needs(stage)}
+        exp = experiments.make(cfg, stage, frozen)
+        policy = exp.policy(genomes[stage][None])
+        policy.targets = exp.targets.take([0])
+        cr = creature.build(cfg.physics)
+        first, qpos = rollout_with_qpos(cr, policy, exp.steps)
+        files["video"] = render.write_video(out / stage, cr.model, qpos, marker=first.target[0]).name
+    report["render"] = {"video_s": round(time.perf_counter() - t0, 2), "files": files}
+    (out / f"{stage}_report.json").write_text(json.dumps(report, indent=1) + "\n")
+    if progress:
+        progress(f"[render] {stage}: {', '.join(files.values())} in {out}")
+    return report
+
+
+def task_html(stage: str, report: dict, out: Path) -> list[str]:
+    e = html.escape
+    files = report["render"]["files"]
+    lines = evaluate.task_lines(report)
+    parts = [f"<h2 id='task-{stage}'>{e(stage)}</h2>", "<p>" + "<br>".join(e(x) for x in lines[:3]) + "</p>"]
+    parts.append(_image(stage, "paths", "paths to the targets", out / files["paths"]))
+    if "video" in files:
+        vid = out / files["video"]
+        if vid.suffix == ".mp4":
+            parts.append(
+                f"<video id='video-{stage}' controls loop muted preload='auto' width='480'><source "
+                f"src='{_data_uri(vid, 'video/mp4')}' type='video/mp4'></video>"
+            )
+        else:
+            parts.append(f"<img alt='{stage} animation' src='{_data_uri(vid, 'image/gif')}'>")
+    head = ("target (m)", "reached", "time (s)", "path / straight", "overturns", "mean distance (BL)")
+    parts.append(
+        f"<table class='targets' id='targets-{stage}'><tr>" + "".join(f"<th>{e(h)}</th>" for h in head) + "</tr>"
+    )
+    for r in report["targets"]:
+        t = "-" if r["time_to_reach_s"] is None else f"{r['time_to_reach_s']:.2f}"
+        cells = (
+            f"({r['target_m'][0]:+.2f}, {r['target_m'][1]:+.2f})",
+            "yes" if r["reached"] else "no",
+            t,
+            f"{r['path_over_straight']:.2f}",
+            str(r["overturns"]),
+            f"{r['mean_distance_bl']:.2f}",
+        )
+        parts.append("<tr>" + "".join(f"<td>{e(c)}</td>" for c in cells) + "</tr>")
+    parts.append("</table>")
+    return parts
+
+
 def source(run: Path | None, pretrained: bool):
     if pretrained:
         cfg, genomes, provenance = evaluate.load_pretrained()
@@ -95,12 +154,15 @@ def source(run: Path | None, pretrained: bool):
 
 def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, progress=None) -> dict:
     cfg, genomes, label, _ = source(run, pretrained)
-    stages = [s for s in (stages or STAGES) if s in genomes]
+    stages = [s for s in (stages or ALL_STAGES) if s in genomes]
     if not stages:
         raise runs.RunError(f"{run}: has no finished stage to render")
     if progress:
         progress(f"[render] offscreen OpenGL: MUJOCO_GL={gl.current()}")
-    result = {s: render_stage(cfg, s, genomes, out, label, progress=progress) for s in stages}
+    result = {
+        s: (render_task if s in TASK_STAGES else render_stage)(cfg, s, genomes, out, label, progress=progress)
+        for s in stages
+    }
     if run is not None and not pretrained:
         rows = {
             s: runs.read_metrics(Path(run) / s / "metrics.csv")
@@ -220,7 +282,7 @@ def write_report(run: Path, progress=None) -> Path:
         f"data-value='{wall}'>{wall:.1f}</td></tr></table>"
     )
     for stage, sm in metrics.items():
-        parts += stage_html(stage, sm, out)
+        parts += task_html(stage, sm, out) if stage in TASK_STAGES else stage_html(stage, sm, out)
     if "compose" in metrics:  # one batch for the world axes, plus the finer timesteps
         _, genomes = evaluate.load_run(run)
         rob = robustness.run(cfg, "compose", genomes, source=run.name)

@@ -155,3 +155,34 @@ def robustness(path: Path, panels: list[dict], title: str, bar_jumps: int | None
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return drawn
+
+
+def target_paths(path: Path, traj: Trajectory, report: dict, title: str) -> dict:
+    """Top-down view of a goal-directed stage's evaluation: each trial's torso path
+    from the start (a triangle, facing +x) to where it ended, its target (a star;
+    a moving light's path dashed), reached ones in colour, missed ones grey.
+    Returns the (x, y) data of every path as drawn, by target index."""
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    drawn = {}
+    for i, row in enumerate(report["targets"]):
+        colour = plt.cm.viridis(i / max(1, len(report["targets"]) - 1)) if row["reached"] else "0.65"
+        xy = traj.pos[i, :, :2]
+        (line,) = ax.plot(xy[:, 0], xy[:, 1], color=colour, lw=1.0)
+        drawn[i] = np.asarray(line.get_xydata())
+        tgt = traj.target[i]
+        if report["moving"]:
+            ax.plot(tgt[:, 0], tgt[:, 1], "--", color=colour, lw=0.8)
+        ax.plot(tgt[-1, 0], tgt[-1, 1], "*", ms=11, color=colour, mec="k", mew=0.4)
+        ax.plot(xy[-1, 0], xy[-1, 1], "o", ms=3, color=colour)
+    ax.plot([0.0], [0.0], ">", ms=10, color="k", label="start, facing +x")
+    s = report["summary"]
+    ax.set_title(f"{title}\nreached {s['reached']} of {s['targets']}, overturns {s['overturns']}", fontsize=10)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return drawn

@@ -34,15 +34,49 @@ def renderer(model: mujoco.MjModel, height: int = SIZE[0], width: int = SIZE[1])
         r.close()
 
 
-def frames(model: mujoco.MjModel, qpos: np.ndarray, indices, camera: str = "track", size=SIZE):
-    """Render the states qpos[i] for i in indices; yields (i, HxWx3 uint8)."""
+MARKER_RGBA = np.array([1.0, 0.8, 0.1, 1.0])  # the light
+MARKER_RADIUS = 0.02  # m
+
+
+def frames(model: mujoco.MjModel, qpos: np.ndarray, indices, camera: str = "track", size=SIZE, marker=None):
+    """Render the states qpos[i] for i in indices; yields (i, HxWx3 uint8). With
+    marker (n_samples, 2), a light is drawn on the ground at marker[i], and the
+    camera looks down on it and the creature together, keeping both in view."""
     data = mujoco.MjData(model)
+    free = None
+    if marker is not None:
+        free = mujoco.MjvCamera()
+        free.type = mujoco.mjtCamera.mjCAMERA_FREE
+        free.azimuth, free.elevation = 90.0, -55.0
     with renderer(model, *size) as r:
         for i in indices:
             data.qpos[:] = qpos[i]
             mujoco.mj_forward(model, data)
-            r.update_scene(data, camera=camera)
+            if marker is None:
+                r.update_scene(data, camera=camera)
+            else:
+                light = np.array([marker[i][0], marker[i][1], MARKER_RADIUS])
+                body = data.subtree_com[0]
+                free.lookat[:] = (light + body) / 2
+                free.distance = float(np.clip(1.6 * np.linalg.norm(light[:2] - body[:2]) + 0.5, 0.5, 4.0))
+                r.update_scene(data, camera=free)
+                add_sphere(r.scene, light, MARKER_RADIUS, MARKER_RGBA)
             yield i, r.render().copy()
+
+
+def add_sphere(scene: mujoco.MjvScene, pos, radius: float, rgba) -> None:
+    """A sphere drawn into the scene (not simulated), if there is room for one."""
+    if scene.ngeom >= scene.maxgeom:
+        return
+    mujoco.mjv_initGeom(
+        scene.geoms[scene.ngeom],
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.array([radius, 0.0, 0.0]),
+        np.asarray(pos, dtype=float),
+        np.eye(3).ravel(),
+        np.asarray(rgba, dtype=np.float32),
+    )
+    scene.ngeom += 1
 
 
 def video_indices(n_samples: int, fps: int = VIDEO_FPS) -> list[int]:
@@ -50,13 +84,14 @@ def video_indices(n_samples: int, fps: int = VIDEO_FPS) -> list[int]:
     return list(range(0, n_samples, every))
 
 
-def write_video(path: Path, model, qpos: np.ndarray, fps: int = VIDEO_FPS) -> Path:
-    """MP4 (H.264) through imageio-ffmpeg; a GIF if ffmpeg is unavailable. Returns the path written."""
+def write_video(path: Path, model, qpos: np.ndarray, fps: int = VIDEO_FPS, marker=None) -> Path:
+    """MP4 (H.264) through imageio-ffmpeg; a GIF if ffmpeg is unavailable. Returns the
+    path written. marker: a light to draw and keep in view (frames)."""
     import imageio.v2 as imageio
 
     idx = video_indices(len(qpos), fps)
     path = Path(path)
-    rendered = frames(model, qpos, idx)
+    rendered = frames(model, qpos, idx, marker=marker)
     first = next(rendered)  # the context opens here: no empty video file where there is no GL
     try:
         import imageio_ffmpeg  # noqa: F401  (the maintained ffmpeg binary)
