@@ -267,3 +267,17 @@ def test_the_fidelity_gate_of_a_goal_directed_stage():
     out = fidelity.failures("follow", {1: row(0.5, 1.0), 2: row(0.5, 1.3, overturns=1), 4: row(0.5, 1.3)})
     assert [line.split(" ")[0] for line in out] == ["mean_distance_bl", "overturned"]
     assert "success_rate" in fidelity.table([{"name": "x", "stage": "goal", "rows": {1: row(1, 1)}, "failures": []}])
+
+
+def test_a_replay_seeks_the_first_evaluation_target_and_scores_them_all(split_pipeline):
+    from locustjump import evaluate
+
+    cfg, frozen, upper, cr = split_pipeline
+    genomes = {**frozen, "goal": upper[0]}
+    m, traj, qpos = evaluate.replay(cfg, "goal", genomes, with_qpos=True)
+    m2, traj2 = evaluate.replay(cfg, "goal", genomes)
+    exp = experiments.make(cfg, "goal", frozen)
+    np.testing.assert_array_equal(traj.pos[0], traj2.pos[0])
+    np.testing.assert_array_equal(traj.target[0, 0], exp.targets.start[0])
+    assert m["fitness"] == m2["fitness"] == BatchBackend(cr, nthread=1).evaluate(exp, upper[:1])[0][0]
+    assert qpos.shape == (exp.steps + 1, cr.model.nq)

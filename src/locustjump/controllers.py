@@ -257,6 +257,8 @@ class Seeking:
     def choose(self, step, obs, prev):
         if step % self.switch_every:
             return prev
+        if self.sensed is None:
+            raise ValueError("a seeking policy needs targets (policy.targets) to sense")
         out = self.upper(np.concatenate([obs, self.sensed], axis=1))
         self.command = 2.0 * out[:, 2] - 1.0
         return (out[:, 1] > out[:, 0]).astype(np.int8)

@@ -102,11 +102,13 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
         policy = exp.policy(genomes[stage][None])
         if exp.commands:
             policy.command = np.array(exp.commands[:1])
+        if exp.targets is not None:  # the first evaluation target
+            policy.targets = exp.targets.take([0])
         traj, qpos = rollout_with_qpos(creature, policy, exp.steps)
         if rollout.INTERRUPT.is_set():  # cut short by Ctrl-C: not a whole trial
             raise KeyboardInterrupt
         fitness = exp.fitness(traj)
-        if exp.worlds > 1 or len(exp.commands) > 1:  # the worst world's, as training scored it
+        if exp.worlds > 1 or len(exp.commands) > 1 or exp.targets is not None:  # all of them, as in training
             fitness = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])[0]
     else:  # one trial: a single-threaded batch, whatever the run trained with
         fitness, traj = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])
@@ -120,10 +122,10 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
     return out, traj
 
 
-def task_report(cfg: Config, stage: str, genomes: dict) -> dict:
+def task_report(cfg: Config, stage: str, genomes: dict):
     """A goal-directed stage's controller on its fixed evaluation targets (never
-    drawn in training), all in one batch: per target and in summary
-    (metrics.target_metrics, target_summary)."""
+    drawn in training), all in one batch: (the report, per target and in summary
+    (metrics.target_metrics, target_summary), and the trajectory of every target)."""
     frozen = {s: genomes[s] for s in experiments.needs(stage) if s in genomes}
     exp = experiments.make(cfg, stage, frozen)
     creature = creature_mod.build(cfg.physics)
