@@ -326,9 +326,9 @@ def test_turn_commands_are_validated():
             config_mod.load("tiny", overrides=overrides)
 
 
-def test_every_genome_jumps_once_per_command_and_scores_the_worst(creature, shipped):
-    """The grid of commands x fixed worlds in one batch gives, per genome, the worst
-    of what each command alone gives, bit for bit, and the trajectory of the first."""
+def test_every_genome_jumps_once_per_command_and_scores_the_mean_and_the_worst(creature, shipped):
+    """The grid of commands x fixed worlds in one batch gives, per genome, (the mean +
+    the worst) / 2 of what each command alone gives, and the trajectory of the first."""
     cfg, genomes = shipped
     scfg = dataclasses.replace(
         split_cfg(cfg),
@@ -345,7 +345,8 @@ def test_every_genome_jumps_once_per_command_and_scores_the_worst(creature, ship
     backend = BatchBackend(creature, nthread=1)
     fitness, traj = backend.evaluate(exp, G)
     alone = [backend.evaluate(dataclasses.replace(exp, commands=(u,)), G) for u in exp.commands]
-    np.testing.assert_array_equal(fitness, np.min([f for f, _ in alone], axis=0))
+    each = np.array([f for f, _ in alone])
+    np.testing.assert_allclose(fitness, (each.mean(axis=0) + each.min(axis=0)) / 2, rtol=1e-15)
     np.testing.assert_array_equal(traj.pos, alone[0][1].pos)
     np.testing.assert_array_equal(traj.command[:, 0], [-1.0, -1.0])
     assert len(set(np.round([f[1] for f, _ in alone], 12))) == 3  # the second genome's commands differ
@@ -382,9 +383,58 @@ def test_a_steering_skill_trains_and_replays_per_command_from_the_cli(tmp_path):
     assert res.returncode == 0, res.stderr
     turns = json.loads(res.stdout)["turns"]
     assert [t["command"] for t in turns] == [-1.0, 0.0, 1.0]
-    assert min(t["fitness"] for t in turns) == best  # training scored the worst command
+    each = [t["fitness"] for t in turns]
+    assert (np.mean(each) + min(each)) / 2 == pytest.approx(best, rel=1e-12)  # as training scored it
     one = json.loads(cli("evaluate", run, "--command", "1", "--json").stdout)
     assert one["command"] == 1.0 and one["fitness"] == turns[2]["fitness"]
     assert "turn command +1" in cli("evaluate", run).stdout
     assert_clean_error(cli("evaluate", run, "--command", "2"), "--command", "[-1, 1]")
     assert_clean_error(cli("evaluate", "--pretrained", "takeoff", "--command", "1"), "steerable locust")
+
+
+# ----- warm starts ---------------------------------------------------------------------------
+
+
+def test_a_warm_start_seeds_generation_zero_with_the_genome():
+    from locustjump.optim.cmaes import CMAES
+    from locustjump.optim.rcga import RCGA, GAParams
+
+    low, high = np.full(6, -5.0), np.full(6, 5.0)
+    start = np.array([4.0, -3.0, 0.5, 9.0, 0.0, 1.0])  # one gene out of bounds: held inside
+    held = np.clip(start, low, high)
+    params = dataclasses.replace(GAParams.from_config(config_mod.load("tiny").ga), population=8)
+    ga = RCGA(params, low, high, low / 5, high / 5)
+    a, b = ga.init(np.random.default_rng(1), start), ga.init(np.random.default_rng(1), start)
+    np.testing.assert_array_equal(a.population, b.population)
+    np.testing.assert_array_equal(a.population[0], held)
+    assert np.all(a.population >= low) and np.all(a.population <= high)
+    spread = np.abs(a.population[1:] - held).mean()
+    assert 0.05 < spread < 0.5  # near the start, not the uniform draw's scatter
+    es = CMAES(16, 0.1, low, high, low / 5, high / 5)
+    pop = es.init(np.random.default_rng(1), start).population
+    np.testing.assert_allclose(pop.mean(axis=0), held, atol=0.25)
+    cold = es.init(np.random.default_rng(1)).population
+    assert np.abs(cold.mean(axis=0) - held).max() > 1.0
+
+
+def test_train_init_from_the_shipped_take_off_starts_the_steerable_search_there(tmp_path, creature, shipped):
+    from cli_helpers import assert_clean_error, cli
+
+    cfg, genomes = shipped
+    run = tmp_path / "warm"
+    args = ["train", "takeoff", "--preset", "tiny", "--set", "controller.steering=split", "--quiet"]
+    res = cli(*args, "--set", "takeoff.fitness=robust", "--init-from", "pretrained", "--out", run)
+    assert res.returncode == 0, res.stderr
+    start = np.load(run / "inputs" / "init_takeoff.npy")
+    np.testing.assert_array_equal(start, ctl.mirrored_split(genomes["takeoff"], cfg.controller.hidden))
+    # the RCGA's generation 0 holds the start itself, so its best is at least the start's fitness
+    tiny = config_mod.load("tiny", overrides=["controller.steering=split", "takeoff.fitness=robust"])
+    own = BatchBackend(creature, nthread=1).evaluate(experiments.make(tiny, "takeoff"), start[None])[0][0]
+    gen0 = (run / "takeoff" / "metrics.csv").read_text().splitlines()[1].split(",")
+    assert float(gen0[1]) >= own > 0.001
+    # a steerable genome cannot start the paper's locust
+    res = cli("train", "takeoff", "--preset", "tiny", "--init-from", run, "--out", tmp_path / "no")
+    assert_clean_error(res, "15-15-7 ANN", "12-15-5")
+    assert not (tmp_path / "no").exists()
+    res = cli(*args, "--set", "physics.timestep=0.0005208333333333333", "--init-from", run, "--out", tmp_path / "no")
+    assert_clean_error(res, "[physics] differs")

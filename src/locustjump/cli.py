@@ -50,6 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("stage", choices=ALL_STAGES)
     p.add_argument("--takeoff", metavar="RUN", help="run with a finished take-off stage (every later stage)")
     p.add_argument("--landing", metavar="RUN", help="run with a finished landing stage (compose, goal, light, follow)")
+    p.add_argument(
+        "--init-from",
+        metavar="RUN",
+        help="start the search from this run's genome of the stage (or a controllers .npz file, or 'pretrained'); "
+        "a paper locust's skill is made steerable",
+    )
     _config_args(p)
 
     p = sub.add_parser("reproduce", help="run take-off, landing and compose in order into one run folder")
@@ -197,11 +203,15 @@ def cmd_train(args, argv) -> int:
     cfg = _load_config(args)
     # check every input, and compile the model, before anything is written
     found = train.check_sources(args.stage, {"takeoff": args.takeoff, "landing": args.landing}, cfg)
+    warm = None if args.init_from is None else train.check_warm_start(args.stage, args.init_from, cfg)
     creature.build(cfg.physics)
     run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)
     runs.prepare_run_dir(run, args.force)
     _training(run)
     inputs = train.import_frozen(run, found)
+    if warm is not None:
+        runs.save_npy(train.warm_path(run, args.stage), warm)
+        inputs[f"init_{args.stage}"] = str(args.init_from)
     runs.write_run(run, cfg, train.run_info(["locustjump"] + argv, {"stages": [args.stage], "inputs": inputs}))
     print(f"run folder: {run}", file=sys.stderr)
     result = train.run_stages(cfg, run, [args.stage], _training_progress(args))

@@ -123,7 +123,7 @@ class TakeoffConfig:
     turn_commands: tuple[float, ...] = ()
     """A steering take-off (controller.steering = "split", robust fitness): every
     genome jumps once per command u in [-1, 1], aimed u * turn_deg to the left of its
-    start heading, and scores the worst of them. Empty: no turning (command 0)."""
+    start heading, and scores (their mean + the worst) / 2. Empty: no turning (command 0)."""
     turn_deg: float = 30.0
     """The aim of command 1, degrees to the left."""
     turn_tolerance_deg: float = 60.0

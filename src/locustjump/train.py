@@ -78,7 +78,7 @@ def train_stage(
         wall0 = prior[-1]["wall_s"] if prior else 0.0
         say({"event": "resume", "stage": stage, "generation": start_state.generation})
     else:
-        start_state = opt.init(stage_rng(cfg.seed, stage))
+        start_state = opt.init(stage_rng(cfg.seed, stage), warm_genome(run, stage, cfg))
         wall0 = 0.0
     total = cfg.generations(stage)
     start = time.perf_counter()
@@ -160,6 +160,45 @@ def check_sources(stage: str, sources: dict, cfg: Config) -> dict:
                         f"{found[earlier][1]}'s; pass the {earlier} run it was trained with"
                     )
     return found
+
+
+def warm_path(run: Path, stage: str) -> Path:
+    return Path(run) / "inputs" / f"init_{stage}.npy"
+
+
+def warm_genome(run: Path, stage: str, cfg: Config) -> np.ndarray | None:
+    """The genome a stage's search starts from (`train --init-from`), or None."""
+    path = warm_path(run, stage)
+    return runs.load_genome(path, experiments.genome_size(cfg, stage)) if path.exists() else None
+
+
+def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
+    """The `stage` genome of run `source`, as this config's genome: the same layout,
+    or the paper's locust's skill made steerable (controllers.mirrored_split), which
+    drives the steerable locust exactly as it drove the paper's."""
+    from locustjump import controllers, evaluate
+
+    if source == "pretrained" or str(source).endswith(".npz"):  # the shipped controllers, or a controllers file
+        path = evaluate.pretrained_path() if source == "pretrained" else Path(source)
+        other, genomes, _ = evaluate.load_controllers(path)
+        if stage not in genomes:
+            raise runs.RunError(f"{path}: has no {stage} genome")
+        genome = genomes[stage]
+    else:
+        other = runs.read_config(source)
+        genome = runs.stage_genome(Path(source), stage, experiments.genome_size(other, stage))
+    if other.physics != cfg.physics:
+        raise runs.RunError(f"{source}: its [physics] differs from this run's; its {stage} would not start the same")
+    mine, theirs = experiments.layout(cfg, stage), experiments.layout(other, stage)
+    if mine == theirs:
+        return genome
+    steerable = (other.controller.steering, cfg.controller.steering) == ("none", "split")
+    if steerable and stage in ("takeoff", "landing") and other.controller.hidden == cfg.controller.hidden:
+        return controllers.mirrored_split(genome, cfg.controller.hidden)
+    raise runs.RunError(
+        f"{source}: its {stage} genome is a {theirs.n_in}-{theirs.n_hidden}-{theirs.n_out} ANN; this run evolves "
+        f"{mine.n_in}-{mine.n_hidden}-{mine.n_out}"
+    )
 
 
 def import_frozen(run: Path, found: dict) -> dict:

@@ -44,8 +44,8 @@ class Backend:
         genome runs in each, in one rollout, and its fitness is the worst of the fixed
         worlds, or the draws' aggregate; a failed world (NaN) fails the genome. With
         turn commands (experiment.commands) all of that runs once per command, and
-        the worst command counts; with targets (experiment.targets), once per
-        target, and the mean counts."""
+        (the mean + the worst command's) / 2 counts; with targets
+        (experiment.targets), once per target, and the mean counts."""
         genomes = experiment.layout.check(genomes, f"{experiment.stage} genomes")
         n = genomes.shape[0]
         start, worlds = None, None
@@ -59,7 +59,7 @@ class Backend:
             genomes = np.tile(genomes, (k, 1))
         else:
             k = 1
-        # the tasks: turn commands (the worst counts) or targets (the mean counts)
+        # the tasks: turn commands or targets
         targets = experiment.targets
         c = len(experiment.commands) or (0 if targets is None else len(targets))
         if c:  # every world once per task, task-major
@@ -81,7 +81,12 @@ class Backend:
         else:
             fitness = np.min(fitness, axis=1)  # np.min keeps NaN
         # np.mean and np.min keep NaN: a failed trial fails the genome
-        fitness = np.mean(fitness, axis=0) if targets is not None else np.min(fitness, axis=0)
+        if targets is not None:
+            fitness = np.mean(fitness, axis=0)
+        elif experiment.commands:  # every command counts, the worst twice: a gradient where one still fails
+            fitness = (np.mean(fitness, axis=0) + np.min(fitness, axis=0)) / 2.0
+        else:
+            fitness = fitness[0]
         if k > 1 or c > 1:
             traj = traj.select(np.arange(n))
         return fitness, traj

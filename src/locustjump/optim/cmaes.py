@@ -99,8 +99,12 @@ class CMAES:
         es.sent_solutions = StableArchive()  # still empty: nothing sampled yet
         return es
 
-    def init(self, rng: np.random.Generator) -> CMAState:
+    def init(self, rng: np.random.Generator, start: np.ndarray | None = None) -> CMAState:
+        """The first generation, about a mean drawn in the initial range, or about
+        `start` (a warm start: a genome from an earlier run, held inside the bounds)."""
         x0 = rng.uniform(self.init_low, self.init_high)
+        if start is not None:
+            x0 = np.clip(np.asarray(start, dtype=float), self.low, self.high)
         seed = int(rng.integers(1, 2**31 - 1))
         with _global_rng(np.random.RandomState(seed).get_state()) as after:
             es = self._new_es(x0, self.population, seed)

@@ -104,8 +104,23 @@ def make_rng(seed_or_state) -> np.random.Generator:
     return rng
 
 
-def init(params: GAParams, rng: np.random.Generator, init_low: np.ndarray, init_high: np.ndarray) -> GAState:
+def init(
+    params: GAParams,
+    rng: np.random.Generator,
+    init_low: np.ndarray,
+    init_high: np.ndarray,
+    start: np.ndarray | None = None,
+    low: np.ndarray | None = None,
+    high: np.ndarray | None = None,
+) -> GAState:
+    """Generation 0: uniform in the initial range; or, warm-started from `start`
+    (a genome of an earlier run), start itself and the rest start plus Gaussian
+    noise of mutation_sigma times each gene's initial range, held in [low, high]."""
     pop = rng.uniform(init_low, init_high, size=(params.population, init_low.size))
+    if start is not None:
+        noise = rng.normal(0.0, params.mutation_sigma, pop.shape) * (init_high - init_low)
+        pop = np.clip(np.asarray(start, dtype=float)[None] + noise, low, high)
+        pop[0] = np.clip(start, low, high)
     return GAState(pop, 0, rng.bit_generator.state, pop[0].copy(), -np.inf)
 
 
@@ -180,8 +195,8 @@ class RCGA:
     init_low: np.ndarray  # (G,) where generation 0 is drawn
     init_high: np.ndarray
 
-    def init(self, rng: np.random.Generator) -> GAState:
-        return init(self.params, rng, self.init_low, self.init_high)
+    def init(self, rng: np.random.Generator, start: np.ndarray | None = None) -> GAState:
+        return init(self.params, rng, self.init_low, self.init_high, start, self.low, self.high)
 
     def ask(self, state: GAState) -> np.ndarray:
         return ask(state)
