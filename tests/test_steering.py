@@ -362,21 +362,9 @@ def test_a_steering_skill_trains_and_replays_per_command_from_the_cli(tmp_path):
     from cli_helpers import assert_clean_error, cli
 
     run = tmp_path / "steer"
-    res = cli(
-        "train",
-        "takeoff",
-        "--preset",
-        "tiny",
-        "--set",
-        'controller.steering="split"',
-        "--set",
-        'takeoff.fitness="robust"',
-        "--set",
-        "takeoff.turn_commands=[-1.0, 0.0, 1.0]",
-        "--out",
-        run,
-        "--quiet",
-    )
+    turns = ["--set", "controller.steering=split", "--set", "takeoff.fitness=robust"]
+    turns += ["--set", "takeoff.turn_commands=[-1.0, 0.0, 1.0]"]
+    res = cli("train", "takeoff", "--preset", "tiny", *turns, "--out", run, "--quiet")
     assert res.returncode == 0, res.stderr
     best = json.loads((run / "takeoff" / "result.json").read_text())["best_fitness"]
     res = cli("evaluate", run, "--json")

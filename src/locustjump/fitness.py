@@ -63,23 +63,29 @@ def takeoff_robust(traj: Trajectory, upright_margin: float = 0.0) -> np.ndarray:
     TAKEOFF_UPRIGHT at any sample: a somersault that lands upright earns 0.
     Times upright_credit(min S_y, upright_margin).
     """
+    step, h, share = first_jump(traj)
+    e = np.array([share[i] * max(step[i, 0], 0.0) * max(h[i], 0.0) for i in range(len(h))])
+    upright = upright_credit(traj.up.min(axis=1), upright_margin)
+    return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
+
+
+def first_jump(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of each trial's first real flight: (its horizontal displacement (N, 2) from
+    the last contact before to the first after, its apex above the start height
+    (N,), 1); without a flight, (the displacement and height gain at the last step,
+    0.1): what the robust take-offs pay for."""
     n = traj.pos.shape[0]
-    e = np.zeros(n)
+    step, h, share = np.zeros((n, 2)), np.zeros(n), np.ones(n)
     k = min_flight_steps(traj.dt)
     z0 = traj.pos[:, 0, 2]
     for i in range(n):
         fl = flights(traj.contacts[i] == 0, k)
         if fl:
             s, t = fl[0]
-            d = traj.pos[i, t, 0] - traj.pos[i, s - 1, 0]
-            h = traj.pos[i, s:t, 2].max() - z0[i]
-            e[i] = max(d, 0.0) * max(h, 0.0)
+            step[i], h[i] = traj.pos[i, t, :2] - traj.pos[i, s - 1, :2], traj.pos[i, s:t, 2].max() - z0[i]
         else:
-            d = traj.pos[i, -1, 0] - traj.pos[i, 0, 0]
-            h = traj.pos[i, :, 2].max() - z0[i]
-            e[i] = 0.1 * max(d, 0.0) * max(h, 0.0)
-    upright = upright_credit(traj.up.min(axis=1), upright_margin)
-    return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
+            step[i], h[i], share[i] = traj.pos[i, -1, :2] - traj.pos[i, 0, :2], traj.pos[i, :, 2].max() - z0[i], 0.1
+    return step, h, share
 
 
 def heading_credit(error: np.ndarray, tolerance: float) -> np.ndarray:
@@ -96,23 +102,15 @@ def takeoff_turn(traj: Trajectory, turn_deg: float, tolerance_deg: float, uprigh
     times heading_credit of the angle between where the flight went and the aim.
     So a straight jump earns a turning command little, and a jump the wrong way
     nothing."""
-    n = traj.pos.shape[0]
     aim = traj.yaw[:, 0] + np.deg2rad(turn_deg) * traj.command[:, 0]
     unit = np.stack([np.cos(aim), np.sin(aim)], axis=1)
     tolerance = np.deg2rad(tolerance_deg)
-    e = np.zeros(n)
-    k = min_flight_steps(traj.dt)
-    z0 = traj.pos[:, 0, 2]
-    for i in range(n):
-        fl = flights(traj.contacts[i] == 0, k)
-        if fl:
-            s, t = fl[0]
-            step, h, share = traj.pos[i, t, :2] - traj.pos[i, s - 1, :2], traj.pos[i, s:t, 2].max() - z0[i], 1.0
-        else:
-            step, h, share = traj.pos[i, -1, :2] - traj.pos[i, 0, :2], traj.pos[i, :, 2].max() - z0[i], 0.1
-        along = float(step @ unit[i])
-        credit = heading_credit(wrap_angle(np.arctan2(step[1], step[0]) - aim[i]), tolerance)
-        e[i] = share * max(along, 0.0) * max(h, 0.0) * credit
+    step, h, share = first_jump(traj)
+    e = np.zeros(len(h))
+    for i in range(len(h)):
+        along = float(step[i] @ unit[i])
+        credit = heading_credit(wrap_angle(np.arctan2(step[i, 1], step[i, 0]) - aim[i]), tolerance)
+        e[i] = share[i] * max(along, 0.0) * max(h[i], 0.0) * credit
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
