@@ -215,6 +215,17 @@ def test_a_goal_stage_trains_and_evaluates_on_its_unseen_targets_from_the_cli(tm
     res = cli("train", "goal", "--takeoff", t, "--landing", land, "--preset", "tiny", "--out", tmp_path / "x")
     assert_clean_error(res, "steerable")
     assert not (tmp_path / "x").exists()
+    # a warm start from the shipped compose upper ANN
+    warm = tmp_path / "warm"
+    res = cli("train", "goal", "--takeoff", t, "--landing", land, *common, "--init-from", "pretrained", "--out", warm)
+    assert res.returncode == 0, res.stderr
+    from locustjump import evaluate
+
+    shipped = evaluate.load_pretrained()[1]["compose"]
+    np.testing.assert_array_equal(np.load(warm / "inputs" / "init_goal.npy"), ctl.seeking_from_upper(shipped))
+    assert_clean_error(
+        cli("train", "goal", "--takeoff", t, "--landing", land, *common, "--init-from", t), "no goal genome"
+    )
 
 
 def test_the_report_draws_the_paths_and_a_video_with_the_light(tmp_path):
@@ -281,3 +292,33 @@ def test_a_replay_seeks_the_first_evaluation_target_and_scores_them_all(split_pi
     np.testing.assert_array_equal(traj.target[0, 0], exp.targets.start[0])
     assert m["fitness"] == m2["fitness"] == BatchBackend(cr, nthread=1).evaluate(exp, upper[:1])[0][0]
     assert qpos.shape == (exp.steps + 1, cr.model.nq)
+
+
+def test_a_seeking_ann_from_the_compose_upper_ann_is_the_composed_gait_bit_for_bit():
+    """Warm start for goal-directed stages: the shipped compose upper ANN, mapped into
+    the seeking layout, on the shipped skills made steerable, drives the locust exactly
+    as the shipped compose does, whatever the target, with the turn command at 0."""
+    from locustjump import evaluate
+
+    cfg, shipped, _ = evaluate.load_pretrained()
+    cr = creature_mod.build(cfg.physics)
+    steps = 400
+    paper = BatchBackend(cr, nthread=1).rollout(
+        experiments.make(cfg, "compose", shipped).policy(shipped["compose"][None]), 1, steps
+    )
+    scfg = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, steering="split"))
+    frozen = {s: ctl.mirrored_split(shipped[s], cfg.controller.hidden) for s in ("takeoff", "landing")}
+    exp = experiments.make(scfg, "goal", frozen)
+    policy = exp.policy(ctl.seeking_from_upper(shipped["compose"], cfg.controller.hidden)[None])
+    policy.targets = exp.targets.take([3])
+    seek = BatchBackend(cr, nthread=1).rollout(policy, 1, steps)
+    np.testing.assert_array_equal(seek.pos, paper.pos)
+    np.testing.assert_array_equal(seek.choice, paper.choice)
+    assert np.all(seek.command == 0.0)
+    assert jump_count(seek) >= 3
+
+
+def jump_count(traj):
+    from locustjump.metrics import jump_metrics
+
+    return jump_metrics(traj, 0.1524)["n_jumps"]

@@ -21,7 +21,7 @@ import numpy as np
 
 from locustjump import __version__, creature, experiments, optim, runs
 from locustjump import backends as backends_mod
-from locustjump.config import ALL_STAGES, Config, ConfigError
+from locustjump.config import ALL_STAGES, TASK_STAGES, Config, ConfigError
 from locustjump.optim.cmaes import CMAES
 from locustjump.optim.rcga import RCGA, GAParams
 
@@ -175,20 +175,25 @@ def warm_genome(run: Path, stage: str, cfg: Config) -> np.ndarray | None:
 def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
     """The `stage` genome of run `source`, as this config's genome: the same layout,
     or the paper's locust's skill made steerable (controllers.mirrored_split), which
-    drives the steerable locust exactly as it drove the paper's."""
+    drives the steerable locust exactly as it drove the paper's; for a goal-directed
+    stage, the source's compose upper ANN (controllers.seeking_from_upper)."""
     from locustjump import controllers, evaluate
 
     if source == "pretrained" or str(source).endswith(".npz"):  # the shipped controllers, or a controllers file
         path = evaluate.pretrained_path() if source == "pretrained" else Path(source)
         other, genomes, _ = evaluate.load_controllers(path)
-        if stage not in genomes:
-            raise runs.RunError(f"{path}: has no {stage} genome")
-        genome = genomes[stage]
     else:
-        other = runs.read_config(source)
-        genome = runs.stage_genome(Path(source), stage, experiments.genome_size(other, stage))
+        other, genomes = evaluate.load_run(Path(source))
     if other.physics != cfg.physics:
         raise runs.RunError(f"{source}: its [physics] differs from this run's; its {stage} would not start the same")
+    if stage in TASK_STAGES and stage not in genomes and "compose" in genomes:
+        # a goal-directed upper ANN from the composed gait: it goes straight on, as compose did
+        if other.controller.hidden != cfg.controller.hidden or other.controller.steering != "none":
+            raise runs.RunError(f"{source}: its compose upper ANN does not fit this run's {stage} stage")
+        return controllers.seeking_from_upper(genomes["compose"], cfg.controller.hidden)
+    if stage not in genomes:
+        raise runs.RunError(f"{source}: has no {stage} genome")
+    genome = genomes[stage]
     mine, theirs = experiments.layout(cfg, stage), experiments.layout(other, stage)
     if mine == theirs:
         return genome
