@@ -4,19 +4,24 @@ import numpy as np
 import pytest
 
 from locustjump import config, experiments
-from locustjump.config import FITNESS_KINDS, STAGES
+from locustjump.config import ALL_STAGES, FITNESS_KINDS, STAGES, TASK_STAGES
 
 
 def test_the_registry_covers_exactly_the_configured_stages_and_fitness_kinds():
-    assert tuple(experiments.REGISTRY) == STAGES
+    assert tuple(experiments.REGISTRY) == ALL_STAGES
     for name, stage in experiments.REGISTRY.items():
-        assert tuple(stage.fitness) == FITNESS_KINDS, name
-        assert all(n in STAGES and STAGES.index(n) < STAGES.index(name) for n in stage.needs), name
+        assert tuple(stage.fitness) == config.stage_fitness_kinds(name), name
+        assert all(n in ALL_STAGES and ALL_STAGES.index(n) < ALL_STAGES.index(name) for n in stage.needs), name
+    assert config.stage_fitness_kinds("compose") == FITNESS_KINDS
+    assert all(config.stage_fitness_kinds(s) == ("robust",) for s in TASK_STAGES)  # no paper formula to keep
+    assert ALL_STAGES[: len(STAGES)] == STAGES  # a stage's index seeds it: the paper's keep theirs
 
 
 def test_genome_sizes():
     cfg = config.load()
     assert [experiments.genome_size(cfg, s) for s in STAGES] == [261, 261, 213]  # docs/method.md
+    split = config.load(overrides=["controller.steering=split"])
+    assert [experiments.genome_size(split, s) for s in ALL_STAGES] == [338, 338, 258, 319, 319, 319]
     small = config.load(overrides=["controller.hidden=4"])
     assert experiments.genome_size(small, "takeoff") == 12 * 4 + 4 * 5 + 5 + 1
 
