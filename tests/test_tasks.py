@@ -208,6 +208,8 @@ def test_a_goal_stage_trains_and_evaluates_on_its_unseen_targets_from_the_cli(tm
     for key in ("success_rate", "median_time_to_reach_s", "median_path_over_straight", "overturns"):
         assert key in report["summary"]
     assert "evaluation targets" in cli("evaluate", goal).stdout
+    assert_clean_error(cli("evaluate", land, "--stage", "goal"), "no goal genome")
+    assert_clean_error(cli("evaluate", goal, "--command", "0.5"), "the goal stage sets its own")
     # the same config and seed train the same upper ANN, bit for bit
     again = tmp_path / "g2"
     assert cli("train", "goal", "--takeoff", t, "--landing", land, *common, "--out", again).returncode == 0
@@ -242,6 +244,9 @@ def test_the_report_draws_the_paths_and_a_video_with_the_light(tmp_path):
     assert cli("train", "landing", "--takeoff", t, *common, "--out", land).returncode == 0
     assert cli("train", "goal", "--takeoff", t, "--landing", land, *common, "--out", goal).returncode == 0
     html = build.write_report(goal).read_text()
+    headline = json.loads((goal / "report.json").read_text())
+    assert headline["tasks"]["goal"]["targets"] == 3
+    assert headline["wall_s"] == json.loads((goal / "goal" / "result.json").read_text())["wall_s"]
     for part in ("task-goal", "paths-goal", "video-goal", "targets-goal"):
         assert f"id='{part}'" in html, part
     cfg, genomes = evaluate.load_run(goal)
@@ -322,3 +327,18 @@ def jump_count(traj):
     from locustjump.metrics import jump_metrics
 
     return jump_metrics(traj, 0.1524)["n_jumps"]
+
+
+def test_goal_directed_training_rescores_its_elites_and_files_keep_the_genome(split_pipeline, tmp_path):
+    """Each generation seeks fresh targets, so an elite's old score is of other targets;
+    and a controllers file holds a goal-directed genome like any other."""
+    from locustjump import evaluate, train
+
+    cfg, frozen, upper, _ = split_pipeline
+    exp = experiments.make(cfg, "goal", frozen)
+    assert train.strategy(cfg, exp).params.reevaluate_elites
+    assert not train.strategy(cfg, experiments.make(cfg, "takeoff")).params.reevaluate_elites
+    path = tmp_path / "c.npz"
+    evaluate.save_controllers(path, cfg, {**frozen, "goal": upper[0]}, {"run": "test"})
+    _, genomes, _ = evaluate.load_controllers(path)
+    np.testing.assert_array_equal(genomes["goal"], upper[0])

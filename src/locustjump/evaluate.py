@@ -57,7 +57,7 @@ def load_controllers(path: Path) -> tuple[Config, dict, dict]:
         with np.load(path, allow_pickle=False) as z:
             cfg = config_mod.loads_toml(str(z["config"]))
             provenance = json.loads(str(z["provenance"]))
-            genomes = {s: z[s] for s in STAGES if s in z.files}
+            genomes = {s: z[s] for s in ALL_STAGES if s in z.files}
     except FileNotFoundError:
         raise runs.RunError(f"{path}: controllers file not found") from None
     except (OSError, ValueError, KeyError, EOFError) as err:  # ConfigError is a ValueError
@@ -77,7 +77,7 @@ def save_controllers(path: Path, cfg: Config, genomes: dict, provenance: dict) -
         buf,
         config=np.array(config_mod.dumps_toml(cfg)),
         provenance=np.array(json.dumps(provenance, sort_keys=True)),
-        **{s: np.asarray(genomes[s], dtype=float) for s in STAGES if s in genomes},
+        **{s: np.asarray(genomes[s], dtype=float) for s in ALL_STAGES if s in genomes},
     )
     runs.atomic_write(Path(path), buf.getvalue())
 
@@ -96,6 +96,8 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
     if command is not None:
         if cfg.controller.steering == "none":
             raise runs.RunError("a turn command needs the steerable locust (controller.steering = split)")
+        if stage != "takeoff":
+            raise runs.RunError(f"a turn command is the take-off's; the {stage} stage sets its own")
         exp = dataclasses.replace(exp, commands=(float(command),))
     creature = creature_mod.build(cfg.physics)
     if with_qpos:  # the reference loop, bit-identical to the batch one
@@ -126,6 +128,8 @@ def task_report(cfg: Config, stage: str, genomes: dict):
     """A goal-directed stage's controller on its fixed evaluation targets (never
     drawn in training), all in one batch: (the report, per target and in summary
     (metrics.target_metrics, target_summary), and the trajectory of every target)."""
+    if stage not in genomes:
+        raise runs.RunError(f"no {stage} genome to evaluate (have: {', '.join(genomes) or 'none'})")
     frozen = {s: genomes[s] for s in experiments.needs(stage) if s in genomes}
     exp = experiments.make(cfg, stage, frozen)
     creature = creature_mod.build(cfg.physics)

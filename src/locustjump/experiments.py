@@ -162,7 +162,7 @@ class Experiment:
     start_offsets: tuple[float, ...] = (0.0,)  # per world: the hind joints' start angle, rad
     draws: Worlds | None = None  # randomised worlds of one generation (for_generation), or none
     aggregate: str = "mean"  # how a genome's fitness sums up its draws (randomize.aggregate)
-    commands: tuple[float, ...] = ()  # turn commands: every genome runs once per command, scored by the worst
+    commands: tuple[float, ...] = ()  # turn commands: every genome runs once per command (Backend.evaluate)
     targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
 
     @property

@@ -45,8 +45,9 @@ def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
             cfg.ga.restart_stagnation,
             cfg.generations(exp.stage),
         )
-    # in freshly drawn worlds an elite's fitness is of other worlds: score it again
-    params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=cfg.randomize.draws > 0)
+    # in freshly drawn worlds, or on fresh targets, an elite's fitness is of other ones: score it again
+    fresh = cfg.randomize.draws > 0 or exp.stage in TASK_STAGES
+    params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=fresh)
     return RCGA(params, *exp.bounds(cfg), *exp.init_bounds(cfg))
 
 
@@ -186,6 +187,11 @@ def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
         other, genomes = evaluate.load_run(Path(source))
     if other.physics != cfg.physics:
         raise runs.RunError(f"{source}: its [physics] differs from this run's; its {stage} would not start the same")
+    if other.controller.max_delta_deg != cfg.controller.max_delta_deg:
+        raise runs.RunError(
+            f"{source}: its controller.max_delta_deg differs from this run's; its {stage} would not "
+            "drive the locust the same"
+        )
     if stage in TASK_STAGES and stage not in genomes and "compose" in genomes:
         # a goal-directed upper ANN from the composed gait: it goes straight on, as compose did
         if other.controller.hidden != cfg.controller.hidden or other.controller.steering != "none":

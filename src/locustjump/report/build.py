@@ -166,7 +166,7 @@ def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, pr
     if run is not None and not pretrained:
         rows = {
             s: runs.read_metrics(Path(run) / s / "metrics.csv")
-            for s in STAGES
+            for s in ALL_STAGES
             if (Path(run) / s / "metrics.csv").exists()
         }
         if rows:
@@ -256,8 +256,11 @@ def write_report(run: Path, progress=None) -> Path:
     metrics = render_all(run, None, out, progress=progress)
     last = [s for s in STAGES if s in metrics][-1]
     m = metrics[last]
-    wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES if runs.stage_done(run, s))
+    wall = sum(
+        json.loads((run / s / "result.json").read_text())["wall_s"] for s in ALL_STAGES if runs.stage_done(run, s)
+    )
     headline = {k: m[k] for k, _, _ in HEADLINE} | {"wall_s": wall, "stage": last}
+    headline["tasks"] = {s: metrics[s]["summary"] for s in TASK_STAGES if s in metrics}  # goal-directed stages
     (run / "report.json").write_text(json.dumps(headline, indent=1) + "\n")
     e = html.escape
     parts = [
