@@ -342,3 +342,27 @@ def test_goal_directed_training_rescores_its_elites_and_files_keep_the_genome(sp
     evaluate.save_controllers(path, cfg, {**frozen, "goal": upper[0]}, {"run": "test"})
     _, genomes, _ = evaluate.load_controllers(path)
     np.testing.assert_array_equal(genomes["goal"], upper[0])
+
+
+def test_shipped_steerable_controllers_load_by_name(tmp_path, monkeypatch, split_pipeline):
+    from locustjump import evaluate, runs
+    from locustjump.config import PRETRAINED_FILE, STEERING_FILE
+
+    cfg, frozen, upper, _ = split_pipeline
+    real = evaluate.pretrained_path
+    path = tmp_path / STEERING_FILE
+    monkeypatch.setattr(
+        evaluate, "pretrained_path", lambda file=PRETRAINED_FILE: path if file == STEERING_FILE else real(file)
+    )
+    with pytest.raises(runs.RunError, match="--pretrained goal: not installed"):
+        evaluate.load_named("goal")
+    evaluate.save_controllers(path, cfg, {**frozen, "goal": upper[0]}, {"run": "test"})
+    c, genomes, provenance, stage = evaluate.load_named("goal")
+    assert stage == "goal" and c == cfg and provenance == {"run": "test"}
+    np.testing.assert_array_equal(genomes["goal"], upper[0])
+    assert evaluate.load_named("turn")[3] == "takeoff"
+    with pytest.raises(runs.RunError, match="has no light controller"):
+        evaluate.load_named("light")
+    assert evaluate.load_named("compose")[3] == "compose"  # the paper's pipeline, from its own file
+    with pytest.raises(runs.RunError, match="unknown name 'hover'"):
+        evaluate.load_named("hover")

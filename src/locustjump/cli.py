@@ -10,7 +10,16 @@ import sys
 from pathlib import Path
 
 from locustjump import __version__, gl
-from locustjump.config import ALL_STAGES, BACKENDS, PRESETS, STAGES, TASK_STAGES, ConfigError
+from locustjump.config import (
+    ALL_STAGES,
+    BACKENDS,
+    PRESETS,
+    PRETRAINED_NAMES,
+    STAGES,
+    STEERING_FILE,
+    TASK_STAGES,
+    ConfigError,
+)
 
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell tool killed by a closed pipe returns
@@ -75,7 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="write video, filmstrip, trajectory plot, fitness curves and jump table")
     p.add_argument("run", metavar="RUN", nargs="?")
     p.add_argument("--stage", choices=ALL_STAGES, action="append", help="stage(s) to render (default: all the run has)")
-    p.add_argument("--pretrained", choices=STAGES, metavar="NAME", help="render a shipped controller instead of a run")
+    p.add_argument(
+        "--pretrained", choices=PRETRAINED_NAMES, metavar="NAME", help="render a shipped controller instead of a run"
+    )
     p.add_argument("--out", metavar="DIR", help="output folder (default: RUN/render, or render-pretrained)")
 
     p = sub.add_parser("report", help="write RUN/report.html, one self-contained page")
@@ -84,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("view", help="watch a controller in MuJoCo's interactive viewer (needs a display)")
     p.add_argument("run", metavar="RUN", nargs="?")
     p.add_argument("--stage", choices=STAGES)
-    p.add_argument("--pretrained", choices=STAGES, metavar="NAME")
+    p.add_argument("--pretrained", choices=PRETRAINED_NAMES, metavar="NAME")
 
     p = sub.add_parser("resume", help="continue an interrupted train or reproduce run from its checkpoints")
     p.add_argument("run", metavar="RUN")
@@ -94,7 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", metavar="RUN", nargs="?")
     p.add_argument("--stage", choices=ALL_STAGES, help="which stage to replay (default: the last one the run has)")
     p.add_argument(
-        "--pretrained", choices=STAGES, metavar="NAME", help="replay a shipped controller: takeoff, landing or compose"
+        "--pretrained",
+        choices=PRETRAINED_NAMES,
+        metavar="NAME",
+        help=f"replay a shipped controller: {', '.join(PRETRAINED_NAMES)}",
     )
     p.add_argument("--steps", type=int, help="trial length in control steps (default: the stage's)")
     p.add_argument(
@@ -272,10 +286,11 @@ def _prepare_gl(args) -> None:
 
 
 def cmd_render(args, argv) -> int:
+    from locustjump import evaluate
     from locustjump.report import build
 
     _source_args(args)
-    stages = [args.pretrained] if args.pretrained else args.stage
+    stages = [evaluate.PRETRAINED_NAMES[args.pretrained][1]] if args.pretrained else args.stage
     out = (
         Path(args.out)
         if args.out
@@ -284,7 +299,7 @@ def cmd_render(args, argv) -> int:
     if args.run is not None and not Path(args.run).is_dir():
         raise build.runs.RunError(f"{args.run}: run folder not found")
     metrics = build.render_all(
-        Path(args.run) if args.run else None, stages, out, pretrained=bool(args.pretrained), progress=_say
+        Path(args.run) if args.run else None, stages, out, pretrained=args.pretrained, progress=_say
     )
     for stage, m in metrics.items():
         print(
@@ -314,7 +329,7 @@ def cmd_view(args, argv) -> int:
             file=sys.stderr,
         )
         return EXIT_USAGE
-    view.show(Path(args.run) if args.run else None, args.stage or args.pretrained, bool(args.pretrained))
+    view.show(Path(args.run) if args.run else None, args.stage, args.pretrained)
     return 0
 
 
@@ -368,8 +383,7 @@ def cmd_evaluate(args, argv) -> int:
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps must be at least 1, got {args.steps}")
     if args.pretrained:
-        cfg, genomes, provenance = evaluate.load_pretrained()
-        stage = args.pretrained
+        cfg, genomes, provenance, stage = evaluate.load_named(args.pretrained)
     else:
         cfg, genomes = evaluate.load_run(Path(args.run))
         stage = args.stage or next((s for s in reversed(ALL_STAGES) if s in genomes), None)
@@ -407,6 +421,9 @@ def cmd_fidelity(args, argv) -> int:
     sources += [(str(c), *evaluate.load_controllers(Path(c))[:2]) for c in args.controllers]
     if args.pretrained:
         sources.append(("pretrained", *evaluate.load_pretrained()[:2]))
+        steering = evaluate.pretrained_path(STEERING_FILE)
+        if steering.exists():  # and the steerable locust's
+            sources.append(("pretrained steering", *evaluate.load_controllers(steering)[:2]))
     if not sources:
         raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
     results = []

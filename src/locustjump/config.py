@@ -25,6 +25,18 @@ STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reprod
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
 ALL_STAGES = STAGES + TASK_STAGES  # appended: a stage's index seeds its generator, so old runs keep theirs
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
+PRETRAINED_FILE = "pretrained.npz"  # package data: the paper's pipeline, as shipped
+STEERING_FILE = "pretrained_steering.npz"  # package data: the steerable locust's skills and seeking controllers
+# --pretrained NAME: the file, and the stage of it
+PRETRAINED_NAMES = {
+    "takeoff": (PRETRAINED_FILE, "takeoff"),
+    "landing": (PRETRAINED_FILE, "landing"),
+    "compose": (PRETRAINED_FILE, "compose"),
+    "turn": (STEERING_FILE, "takeoff"),
+    "goal": (STEERING_FILE, "goal"),
+    "light": (STEERING_FILE, "light"),
+    "follow": (STEERING_FILE, "follow"),
+}
 
 
 def substeps_for(timestep: float, control_dt: float = CONTROL_DT) -> int:

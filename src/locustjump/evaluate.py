@@ -14,10 +14,8 @@ from locustjump import creature as creature_mod
 from locustjump import experiments, rollout, runs
 from locustjump.backends.batch import BatchBackend
 from locustjump.backends.reference import rollout_with_qpos
-from locustjump.config import ALL_STAGES, STAGES, Config
+from locustjump.config import ALL_STAGES, PRETRAINED_FILE, PRETRAINED_NAMES, STAGES, Config
 from locustjump.metrics import BOUNCE_BL, jump_metrics, target_metrics, target_summary
-
-PRETRAINED_FILE = "pretrained.npz"
 
 
 def load_run(run: Path) -> tuple[Config, dict]:
@@ -34,8 +32,27 @@ def load_run(run: Path) -> tuple[Config, dict]:
     return cfg, genomes
 
 
-def pretrained_path() -> Path:
-    return Path(str(resources.files("locustjump").joinpath("data", PRETRAINED_FILE)))
+def pretrained_path(file: str = PRETRAINED_FILE) -> Path:
+    return Path(str(resources.files("locustjump").joinpath("data", file)))
+
+
+def load_named(name: str) -> tuple[Config, dict, dict, str]:
+    """A shipped controller by its --pretrained name: (config, genomes, provenance,
+    stage); a name whose file or stage is not installed is a one-line RunError."""
+    if name not in PRETRAINED_NAMES:
+        raise runs.RunError(f"--pretrained: unknown name '{name}' (known: {', '.join(PRETRAINED_NAMES)})")
+    file, stage = PRETRAINED_NAMES[name]
+    if file == PRETRAINED_FILE:
+        cfg, genomes, provenance = load_pretrained()
+        return cfg, genomes, provenance, stage
+    path = pretrained_path(file)
+    if not path.exists():
+        raise runs.RunError(f"--pretrained {name}: not installed ({path.name} is not shipped in this version)")
+    cfg, genomes, provenance = load_controllers(path)
+    needed = (stage, *experiments.needs(stage))
+    if any(s not in genomes for s in needed):
+        raise runs.RunError(f"{path}: has no {name} controller (holds: {', '.join(genomes)})")
+    return cfg, genomes, provenance, stage
 
 
 def load_pretrained() -> tuple[Config, dict, dict]:

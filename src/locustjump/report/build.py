@@ -144,15 +144,17 @@ def task_html(stage: str, report: dict, out: Path) -> list[str]:
     return parts
 
 
-def source(run: Path | None, pretrained: bool):
+def source(run: Path | None, pretrained: str | None):
+    """(config, genomes, label, provenance) of a run, or of a shipped controller by
+    its --pretrained name."""
     if pretrained:
-        cfg, genomes, provenance = evaluate.load_pretrained()
+        cfg, genomes, provenance, _ = evaluate.load_named(pretrained)
         return cfg, genomes, "pretrained", provenance
     cfg, genomes = evaluate.load_run(run)
     return cfg, genomes, Path(run).name, runs.read_info(run)
 
 
-def render_all(run: Path | None, stages, out: Path, pretrained: bool = False, progress=None) -> dict:
+def render_all(run: Path | None, stages, out: Path, pretrained: str | None = None, progress=None) -> dict:
     cfg, genomes, label, _ = source(run, pretrained)
     stages = [s for s in (stages or ALL_STAGES) if s in genomes]
     if not stages:

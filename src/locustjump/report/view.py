@@ -5,17 +5,19 @@ from __future__ import annotations
 import time
 
 from locustjump import creature
-from locustjump.config import CONTROL_DT, STAGES
+from locustjump.config import ALL_STAGES, CONTROL_DT
 from locustjump.report.build import source
 
 
-def show(run, stage: str | None, pretrained: bool) -> None:
+def show(run, stage: str | None, pretrained: str | None) -> None:
     import mujoco.viewer
 
     from locustjump import evaluate
 
     cfg, genomes, _, _ = source(run, pretrained)
-    stage = stage or [s for s in STAGES if s in genomes][-1]
+    if pretrained:
+        stage = evaluate.PRETRAINED_NAMES[pretrained][1]
+    stage = stage or [s for s in ALL_STAGES if s in genomes][-1]
     _, _, qpos = evaluate.replay(cfg, stage, genomes, with_qpos=True)
     model = creature.build(cfg.physics).model
     data = mujoco.MjData(model)
