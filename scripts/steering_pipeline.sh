@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Issue 16's pipeline for one seed, on the steerable locust: a take-off that turns on
+# command (-1, 0, +1: aims of -30, 0, +30 degrees; 100 generations), a landing on it
+# (30), then the goal-directed stages goal, light and follow on both skills (30 each,
+# four fresh targets a generation). CMA-ES, the robust preset (two worlds), every stage
+# warm-started from the shipped controllers (--init-from pretrained: the skills made
+# steerable, the seeking ANNs from the compose upper ANN) at optimizer.sigma0 = 0.2.
+# Hours on 2 cores (the take-off scores 6 trials a genome, each seeking stage 4 long
+# ones): it spans sessions. Each run resumes from its last checkpoint; run this again
+# after an interruption and it goes on where it stopped. Then the gate and the
+# evaluation on the unseen targets of each.
+#
+# usage: bash scripts/steering_pipeline.sh [SEED] [FOLDER]   (default: 1, runs/steering)
+set -euo pipefail
+seed=${1:-1}
+out=${2:-runs/steering}
+mkdir -p "$out"
+common=(--preset robust --set controller.steering=split --set optimizer.kind=cmaes --set eval.nthread=1
+  --set "takeoff.turn_commands=[-1.0,0.0,1.0]" --set optimizer.sigma0=0.2 --init-from pretrained --seed "$seed")
+stage() {  # run, then train's arguments
+  local run=$1
+  shift
+  if [ -f "$run/DONE" ]; then
+    return
+  elif [ -d "$run" ]; then
+    locustjump resume "$run" --quiet >/dev/null
+  else
+    locustjump train "$@" "${common[@]}" --out "$run" --quiet >/dev/null
+  fi
+  touch "$run/DONE"
+}
+t="$out/takeoff-s$seed"
+l="$out/landing-s$seed"
+stage "$t" takeoff --set ga.generations=100
+stage "$l" landing --takeoff "$t" --set ga.generations=30
+for task in goal light follow; do
+  stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30
+done
+locustjump fidelity "$t" "$l" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
+for task in goal light follow; do
+  locustjump evaluate "$out/$task-s$seed"
+done
