@@ -426,3 +426,36 @@ def test_train_init_from_the_shipped_take_off_starts_the_steerable_search_there(
     assert not (tmp_path / "no").exists()
     res = cli(*args, "--set", "physics.timestep=0.0005208333333333333", "--init-from", run, "--out", tmp_path / "no")
     assert_clean_error(res, "[physics] differs")
+
+
+def test_mirrored_turns_make_a_negative_command_the_mirror_image_of_the_positive_one(creature, shipped):
+    """controller.mirror_turns: the trial at command -u is the trial at +u reflected
+    left to right (y and the heading change sign), to the model's own left-right
+    symmetry; without it the ANN answers -u with whatever it has learnt."""
+    cfg, genomes = shipped
+    lay = ctl.lower_layout(cfg.controller.hidden, "split")
+    g = ctl.mirrored_split(genomes["takeoff"], cfg.controller.hidden)
+    b2 = lay.n_in * lay.n_hidden + lay.n_hidden * lay.n_out
+    names = creature.drive("split").names
+    g[b2 + names.index("phi1_left")] += 1.0  # veers right, whatever the command
+    g[b2 + names.index("phi1_right")] -= 1.0
+    g[13 * lay.n_hidden : 14 * lay.n_hidden] += 0.3  # and reads the command
+    trials = {}
+    for mirror in (False, True):
+        scfg = dataclasses.replace(
+            cfg, controller=dataclasses.replace(cfg.controller, steering="split", mirror_turns=mirror)
+        )
+        exp = experiments.make(scfg, "takeoff")
+        policy = exp.policy(np.stack([g, g]))
+        assert policy.mirror is mirror and policy.take([0]).mirror is mirror
+        policy.command = np.array([0.7, -0.7])
+        trials[mirror] = BatchBackend(creature, nthread=2).rollout(policy, 2, exp.steps)
+    t = trials[True]
+    assert np.max(np.abs(t.pos[0, :, 1])) > 0.01  # it does veer
+    np.testing.assert_allclose(t.pos[1, :, 0], t.pos[0, :, 0], atol=1e-6)
+    np.testing.assert_allclose(t.pos[1, :, 1], -t.pos[0, :, 1], atol=1e-6)
+    np.testing.assert_allclose(t.yaw[1], -t.yaw[0], atol=1e-5)
+    np.testing.assert_array_equal(t.command[:, 0], [0.7, -0.7])  # the command as given
+    plain = trials[False]
+    np.testing.assert_array_equal(plain.pos[0], t.pos[0])  # a positive command is untouched
+    assert np.max(np.abs(plain.pos[1, :, 1] + plain.pos[0, :, 1])) > 0.01  # no mirror without the option

@@ -81,6 +81,10 @@ class ControllerConfig:
     """Generation 0 draws weights uniformly from [-init_bound, init_bound]."""
     temperature_bounds: tuple[float, float] = (0.2, 5.0)
     """Range of the evolved sigmoid temperature."""
+    mirror_turns: bool = False
+    """The steerable locust: its ANNs act on a negative turn command as the mirror
+    image of the positive one (left and right swapped), so that a skill that veers
+    left on +u veers right on -u by construction (docs/model.md)."""
     steering: str = "none"
     """none: the paper's locust, left and right driven together, so it cannot turn;
     split: the steerable locust, each hind joint driven per side (7 outputs, each at
@@ -346,6 +350,10 @@ def _coerce(value, hint, key: str):
         if not isinstance(value, str):
             raise ConfigError(f"{key}: expected a string, got {type(value).__name__} {value!r}")
         return value
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{key}: expected true or false, got {type(value).__name__} {value!r}")
+        return value
     raise ConfigError(f"{key}: unsupported type {hint}")
 
 
@@ -569,6 +577,8 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"controller.hidden must be at least 1, got {c.hidden}")
     if c.steering not in STEERING:
         raise ConfigError(f"controller.steering must be one of {', '.join(STEERING)}, got '{c.steering}'")
+    if c.mirror_turns and c.steering == "none":
+        raise ConfigError('controller.mirror_turns needs the steerable locust: set controller.steering = "split"')
     if len(c.max_delta_deg) != 5 or any(v <= 0 for v in c.max_delta_deg):
         raise ConfigError(f"controller.max_delta_deg must be 5 positive values, got {list(c.max_delta_deg)}")
     if not 0 < c.init_bound <= c.weight_bound:

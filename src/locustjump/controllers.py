@@ -187,14 +187,28 @@ class MLP:
 # in [-1, 1] per individual: the policy's `command` (None: 0, straight on).
 
 
+# The mirror image of the steerable locust's observation and outputs (controller.mirror_turns):
+# what changes sign (the torso's lateral tilt, each hind joint's left-right asymmetry, the
+# turn command), and which drive channels trade places (each hind joint's left and right).
+MIRROR_OBS = (N_JOINTS + 2, N_OBS - 1, N_OBS, N_OBS + 1)
+MIRROR_OUT = (0, 1, 2, 4, 3, 6, 5)
+
+
 def _taken(command, idx):
     return None if command is None else command[idx]
+
+
+def _mirrored(policy, like):
+    """policy, acting on negative turn commands as `like` does (mirror)."""
+    policy.mirror = like.mirror
+    return policy
 
 
 class Single:
     """One lower ANN for the whole trial."""
 
     targets = None  # no target to seek (Seeking has one)
+    mirror = False  # controller.mirror_turns: set by the experiment
 
     def __init__(self, net: MLP, max_delta: np.ndarray, command: np.ndarray | None = None):
         self.nets = (net,)
@@ -205,13 +219,14 @@ class Single:
         return np.zeros(obs.shape[0], dtype=np.int8)
 
     def take(self, idx):
-        return Single(self.nets[0].take(idx), self.max_delta, _taken(self.command, idx))
+        return _mirrored(Single(self.nets[0].take(idx), self.max_delta, _taken(self.command, idx)), self)
 
 
 class Sequence:
     """Take-off ANN before handover_step, landing ANN from it on."""
 
     targets = None
+    mirror = False
 
     def __init__(
         self, takeoff: MLP, landing: MLP, handover_step: int, max_delta: np.ndarray, command: np.ndarray | None = None
@@ -226,7 +241,7 @@ class Sequence:
 
     def take(self, idx):
         nets = [net.take(idx) for net in self.nets]
-        return Sequence(*nets, self.handover_step, self.max_delta, _taken(self.command, idx))
+        return _mirrored(Sequence(*nets, self.handover_step, self.max_delta, _taken(self.command, idx)), self)
 
 
 class Composed:
@@ -235,6 +250,7 @@ class Composed:
 
     command = None  # the composed gait goes straight on
     targets = None
+    mirror = False
 
     def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray):
         self.nets = (takeoff, landing)
@@ -249,9 +265,8 @@ class Composed:
         return (out[:, 1] > out[:, 0]).astype(np.int8)  # a tie picks take-off
 
     def take(self, idx):
-        return Composed(
-            self.nets[0].take(idx), self.nets[1].take(idx), self.upper.take(idx), self.switch_every, self.max_delta
-        )
+        nets = [net.take(idx) for net in (*self.nets, self.upper)]
+        return _mirrored(Composed(*nets, self.switch_every, self.max_delta), self)
 
 
 class Seeking:
@@ -260,6 +275,8 @@ class Seeking:
     control loop sets from `targets` before each choice), picks take-off (0) or
     landing (1) by its larger first two outputs, and sets the turn command the
     steerable skills read to 2 y - 1 of its third, until its next choice."""
+
+    mirror = False
 
     def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray, targets=None):
         self.nets = (takeoff, landing)
@@ -282,7 +299,7 @@ class Seeking:
     def take(self, idx):
         nets = [net.take(idx) for net in (*self.nets, self.upper)]
         targets = None if self.targets is None else self.targets.take(idx)
-        return Seeking(*nets, self.switch_every, self.max_delta, targets)
+        return _mirrored(Seeking(*nets, self.switch_every, self.max_delta, targets), self)
 
 
 def active_net(policy, choice: np.ndarray) -> MLP:

@@ -164,6 +164,7 @@ class Experiment:
     aggregate: str = "mean"  # how a genome's fitness sums up its draws (randomize.aggregate)
     commands: tuple[float, ...] = ()  # turn commands: every genome runs once per command (Backend.evaluate)
     targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
+    mirror: bool = False  # controller.mirror_turns
 
     @property
     def worlds(self) -> int:
@@ -177,7 +178,9 @@ class Experiment:
             s: ctl.MLP.from_genomes(np.repeat(self.frozen[s][None], n, axis=0), self.frozen_layouts[s])
             for s in self.frozen
         }
-        return REGISTRY[self.stage].policy(self, ctl.MLP.from_genomes(g, self.layout), frozen)
+        policy = REGISTRY[self.stage].policy(self, ctl.MLP.from_genomes(g, self.layout), frozen)
+        policy.mirror = self.mirror
+        return policy
 
     def bounds(self, cfg: Config):
         c = cfg.controller
@@ -231,6 +234,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         switch_every=(getattr(cfg, stage) if stage in TASK_STAGES else cfg.compose).switch_every,
         start_offsets=tuple(k * cfg.worlds.hind_start_offset for k in range(cfg.worlds.count)),
         commands=cfg.takeoff.turn_commands if stage == "takeoff" else (),
+        mirror=cfg.controller.mirror_turns,
         # replays seek the fixed evaluation targets; training draws its own (for_generation)
         targets=tasks.eval_targets(getattr(cfg, stage), ALL_STAGES.index(stage)) if stage in TASK_STAGES else None,
     )

@@ -155,7 +155,12 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
             command = turn_command()
             kernels.observe_steering(qpos, hind_qpos, command, obs)
             traj.command[:, k] = command
+            flip = np.flatnonzero(command < 0.0) if policy.mirror else ()
+            if len(flip):  # a negative command: the mirror image of the positive one
+                obs[np.ix_(flip, ctl.MIRROR_OBS)] *= -1.0
         net.output_tanh(obs, hidden, out)
+        if steering and len(flip):
+            out[flip] = out[np.ix_(flip, ctl.MIRROR_OUT)]
         kernels.act(out, max_delta, drive.low, drive.high, cmd, ctrl, drive.ctrl)
         failed = phys.step(ids)
         bad = (failed | phys.unstable()) & alive
