@@ -16,7 +16,7 @@ set -euo pipefail
 seed=${1:-1}
 out=${2:-runs/steering}
 mkdir -p "$out"
-common=(--preset robust --set controller.steering=split --set controller.mirror_turns=true
+common=(--preset robust --set controller.steering=split --set controller.mirror_turns=flip
   --set optimizer.kind=cmaes --set eval.nthread=1
   --set "takeoff.turn_commands=[-1.0,0.0,1.0]" --set optimizer.sigma0=0.2 --init-from pretrained --seed "$seed")
 stage() {  # run, then train's arguments

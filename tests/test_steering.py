@@ -441,21 +441,25 @@ def test_mirrored_turns_make_a_negative_command_the_mirror_image_of_the_positive
     g[b2 + names.index("phi1_right")] -= 1.0
     g[13 * lay.n_hidden : 14 * lay.n_hidden] += 0.3  # and reads the command
     trials = {}
-    for mirror in (False, True):
+    for mirror in ("none", "flip", "average"):
         scfg = dataclasses.replace(
             cfg, controller=dataclasses.replace(cfg.controller, steering="split", mirror_turns=mirror)
         )
         exp = experiments.make(scfg, "takeoff")
-        policy = exp.policy(np.stack([g, g]))
-        assert policy.mirror is mirror and policy.take([0]).mirror is mirror
-        policy.command = np.array([0.7, -0.7])
-        trials[mirror] = BatchBackend(creature, nthread=2).rollout(policy, 2, exp.steps)
-    t = trials[True]
-    assert np.max(np.abs(t.pos[0, :, 1])) > 0.01  # it does veer
-    np.testing.assert_allclose(t.pos[1, :, 0], t.pos[0, :, 0], atol=1e-6)
-    np.testing.assert_allclose(t.pos[1, :, 1], -t.pos[0, :, 1], atol=1e-6)
-    np.testing.assert_allclose(t.yaw[1], -t.yaw[0], atol=1e-5)
-    np.testing.assert_array_equal(t.command[:, 0], [0.7, -0.7])  # the command as given
-    plain = trials[False]
-    np.testing.assert_array_equal(plain.pos[0], t.pos[0])  # a positive command is untouched
+        policy = exp.policy(np.stack([g, g, g]))
+        assert policy.mirror == mirror and policy.take([0]).mirror == mirror
+        policy.command = np.array([0.7, -0.7, 0.0])
+        trials[mirror] = BatchBackend(creature, nthread=2).rollout(policy, 3, exp.steps)
+    for mode in ("flip", "average"):
+        t = trials[mode]
+        assert np.max(np.abs(t.pos[0, :, 1])) > 1e-3, mode  # it does veer
+        np.testing.assert_allclose(t.pos[1, :, 0], t.pos[0, :, 0], atol=1e-6)
+        np.testing.assert_allclose(t.pos[1, :, 1], -t.pos[0, :, 1], atol=1e-6)
+        np.testing.assert_allclose(t.yaw[1], -t.yaw[0], atol=1e-5)
+        np.testing.assert_array_equal(t.command[:, 0], [0.7, -0.7, 0.0])  # the command as given
+    plain, flip, average = trials["none"], trials["flip"], trials["average"]
+    np.testing.assert_array_equal(plain.pos[0], flip.pos[0])  # flip: a positive command is untouched
     assert np.max(np.abs(plain.pos[1, :, 1] + plain.pos[0, :, 1])) > 0.01  # no mirror without the option
+    # flip leaves command 0 to the ANN, which veers; average jumps straight from the symmetric crouch
+    assert np.max(np.abs(flip.pos[2, :, 1])) > 1e-3
+    assert np.max(np.abs(average.pos[2, :, 1])) < 1e-6 and np.max(np.abs(average.yaw[2])) < 1e-5

@@ -18,6 +18,7 @@ BACKENDS = ("batch", "reference", "ray")
 OPTIMIZERS = ("rcga", "cmaes")
 CMA_RESTARTS = ("none", "restart", "ipop")  # optimizer.restarts
 STEERING = ("none", "split")  # controller.steering
+MIRROR_TURNS = ("none", "flip", "average")  # controller.mirror_turns
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
 MAX_WORLD_OFFSET = 0.1  # rad: worlds are small perturbations of the crouch, not other postures
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
@@ -81,10 +82,13 @@ class ControllerConfig:
     """Generation 0 draws weights uniformly from [-init_bound, init_bound]."""
     temperature_bounds: tuple[float, float] = (0.2, 5.0)
     """Range of the evolved sigmoid temperature."""
-    mirror_turns: bool = False
-    """The steerable locust: its ANNs act on a negative turn command as the mirror
-    image of the positive one (left and right swapped), so that a skill that veers
-    left on +u veers right on -u by construction (docs/model.md)."""
+    mirror_turns: str = "none"
+    """The steerable locust's left-right symmetry (docs/model.md). none: the ANN as it
+    is; flip: at a negative turn command the ANN acts as the mirror image of itself at
+    the positive one, so a skill that veers left on +u veers right on -u; average:
+    every action is the mean of the ANN's and of its mirror image's, so that mirrored
+    states and commands get mirrored actions everywhere, and command 0 from a
+    symmetric posture jumps straight."""
     steering: str = "none"
     """none: the paper's locust, left and right driven together, so it cannot turn;
     split: the steerable locust, each hind joint driven per side (7 outputs, each at
@@ -577,7 +581,9 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"controller.hidden must be at least 1, got {c.hidden}")
     if c.steering not in STEERING:
         raise ConfigError(f"controller.steering must be one of {', '.join(STEERING)}, got '{c.steering}'")
-    if c.mirror_turns and c.steering == "none":
+    if c.mirror_turns not in MIRROR_TURNS:
+        raise ConfigError(f"controller.mirror_turns must be one of {', '.join(MIRROR_TURNS)}, got '{c.mirror_turns}'")
+    if c.mirror_turns != "none" and c.steering == "none":
         raise ConfigError('controller.mirror_turns needs the steerable locust: set controller.steering = "split"')
     if len(c.max_delta_deg) != 5 or any(v <= 0 for v in c.max_delta_deg):
         raise ConfigError(f"controller.max_delta_deg must be 5 positive values, got {list(c.max_delta_deg)}")
@@ -661,7 +667,8 @@ def loads_toml(text: str) -> Config:
     """A stored, resolved config; keys added since it was written keep their old
     meaning. Before physics.integrator existed, the packaged model integrated with
     implicitfast and a model file with its own <option>; before takeoff.upright_margin,
-    the robust take-off's upright bar was a step: so they replay and resume as trained."""
+    the robust take-off's upright bar was a step; controller.mirror_turns was true or
+    false before it had three values: so they replay and resume as trained."""
     data = tomllib.loads(text)
     physics = data.get("physics")
     if isinstance(physics, dict) and "integrator" not in physics:
@@ -669,4 +676,7 @@ def loads_toml(text: str) -> Config:
     takeoff = data.get("takeoff")
     if isinstance(takeoff, dict) and "upright_margin" not in takeoff:
         takeoff["upright_margin"] = 0.0
+    controller = data.get("controller")
+    if isinstance(controller, dict) and isinstance(controller.get("mirror_turns"), bool):  # before average existed
+        controller["mirror_turns"] = "flip" if controller["mirror_turns"] else "none"
     return from_dict(data)

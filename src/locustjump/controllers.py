@@ -199,7 +199,7 @@ def _taken(command, idx):
 
 
 def _mirrored(policy, like):
-    """policy, acting on negative turn commands as `like` does (mirror)."""
+    """policy, with `like`'s left-right symmetry (mirror)."""
     policy.mirror = like.mirror
     return policy
 
@@ -208,7 +208,7 @@ class Single:
     """One lower ANN for the whole trial."""
 
     targets = None  # no target to seek (Seeking has one)
-    mirror = False  # controller.mirror_turns: set by the experiment
+    mirror = "none"  # controller.mirror_turns: set by the experiment
 
     def __init__(self, net: MLP, max_delta: np.ndarray, command: np.ndarray | None = None):
         self.nets = (net,)
@@ -226,7 +226,7 @@ class Sequence:
     """Take-off ANN before handover_step, landing ANN from it on."""
 
     targets = None
-    mirror = False
+    mirror = "none"
 
     def __init__(
         self, takeoff: MLP, landing: MLP, handover_step: int, max_delta: np.ndarray, command: np.ndarray | None = None
@@ -250,7 +250,7 @@ class Composed:
 
     command = None  # the composed gait goes straight on
     targets = None
-    mirror = False
+    mirror = "none"
 
     def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray):
         self.nets = (takeoff, landing)
@@ -276,7 +276,7 @@ class Seeking:
     landing (1) by its larger first two outputs, and sets the turn command the
     steerable skills read to 2 y - 1 of its third, until its next choice."""
 
-    mirror = False
+    mirror = "none"
 
     def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray, targets=None):
         self.nets = (takeoff, landing)

@@ -164,7 +164,7 @@ class Experiment:
     aggregate: str = "mean"  # how a genome's fitness sums up its draws (randomize.aggregate)
     commands: tuple[float, ...] = ()  # turn commands: every genome runs once per command (Backend.evaluate)
     targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
-    mirror: bool = False  # controller.mirror_turns
+    mirror: str = "none"  # controller.mirror_turns
 
     @property
     def worlds(self) -> int:

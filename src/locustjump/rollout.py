@@ -136,6 +136,7 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     choice = np.zeros(n, dtype=np.int8)
     net = None
     obs = np.empty((n, n_obs))
+    mirrored_obs, mirrored_out = np.empty_like(obs), np.empty_like(out)
     alive = np.ones(n, dtype=bool)
     ids = None
     for k in range(steps):
@@ -155,12 +156,18 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
             command = turn_command()
             kernels.observe_steering(qpos, hind_qpos, command, obs)
             traj.command[:, k] = command
-            flip = np.flatnonzero(command < 0.0) if policy.mirror else ()
+            flip = np.flatnonzero(command < 0.0) if policy.mirror == "flip" else ()
             if len(flip):  # a negative command: the mirror image of the positive one
                 obs[np.ix_(flip, ctl.MIRROR_OBS)] *= -1.0
         net.output_tanh(obs, hidden, out)
         if steering and len(flip):
             out[flip] = out[np.ix_(flip, ctl.MIRROR_OUT)]
+        elif steering and policy.mirror == "average":  # the mean of the action and its mirror image's
+            mirrored_obs[:] = obs
+            mirrored_obs[:, ctl.MIRROR_OBS] *= -1.0
+            net.output_tanh(mirrored_obs, hidden, mirrored_out)
+            out += mirrored_out[:, ctl.MIRROR_OUT]
+            out *= 0.5
         kernels.act(out, max_delta, drive.low, drive.high, cmd, ctrl, drive.ctrl)
         failed = phys.step(ids)
         bad = (failed | phys.unstable()) & alive
