@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Issue 16's pipeline for one seed, on the steerable locust: a take-off that turns on
 # command (-1, 0, +1: aims of -30, 0, +30 degrees; mirrored turns, so that -1 is the
-# mirror image of +1; 100 generations), a landing on it
+# mirror image of +1, and with average 0 jumps straight; 100 generations), a landing on it
 # (30), then the goal-directed stages goal, light and follow on both skills (30 each,
 # four fresh targets a generation). CMA-ES, the robust preset (two worlds), every stage
 # warm-started from the shipped controllers (--init-from pretrained: the skills made
@@ -11,12 +11,14 @@
 # after an interruption and it goes on where it stopped. Then the gate and the
 # evaluation on the unseen targets of each.
 #
-# usage: bash scripts/steering_pipeline.sh [SEED] [FOLDER]   (default: 1, runs/steering)
+# usage: bash scripts/steering_pipeline.sh [SEED] [FOLDER] [MIRROR]
+#        (default: 1, runs/steering, average: controller.mirror_turns)
 set -euo pipefail
 seed=${1:-1}
 out=${2:-runs/steering}
+mirror=${3:-average}
 mkdir -p "$out"
-common=(--preset robust --set controller.steering=split --set controller.mirror_turns=flip
+common=(--preset robust --set controller.steering=split --set "controller.mirror_turns=$mirror"
   --set optimizer.kind=cmaes --set eval.nthread=1
   --set "takeoff.turn_commands=[-1.0,0.0,1.0]" --set optimizer.sigma0=0.2 --init-from pretrained --seed "$seed")
 stage() {  # run, then train's arguments
