@@ -7,7 +7,7 @@
 # warm-started from the shipped controllers (--init-from pretrained: the skills made
 # steerable, the seeking ANNs from the compose upper ANN) at optimizer.sigma0 = 0.2.
 # Hours on 2 cores (the take-off scores 6 trials a genome, each seeking stage 4 long
-# ones): it spans sessions. Each run resumes from its last checkpoint; run this again
+# ones, in one world): it spans sessions. Each run resumes from its last checkpoint; run this again
 # after an interruption and it goes on where it stopped. Then the gate and the
 # evaluation on the unseen targets of each.
 #
@@ -37,8 +37,8 @@ t="$out/takeoff-s$seed"
 l="$out/landing-s$seed"
 stage "$t" takeoff --set ga.generations=100
 stage "$l" landing --takeoff "$t" --set ga.generations=30
-for task in goal light follow; do
-  stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30
+for task in goal light follow; do  # one world: four fresh targets a generation vary the trials already
+  stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30 --set worlds.count=1
 done
 locustjump fidelity "$t" "$l" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
 for task in goal light follow; do
