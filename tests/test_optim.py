@@ -200,17 +200,22 @@ def test_cmaes_restarts_on_stagnation_and_ipop_doubles_the_population(mode):
     np.testing.assert_array_equal(np.random.get_state()[1], caller)  # numpy's global generator untouched
 
 
-def test_a_plateau_restarts_at_most_every_minimum_run_and_ipop_keeps_to_the_budget():
+@pytest.mark.parametrize("budget", [60, 61, 37])
+def test_a_plateau_restarts_at_most_every_minimum_run_and_ipop_keeps_to_the_budget(budget):
     """pycma's flat-fitness test fires at once on a plateau: no restart before the
-    minimum of iterations, and IPOP's population never outgrows the budget left."""
-    opt = restarting_cmaes("ipop", stagnation=0, budget=60)
-    steps = list(optim.evolve(opt, opt.init(rcga.make_rng(2)), lambda g: np.zeros(len(g)), 60))
+    minimum of iterations; IPOP's population never outgrows the budget left, and a
+    grown last generation is cut to what is left, so the run spends its budget exactly."""
+    opt = restarting_cmaes("ipop", stagnation=0, budget=budget)
+    first = opt.init(rcga.make_rng(2))
+    steps = list(optim.evolve(opt, first, lambda g: np.zeros(len(g)), budget))
     last = steps[-1][0]
     assert last.restarts >= 1 and all(len(st.population) >= 8 for st, _ in steps)
-    assert last.generation <= 60 + max(len(st.population) // 8 for st, _ in steps) - 1
+    evaluated = [len(first.population)] + [len(st.population) for st, _ in steps[:-1]]
+    assert last.generation == budget and sum(evaluated) == budget * 8
+    assert evaluated[-1] < max(evaluated)  # these budgets end on a cut generation
     for (before, _), (after, _) in zip(steps, steps[1:], strict=False):
         if after.restarts > before.restarts:  # a restart's population fits what is left of the budget
-            assert len(after.population) // 8 <= max(1, 60 - after.generation)
+            assert len(after.population) // 8 <= max(1, budget - after.generation)
 
 
 def test_a_restarted_cmaes_resumes_exactly_from_its_checkpoint(tmp_path):

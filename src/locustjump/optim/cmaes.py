@@ -18,8 +18,8 @@ current CMA-ES has gone `stagnation` iterations without a new best of its own, a
 at least MIN_ES_ITERATIONS iterations; "ipop" also doubles the population each time
 (Auger and Hansen's IPOP-CMA-ES, as pycma's fmin does it with incpopsize=2), never
 past the budget left. A generation counts population / base population budget
-units, so a run's budget stays its evaluations: generations x base population (the
-last generation may run over by less than its own size).
+units, so a run's budget stays its evaluations: generations x base population (a
+grown last generation that does not fit is cut to what is left).
 """
 
 from __future__ import annotations
@@ -159,6 +159,10 @@ class CMAES:
                 es = self._new_es(x0, popsize, int(np.random.randint(1, 2**31 - 1)))
             pop = _sample(es, state.population.shape[1])
             es_bytes = pickle.dumps(es)
+        if self.budget and 0 < self.budget - generation < len(pop) // self.population:
+            # the last generation of a grown population: only what is left of the budget (pycma takes
+            # a partial tell), so that a run's evaluations are its budget exactly
+            pop = pop[: (self.budget - generation) * self.population]
         metrics = generation_metrics(
             state.generation, fitness, best_fitness, diversity(state.population, self.low, self.high)
         )
