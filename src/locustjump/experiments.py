@@ -191,6 +191,12 @@ class Experiment:
         return self.layout.init_bounds(c.init_bound, c.temperature_bounds)
 
 
+def varies_by_generation(cfg: Config, stage: str) -> bool:
+    """Does a generation of training score in worlds or on targets of its own
+    (for_generation)? Then an elite's old fitness is of other ones."""
+    return cfg.randomize.draws > 0 or stage in TASK_STAGES
+
+
 def for_generation(exp: Experiment, cfg: Config, generation: int) -> Experiment:
     """The experiment of one generation of training: with its randomised worlds, drawn
     from the seed, the stage and the generation, where [randomize] is on, and a

@@ -115,7 +115,7 @@ def measure_worlds(cfg: Config, stage: str, genomes: dict, w: worlds.Worlds, ste
     """Jump metrics and fitness of one trial of `stage` in each world of w, all in one
     batch rollout; list of dicts, one per world."""
     frozen = {s: genomes[s] for s in experiments.needs(stage) if s in genomes}
-    exp = dataclasses.replace(experiments.make(_one_world(cfg), stage, frozen), draws=w)
+    exp = experiments.make(_one_world(cfg), stage, frozen)  # its worlds go to the rollout itself
     if steps is not None:
         exp = dataclasses.replace(exp, steps=steps)
     cr = creature_mod.build(cfg.physics)

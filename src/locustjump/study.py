@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, fidelity, robustness, runs, train
+from locustjump import evaluate, experiments, fidelity, robustness, runs, train
 from locustjump.config import STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
 from locustjump.optim.rcga import GAParams
@@ -177,8 +177,9 @@ def curve(run: Path, stage: str, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     data = runs.read_metrics(Path(run) / stage / "metrics.csv")
     gen = np.array([int(r["generation"]) for r in data])
     best = np.array([r["best_ever"] for r in data])
-    if cfg.optimizer.kind == "rcga":  # in randomised worlds the elites are scored again
-        params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=cfg.randomize.draws > 0)
+    if cfg.optimizer.kind == "rcga":  # in randomised worlds, or on fresh targets, the elites are scored again
+        fresh = experiments.varies_by_generation(cfg, stage)
+        params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=fresh)
         evals = np.array([params.evaluations(int(g) + 1) for g in gen])
     else:  # generations count budget units of ga.population (IPOP's larger ones count more)
         done = json.loads((Path(run) / stage / "result.json").read_text())["generations"]

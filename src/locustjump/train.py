@@ -46,7 +46,7 @@ def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
             cfg.generations(exp.stage),
         )
     # in freshly drawn worlds, or on fresh targets, an elite's fitness is of other ones: score it again
-    fresh = cfg.randomize.draws > 0 or exp.stage in TASK_STAGES
+    fresh = experiments.varies_by_generation(cfg, exp.stage)
     params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=fresh)
     return RCGA(params, *exp.bounds(cfg), *exp.init_bounds(cfg))
 

@@ -196,16 +196,6 @@ def body_length(model: mujoco.MjModel) -> float:
 
 # ----- randomised worlds: model fields per simulation (locustjump.worlds) -----------------
 
-WORLD_FIELDS = (
-    "geom_friction",
-    "body_mass",
-    "body_inertia",
-    "actuator_gainprm",
-    "actuator_biasprm",
-    "actuator_forcerange",
-    "opt.gravity",
-)
-
 
 def world_fields(cr: Creature, worlds) -> dict[str, np.ndarray]:
     """{model field: (K, ...) values} of K worlds, from the nominal model: every geom's
