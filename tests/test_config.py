@@ -53,6 +53,16 @@ def test_robust_and_quick_presets():
     assert [q.generations(s) for s in config.STAGES] == [40, 25, 8]
 
 
+def test_randomized_preset_draws_fresh_worlds_with_restarts():
+    r = config.load("randomized")
+    assert (r.takeoff.fitness, r.landing.fitness, r.compose.fitness) == ("robust",) * 3
+    assert r.worlds.count == 1 and r.randomize.draws == 4 and r.randomize.aggregate == "mean"
+    assert (r.optimizer.kind, r.optimizer.restarts, r.ga.restart_stagnation) == ("cmaes", "ipop", 20)
+    assert [r.generations(s) for s in config.STAGES] == [100, 30, 15]
+    # the ranges cover the robustness bar's worlds (friction x0.8 and x1.25, payload +10%)
+    assert r.randomize.friction == (0.8, 1.25) and r.randomize.payload == (0.0, 0.1)
+
+
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_toml_round_trip(name):
     cfg = config.load(name)

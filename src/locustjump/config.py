@@ -297,6 +297,25 @@ PRESETS: dict[str, dict] = {
         "compose": {"fitness": "robust"},
         "worlds": {"count": 2},
     },
+    # Issue 14's candidate for every seed: the robust fitness in four worlds drawn afresh
+    # every generation (mean), by CMA-ES with IPOP restarts, at the reduced budget of
+    # the converged-physics study (100 / 30 / 15 generations).
+    "randomized": {
+        "ga": {"generations": 100, "restart_stagnation": 20},
+        "optimizer": {"kind": "cmaes", "restarts": "ipop"},
+        "takeoff": {"fitness": "robust"},
+        "landing": {"fitness": "robust", "generations": 30},
+        "compose": {"fitness": "robust", "generations": 15},
+        "randomize": {
+            "draws": 4,
+            "friction": [0.8, 1.25],
+            "payload": [0.0, 0.1],
+            "strength": [0.9, 1.1],
+            "start_posture": 0.01,
+            "start_pitch_deg": 1.0,
+            "slope_deg": 2.0,
+        },
+    },
     # A few minutes on 2 cores; the README's default main job.
     "quick": {
         "ga": {"population": 32},
