@@ -118,11 +118,7 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
         exp = dataclasses.replace(exp, commands=(float(command),))
     creature = creature_mod.build(cfg.physics)
     if with_qpos:  # the reference loop, bit-identical to the batch one
-        policy = exp.policy(genomes[stage][None])
-        if exp.commands:
-            policy.command = np.array(exp.commands[:1])
-        if exp.targets is not None:  # the first evaluation target
-            policy.targets = exp.targets.take([0])
+        policy = exp.policy(genomes[stage][None], np.zeros(1, dtype=np.intp))  # the first command or target
         traj, qpos = rollout_with_qpos(creature, policy, exp.steps)
         if rollout.INTERRUPT.is_set():  # cut short by Ctrl-C: not a whole trial
             raise KeyboardInterrupt
@@ -151,8 +147,7 @@ def task_report(cfg: Config, stage: str, genomes: dict):
     exp = experiments.make(cfg, stage, frozen)
     creature = creature_mod.build(cfg.physics)
     n = len(exp.targets)
-    policy = exp.policy(np.repeat(genomes[stage][None], n, axis=0))
-    policy.targets = exp.targets
+    policy = exp.policy(np.repeat(genomes[stage][None], n, axis=0), np.arange(n))
     traj = BatchBackend(creature, nthread=1).rollout(policy, n, exp.steps)
     if rollout.INTERRUPT.is_set():
         raise KeyboardInterrupt

@@ -170,8 +170,9 @@ class Experiment:
     def worlds(self) -> int:
         return len(self.start_offsets)
 
-    def policy(self, genomes: np.ndarray):
-        """The policy that drives N trials, one per genome."""
+    def policy(self, genomes: np.ndarray, task: np.ndarray | None = None):
+        """The policy that drives N trials, one per genome; task (N,) gives each
+        trial's turn command or target, as an index into commands or targets."""
         g = self.layout.check(genomes, f"{self.stage} genomes")
         n = g.shape[0]
         frozen = {
@@ -180,6 +181,10 @@ class Experiment:
         }
         policy = REGISTRY[self.stage].policy(self, ctl.MLP.from_genomes(g, self.layout), frozen)
         policy.mirror = self.mirror
+        if task is not None and self.commands:
+            policy.command = np.asarray(self.commands, dtype=float)[task]
+        elif task is not None and self.targets is not None:
+            policy.targets = self.targets.take(task)
         return policy
 
     def bounds(self, cfg: Config):

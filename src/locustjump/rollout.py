@@ -14,7 +14,7 @@ import numpy as np
 from locustjump import controllers as ctl
 from locustjump import kernels, tasks
 from locustjump.config import CONTROL_DT
-from locustjump.creature import HIND_JOINTS, JOINTS, N_OBS, Creature
+from locustjump.creature import N_OBS, Creature
 from locustjump.metrics import Trajectory
 
 # Set by the CLI's SIGINT handler: every running control loop stops at its next
@@ -78,7 +78,7 @@ def move_start(qpos: np.ndarray, cr: Creature, start, pitch) -> bool:
     rad, torso pitched by pitch (n,) rad; True if anything moved."""
     moved = False
     if start is not None and start.any():
-        hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
+        hind = cr.hind_qpos.ravel()
         qpos[:, hind] += start[:, None]
         moved = True
     if pitch is not None and pitch.any():
@@ -123,7 +123,7 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     targets = policy.targets  # a goal-directed policy's, one per simulation
     if targets is not None and len(targets) != n:
         raise ValueError(f"targets: expected {n}, got {len(targets)}")
-    hind_qpos = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]]
+    hind_qpos = cr.hind_qpos
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
     if move_start(qpos, cr, check_start(start, n), check_start(pitch, n)):

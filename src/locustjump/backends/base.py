@@ -66,12 +66,7 @@ class Backend:
             genomes = np.tile(genomes, (c, 1))
             start = None if start is None else np.tile(start, c)
             worlds = None if worlds is None else worlds.take(np.tile(np.arange(k * n), c))
-        policy = experiment.policy(genomes)
-        task = np.repeat(np.arange(c), k * n)
-        if experiment.commands:
-            policy.command = np.asarray(experiment.commands, dtype=float)[task]
-        elif targets is not None:
-            policy.targets = targets.take(task)
+        policy = experiment.policy(genomes, np.repeat(np.arange(c), k * n) if c else None)
         traj = self.rollout(policy, genomes.shape[0], experiment.steps, start, worlds)
         if INTERRUPT.is_set():  # the rollout stopped early: its result is not a generation
             raise KeyboardInterrupt

@@ -165,6 +165,11 @@ class Creature:
             body_length=body_length(model),
         )
 
+    @property
+    def hind_qpos(self) -> np.ndarray:
+        """(2, 2) qpos addresses of the hind joints (phi1, phi2), [joint, side]."""
+        return self.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]]
+
     def drive(self, steering: str = "none") -> Drive:
         chans = drive_channels(steering)
         ctrl = np.array([[self.model.actuator(f"{j}_{side}").id for side in sides] for _, j, sides in chans])

@@ -21,7 +21,7 @@ import numpy as np
 from locustjump import controllers as ctl
 from locustjump import experiments, kernels
 from locustjump.config import CONTROL_DT, Config
-from locustjump.creature import HIND_JOINTS, JOINTS, N_OBS, Creature
+from locustjump.creature import N_OBS, Creature
 from locustjump.metrics import STATE, Trajectory
 
 N_SENSORS = N_OBS - 1  # what the ANN reads, less its constant bias input
@@ -57,7 +57,7 @@ class Trials:
         self.cmd = np.zeros((n, ctl.N_JOINTS))
         self.tilt = np.zeros((n, 3))
         self.earned = np.zeros(n)
-        self._hind = cr.qpos_joint[[JOINTS.index(j) for j in HIND_JOINTS]].ravel()
+        self._hind = cr.hind_qpos.ravel()
 
     # ----- the steps of run_loop, for some rows --------------------------------------------
 
