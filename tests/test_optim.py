@@ -1,5 +1,7 @@
 """The optimiser seam: init / ask / tell on the RCGA strategy, and the one loop over it."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -22,8 +24,9 @@ def test_params_come_from_the_config_by_field_name():
     ga = config.load("quick").ga
     p = GAParams.from_config(ga)
     assert p.population == 32 and p.elite_frac == ga.elite_frac and p.mutation_sigma == ga.mutation_sigma
-    assert all(getattr(p, f) == getattr(ga, f) for f in p.__dataclass_fields__ if f != "reevaluate_elites")
-    assert not p.reevaluate_elites  # the experiment's to set (randomised worlds), not the GA config's
+    own = ("reevaluate_elites", "rescore_best")
+    assert all(getattr(p, f) == getattr(ga, f) for f in p.__dataclass_fields__ if f not in own)
+    assert not p.reevaluate_elites and not p.rescore_best  # the experiment's to set (randomised worlds)
 
 
 def test_ask_returns_only_the_individuals_still_to_evaluate():
@@ -238,3 +241,73 @@ def test_cmaes_without_restarts_ignores_its_stop_criteria():
     opt = restarting_cmaes("none")
     steps = list(optim.evolve(opt, opt.init(rcga.make_rng(1)), lambda g: np.zeros(len(g)), 20))  # flat
     assert [len(st.population) for st, _ in steps] == [8] * 20 and steps[-1][0].restarts == 0
+
+
+# ----- the best so far, scored again where every generation has worlds of its own ---------------
+
+
+def rescoring(kind, on=True):
+    if kind == "rcga":
+        opt = strategy(16, 3, mutation_rate=0.2)
+        # worlds of its own every generation: the elites are scored again too (train.ga_params)
+        return dataclasses.replace(opt, params=dataclasses.replace(opt.params, reevaluate_elites=True, rescore_best=on))
+    return dataclasses.replace(cmaes(16, 3), rescore_best=on)
+
+
+@pytest.mark.parametrize("kind", ["rcga", "cmaes"])
+def test_the_best_so_far_is_asked_again_and_kept_only_if_beaten_in_the_same_worlds(kind):
+    opt = rescoring(kind)
+    st = opt.init(rcga.make_rng(0))
+    n0 = len(opt.ask(st))  # generation 0: no best yet, nothing extra
+    assert n0 == len(st.population)
+    st, m = opt.tell(st, np.arange(float(n0)))
+    assert m["best_ever"] == n0 - 1
+    best = st.best_genome.copy()
+    asked = opt.ask(st)
+    n = len(asked) - 1
+    assert np.array_equal(asked[-1], best)  # the best so far, last
+    # this generation's worlds are harder: the best scores 0.5 now; a genome scoring 0.4 does not replace it
+    st2, m2 = opt.tell(st, np.r_[np.full(n, 0.4), 0.5])
+    assert np.array_equal(st2.best_genome, best) and m2["best_ever"] == 0.5  # its score here: it can fall
+    # one that beats it in the same worlds does
+    st3, m3 = opt.tell(st, np.r_[np.full(n - 1, 0.4), 0.6, 0.5])
+    assert np.array_equal(st3.best_genome, asked[n - 1]) and m3["best_ever"] == 0.6
+    # a best that fails in these worlds loses to any real value
+    st4, _ = opt.tell(st, np.r_[np.full(n, -3.0), np.nan])
+    assert st4.best_fitness == -3.0
+    with pytest.raises(ValueError, match="and the best so far"):
+        opt.tell(st, np.zeros(n))
+
+
+@pytest.mark.parametrize("kind", ["rcga", "cmaes"])
+def test_a_lucky_generation_does_not_keep_its_best_when_the_best_is_scored_again(kind):
+    """Generation 2's worlds add 100 to every score. Kept by that score, its best
+    stays the best ever; scored again in the next worlds, it gives way to the better
+    genomes the search finds after it."""
+    luck = {2: 100.0}
+
+    def run(opt):
+        g = [0]
+
+        def evaluate(genomes):
+            g[0] += 1
+            return sphere(genomes) + luck.get(g[0] - 1, 0.0)
+
+        return [st for st, _ in optim.evolve(opt, opt.init(rcga.make_rng(7)), evaluate, 30)][-1]
+
+    kept, rescored = run(rescoring(kind, on=False)), run(rescoring(kind))
+    assert kept.best_fitness > 99.0  # the lucky generation's, for ever
+    assert sphere(rescored.best_genome[None])[0] > sphere(kept.best_genome[None])[0]
+    assert rescored.best_fitness < 1.0 and rescored.best_fitness == sphere(rescored.best_genome[None])[0]
+
+
+def test_rescoring_counts_one_evaluation_more_a_generation():
+    opt = rescoring("rcga")
+    counted = []
+
+    def evaluate(g):
+        counted.append(len(g))
+        return sphere(g)
+
+    list(optim.evolve(opt, opt.init(rcga.make_rng(3)), evaluate, 6))
+    assert sum(counted) == opt.params.evaluations(6) == 16 + 5 * (16 + 1)  # the elites scored again, and the best

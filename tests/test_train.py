@@ -57,8 +57,10 @@ class _Interrupting:
         ["ga.restart_stagnation=1"],
         ["optimizer.kind=cmaes", "optimizer.restarts=ipop", "ga.restart_stagnation=1", "ga.generations=16"],
         ["randomize.draws=2", "randomize.friction=[0.8, 1.25]", "randomize.start_posture=0.005"],
+        ["randomize.draws=2", "randomize.friction=[0.8, 1.25]", "optimizer.rescore_best=true"],
+        ["randomize.draws=2", "randomize.friction=[0.8, 1.25]", "optimizer.rescore_best=true", "optimizer.kind=cmaes"],
     ],
-    ids=["paper", "rcga-restarts", "cmaes-ipop", "randomised"],
+    ids=["paper", "rcga-restarts", "cmaes-ipop", "randomised", "rescored", "cmaes-rescored"],
 )
 def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path, extra):
     cfg = config.load("tiny", overrides=["ga.generations=5", *extra])
@@ -187,3 +189,38 @@ def test_randomised_training_draws_new_worlds_each_generation_and_rescores_the_e
     train.train_stage(cfg, "takeoff", tmp_path, {}, rec)
     assert rec.evaluated == 10 * 3  # the elite too: its fitness was of other worlds
     assert len(set(rec.frictions)) == 3 and all(len(f) == 2 for f in rec.frictions)
+
+
+@pytest.mark.parametrize("kind", ["rcga", "cmaes"])
+def test_rescore_best_scores_the_best_again_only_where_worlds_change(tmp_path, kind):
+    over = ["ga.generations=3", "ga.population=10", f"optimizer.kind={kind}", "optimizer.rescore_best=true"]
+    fixed = config.load("tiny", overrides=over)
+    rec = _Counting(backends.make(fixed.eval, creature.build(fixed.physics)))
+    train.train_stage(fixed, "takeoff", tmp_path / "fixed", {}, rec)
+    assert not train.rescores_best(fixed, "takeoff")  # the same world every generation: nothing to score again
+    plain = rec.evaluated
+    drawn = config.load("tiny", overrides=[*over, "randomize.draws=2", "randomize.friction=[0.5, 1.5]"])
+    rec = _Recording(backends.make(drawn.eval, creature.build(drawn.physics)))
+    train.train_stage(drawn, "takeoff", tmp_path / "drawn", {}, rec)
+    assert train.rescores_best(drawn, "takeoff")
+    assert rec.evaluated == 10 * 3 + 2  # every genome each generation (RCGA: the elite too), and the best twice
+    if kind == "rcga":
+        assert plain == 10 + 2 * 9
+
+
+@pytest.mark.parametrize("kind", ["rcga", "cmaes"])
+def test_the_studys_evaluation_counts_include_the_rescored_best(tmp_path, kind):
+    from locustjump import study
+
+    over = ["ga.generations=3", "ga.population=10", f"optimizer.kind={kind}", "optimizer.rescore_best=true"]
+    cfg = config.load("tiny", overrides=[*over, "randomize.draws=2", "randomize.friction=[0.5, 1.5]"])
+    counts = []
+
+    class PerGeneration(_Counting):
+        def evaluate(self, exp, genomes):
+            counts.append(len(genomes))
+            return super().evaluate(exp, genomes)
+
+    train.train_stage(cfg, "takeoff", tmp_path, {}, PerGeneration(backends.make(cfg.eval, creature.build(cfg.physics))))
+    evals, _ = study.curve(tmp_path, "takeoff", cfg)
+    assert list(evals) == list(np.cumsum(counts)) == [10, 21, 32]

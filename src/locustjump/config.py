@@ -130,6 +130,12 @@ class OptimizerConfig:
     criteria fire, or after ga.restart_stagnation generations without a new best);
     ipop (the same, doubling the population at each restart). The RCGA's restarts
     are ga.restart_stagnation and ga.restart_diversity."""
+    rescore_best: bool = False
+    """Where every generation scores in worlds or on targets of its own ([randomize],
+    the goal-directed stages): score the best so far again in them each generation (one
+    more evaluation), and replace it only by a genome that beats it there. Otherwise
+    the best ever is largely the generation whose draws were easiest. No effect where
+    every generation scores the same worlds."""
 
 
 @dataclass(frozen=True)
@@ -302,7 +308,7 @@ PRESETS: dict[str, dict] = {
     # the converged-physics study (100 / 30 / 15 generations).
     "randomized": {
         "ga": {"generations": 100, "restart_stagnation": 20},
-        "optimizer": {"kind": "cmaes", "restarts": "ipop"},
+        "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
         "takeoff": {"fitness": "robust"},
         "landing": {"fitness": "robust", "generations": 30},
         "compose": {"fitness": "robust", "generations": 15},

@@ -13,10 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, experiments, fidelity, robustness, runs, train
+from locustjump import evaluate, fidelity, robustness, runs, train
 from locustjump.config import STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
-from locustjump.optim.rcga import GAParams
 
 # The bar a seed must clear (issue 14), defined once: judged at the training timestep
 # in the nominal world, the take-off through the fidelity gate too, and the compose
@@ -178,12 +177,12 @@ def curve(run: Path, stage: str, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     gen = np.array([int(r["generation"]) for r in data])
     best = np.array([r["best_ever"] for r in data])
     if cfg.optimizer.kind == "rcga":  # in randomised worlds, or on fresh targets, the elites are scored again
-        fresh = experiments.varies_by_generation(cfg, stage)
-        params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=fresh)
+        params = train.ga_params(cfg, stage)
         evals = np.array([params.evaluations(int(g) + 1) for g in gen])
     else:  # generations count budget units of ga.population (IPOP's larger ones count more)
         done = json.loads((Path(run) / stage / "result.json").read_text())["generations"]
-        evals = np.r_[gen[1:], done] * cfg.ga.population
+        again = np.arange(len(gen)) if train.rescores_best(cfg, stage) else 0  # the best so far, from the second on
+        evals = np.r_[gen[1:], done] * cfg.ga.population + again
     return evals, best
 
 

@@ -32,6 +32,20 @@ def stage_rng(seed: int, stage: str) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(ALL_STAGES.index(stage),))))
 
 
+def rescores_best(cfg: Config, stage: str) -> bool:
+    """Does the stage's optimiser score its best so far again every generation?"""
+    return cfg.optimizer.rescore_best and experiments.varies_by_generation(cfg, stage)
+
+
+def ga_params(cfg: Config, stage: str) -> GAParams:
+    """The RCGA's parameters for a stage: [ga], and what its experiment says."""
+    # in freshly drawn worlds, or on fresh targets, an elite's fitness is of other ones: score it again
+    fresh = experiments.varies_by_generation(cfg, stage)
+    return dataclasses.replace(
+        GAParams.from_config(cfg.ga), reevaluate_elites=fresh, rescore_best=rescores_best(cfg, stage)
+    )
+
+
 def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
     """The optimiser of a stage's experiment, from the config."""
     if cfg.optimizer.kind == "cmaes":
@@ -44,11 +58,9 @@ def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
             o.restarts,
             cfg.ga.restart_stagnation,
             cfg.generations(exp.stage),
+            rescores_best(cfg, exp.stage),
         )
-    # in freshly drawn worlds, or on fresh targets, an elite's fitness is of other ones: score it again
-    fresh = experiments.varies_by_generation(cfg, exp.stage)
-    params = dataclasses.replace(GAParams.from_config(cfg.ga), reevaluate_elites=fresh)
-    return RCGA(params, *exp.bounds(cfg), *exp.init_bounds(cfg))
+    return RCGA(ga_params(cfg, exp.stage), *exp.bounds(cfg), *exp.init_bounds(cfg))
 
 
 def _row(m: dict) -> str:

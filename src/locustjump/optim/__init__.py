@@ -9,7 +9,10 @@ generator's state included, so a checkpoint of the state resumes a run exactly:
   state, metrics = strategy.tell(state, fitness_of_those_genomes)
 
 metrics has generation, best, mean, worst (of the generation's finite fitness),
-best_ever, diversity and n_failed. evolve() is the one loop over a strategy: training and
+best_ever, diversity and n_failed. Where every generation scores in worlds or on
+targets of its own, a strategy may score its best so far again each generation
+(ask_with_best, told_best): best_ever is then that genome's score in this
+generation's worlds, and can fall. evolve() is the one loop over a strategy: training and
 the benchmark both run it.
 """
 
@@ -32,6 +35,27 @@ def evolve(strategy, state, evaluate: Callable[[np.ndarray], np.ndarray], genera
         eval_s = time.perf_counter() - t0
         state, metrics = strategy.tell(state, fitness)
         yield state, dict(metrics, eval_s=eval_s)
+
+
+def ask_with_best(genomes: np.ndarray, state, rescore: bool) -> np.ndarray:
+    """ask()'s genomes, and after them the best so far where it is scored again
+    (rescore: every generation scores in worlds or on targets of its own)."""
+    if rescore and np.isfinite(state.best_fitness):
+        return np.vstack([genomes, state.best_genome[None]])
+    return genomes
+
+
+def told_best(fitness, state, rescore: bool, n_asked: int) -> tuple[np.ndarray, float]:
+    """(the fitness of ask()'s own genomes, the best so far's fitness to beat): where
+    it was scored again (ask_with_best), its score in this generation's worlds, so that
+    only a genome that beats it in the same ones replaces it; else its old score."""
+    fitness = np.asarray(fitness, dtype=float)
+    if not (rescore and np.isfinite(state.best_fitness)):
+        return fitness, state.best_fitness
+    if fitness.shape != (n_asked + 1,):
+        raise ValueError(f"tell: expected the fitness of {n_asked} genomes and the best so far, got {fitness.shape}")
+    again = fitness[-1]
+    return fitness[:-1], float(again) if np.isfinite(again) else -np.inf
 
 
 def generation_metrics(generation: int, fitness: np.ndarray, best_ever: float, diversity: float) -> dict:

@@ -30,7 +30,7 @@ import pickle
 
 import numpy as np
 
-from locustjump.optim import diversity, generation_metrics
+from locustjump.optim import ask_with_best, diversity, generation_metrics, told_best
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,7 +41,7 @@ class CMAState:
     np_state: tuple  # numpy's global generator (MT19937) as pycma left it
     best_genome: np.ndarray  # (G,), best ever seen
     best_fitness: float
-    improved_at: int = 0  # the generation (budget units) of the last new best ever
+    improved_at: int = 0  # the generation (budget units) of the last new best ever (rescore_best: or restart)
     restarts: int = 0
 
 
@@ -79,6 +79,7 @@ class CMAES:
     restarts: str = "none"  # none, restart or ipop (config.CMA_RESTARTS)
     stagnation: int = 0  # iterations of one CMA-ES without a new best of its own that restart it; 0: never
     budget: int = 0  # the stage's generations: a restart's population never outgrows what is left; 0: unknown
+    rescore_best: bool = False  # score the best so far again every generation (optim.ask_with_best)
 
     def _new_es(self, x0: np.ndarray, popsize: int, seed: int):
         """A CMA-ES at x0; call inside _global_rng (pycma seeds numpy's global generator)."""
@@ -116,13 +117,19 @@ class CMAES:
         """What evaluating state.population costs, in generations of the base population."""
         return max(1, len(state.population) // self.population)
 
-    def should_restart(self, es, budget_left: int) -> bool:
+    def should_restart(self, es, budget_left: int, since_best: int) -> bool:
         """After a tell: has this CMA-ES stalled (pycma's own criteria, or `stagnation`
-        iterations without a new best of its own), with budget left for another?"""
+        iterations without a new best of its own), with budget left for another? With
+        rescore_best its own best is of luckier worlds than the others': then the
+        stall is `since_best` generations (budget units) without a new best of the run,
+        counted from this CMA-ES's start at the latest."""
         if self.restarts == "none" or es.countiter < MIN_ES_ITERATIONS or budget_left <= 0:
             return False
-        best_iteration = es.best.evals // es.popsize + 1
-        stalled = self.stagnation > 0 and es.countiter - best_iteration >= self.stagnation
+        if self.rescore_best:
+            stalled = self.stagnation > 0 and since_best >= self.stagnation
+        else:
+            best_iteration = es.best.evals // es.popsize + 1
+            stalled = self.stagnation > 0 and es.countiter - best_iteration >= self.stagnation
         return stalled or bool(es.stop())
 
     def restart_popsize(self, restarts: int, budget_left: int) -> int:
@@ -133,13 +140,13 @@ class CMAES:
         return self.population * grow
 
     def ask(self, state: CMAState) -> np.ndarray:
-        return state.population
+        return ask_with_best(state.population, state, self.rescore_best)
 
     def tell(self, state: CMAState, fitness: np.ndarray) -> tuple[CMAState, dict]:
-        fitness = np.asarray(fitness, dtype=float)
+        fitness, best_fitness = told_best(fitness, state, self.rescore_best, len(state.population))
         if fitness.shape != (len(state.population),):
             raise ValueError(f"tell: expected the fitness of the {len(state.population)} samples, got {fitness.shape}")
-        best_genome, best_fitness, improved_at = state.best_genome, state.best_fitness, state.improved_at
+        best_genome, improved_at = state.best_genome, state.improved_at
         ok = np.isfinite(fitness)
         if ok.any() and fitness[ok].max() > best_fitness:
             i = int(np.flatnonzero(ok)[np.argmax(fitness[ok])])
@@ -152,8 +159,10 @@ class CMAES:
         with _global_rng(state.np_state) as after:
             es.tell(list(state.population), cost.tolist())
             left = (self.budget - generation) if self.budget else 1
-            if self.should_restart(es, left):
+            if self.should_restart(es, left, generation - improved_at):
                 restarts += 1
+                if self.rescore_best:  # the new CMA-ES's stall is counted from its start
+                    improved_at = generation
                 x0 = np.random.uniform(self.init_low, self.init_high)  # pycma's generator, checkpointed
                 popsize = self.restart_popsize(restarts, left)
                 es = self._new_es(x0, popsize, int(np.random.randint(1, 2**31 - 1)))

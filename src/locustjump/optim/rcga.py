@@ -26,7 +26,7 @@ import dataclasses
 
 import numpy as np
 
-from locustjump.optim import diversity, generation_metrics
+from locustjump.optim import ask_with_best, diversity, generation_metrics, told_best
 
 __all__ = ["GAParams", "GAState", "RCGA", "diversity", "generation_metrics", "init", "ask", "tell"]
 
@@ -44,19 +44,21 @@ class GAParams:
     restart_stagnation: int = 0  # generations without a new best before a restart; 0: never
     restart_diversity: float = 0.0  # diversity below which to restart; 0: never
     reevaluate_elites: bool = False  # True where evaluation changes between generations (randomised worlds)
+    rescore_best: bool = False  # score the best so far again every generation (optim.ask_with_best)
 
     @classmethod
     def from_config(cls, ga) -> GAParams:
         """From any object with these fields by name (config.GAConfig has all but
-        reevaluate_elites, which is the experiment's to say)."""
+        reevaluate_elites and rescore_best, which are the experiment's to say)."""
         return cls(**{f.name: getattr(ga, f.name) for f in dataclasses.fields(cls) if hasattr(ga, f.name)})
 
     def evaluations(self, generations: int) -> int:
         """Evaluations a run of `generations` makes: the whole first generation,
         then all but the elites, whose fitness is known (unless reevaluate_elites).
-        A failed elite is re-run, so with failures this is a lower bound."""
+        A failed elite is re-run, so with failures this is a lower bound. The best
+        so far, scored again (rescore_best), is one more from the second on."""
         carried = 0 if self.reevaluate_elites else self.counts()[0]
-        return self.population + (generations - 1) * (self.population - carried)
+        return self.population + (generations - 1) * (self.population - carried + int(self.rescore_best))
 
     def counts(self) -> tuple[int, int, int, int]:
         """(elites, crossover children, BLX children, survivors); they sum to population."""
@@ -199,9 +201,11 @@ class RCGA:
         return init(self.params, rng, self.init_low, self.init_high, start, self.low, self.high)
 
     def ask(self, state: GAState) -> np.ndarray:
-        return ask(state)
+        return ask_with_best(ask(state), state, self.params.rescore_best)
 
     def tell(self, state: GAState, fitness: np.ndarray) -> tuple[GAState, dict]:
+        fitness, best = told_best(fitness, state, self.params.rescore_best, len(state.unknown()))
+        state = dataclasses.replace(state, best_fitness=best)
         return tell(state, fitness, self.params, self.low, self.high, self.init_low, self.init_high)
 
 
