@@ -3,7 +3,8 @@
 # command (-1, 0, +1: aims of -30, 0, +30 degrees; mirrored turns, so that -1 is the
 # mirror image of +1, and with average 0 jumps straight; 100 generations), a landing on it
 # (30), then the goal-directed stages goal, light and follow on both skills (30 each,
-# four fresh targets a generation). CMA-ES, the robust preset (two worlds), every stage
+# four fresh targets a generation, the best so far scored again on each generation's). CMA-ES,
+# the robust preset (two worlds), every stage
 # warm-started from the shipped controllers (--init-from pretrained: the skills made
 # steerable, the seeking ANNs from the compose upper ANN) at optimizer.sigma0 = 0.2.
 # Hours on 2 cores (the take-off scores 6 trials a genome, each seeking stage 4 long
@@ -37,8 +38,10 @@ t="$out/takeoff-s$seed"
 l="$out/landing-s$seed"
 stage "$t" takeoff --set ga.generations=100
 stage "$l" landing --takeoff "$t" --set ga.generations=30
-for task in goal light follow; do  # one world: four fresh targets a generation vary the trials already
-  stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30 --set worlds.count=1
+for task in goal light follow; do  # one world: four fresh targets a generation vary the trials already,
+  # and the best so far is scored again on each generation's (a lucky draw of easy targets does not keep it)
+  stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30 --set worlds.count=1 \
+    --set optimizer.rescore_best=true
 done
 locustjump fidelity "$t" "$l" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
 for task in goal light follow; do
