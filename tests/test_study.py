@@ -31,10 +31,14 @@ def row(first=0.9, min_up=0.8, jumps=25, overturned=False, fade=0.9):
 def test_the_bar_passes_a_good_seed_and_names_each_shortfall():
     assert study.bar_failures(*row(), []) == []
     failures = study.bar_failures(
-        *row(first=0.7, min_up=0.4, jumps=12, overturned=True, fade=None), ["friction x0.8: 2"], ["upright differs"]
+        *row(first=0.7, min_up=0.4, jumps=12, overturned=True, fade=None),
+        ["friction x0.8: 2"],
+        ["upright differs"],
+        ["overturned differs"],
     )
     assert failures == [
         "take-off gate: upright differs",
+        "compose gate: overturned differs",
         "take-off: first jump 0.700 BL < 0.8",
         "take-off: min S_y 0.400 < 0.5",
         "compose: 12 jumps < 20",
@@ -55,6 +59,11 @@ def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
     data = json.loads((root / "study.json").read_text())
     assert [r["seed"] for r in data["rows"]] == [1, 2] and data["summary"]["seeds"] == [1, 2]
     assert all(r["robustness_checked"] and r["below_robustness_bar"] for r in data["rows"])  # tiny gaits are not robust
+    for r in data["rows"]:  # the compose gate's verdict, replayed here, is in the row and its failures
+        assert isinstance(r["compose_gate_failures"], list)
+        assert [f"compose gate: {line}" for line in r["compose_gate_failures"]] == [
+            f for f in r["failures"] if f.startswith("compose gate:")
+        ]
     assert (root / "study.png").stat().st_size > 0
     assert res.stdout.startswith("| seed |") and "passed: 0 of 2 seeds" in res.stdout
     # run again: nothing is trained again, and the table is the same

@@ -69,11 +69,13 @@ def run_seed(cfg: Config, run: Path, command: list[str], progress=None) -> dict:
     return train.run_stages(cfg, run, list(STAGES), progress)
 
 
-def bar_failures(takeoff: dict, compose: dict, below_robustness: list[str] | None, gate=()) -> list[str]:
-    """Where a seed misses the bar, one line each; empty when it passes. gate: the
-    take-off's fidelity-gate failures (a gait true only at the training timestep);
-    below_robustness None: not replayed, so not passed."""
-    out = [f"take-off gate: {line}" for line in gate]
+def bar_failures(
+    takeoff: dict, compose: dict, below_robustness: list[str] | None, gate=(), compose_gate=()
+) -> list[str]:
+    """Where a seed misses the bar, one line each; empty when it passes. gate and
+    compose_gate: the take-off's and the compose's fidelity-gate failures (a gait true
+    only at the training timestep); below_robustness None: not replayed, so not passed."""
+    out = [f"take-off gate: {line}" for line in gate] + [f"compose gate: {line}" for line in compose_gate]
     if takeoff["first_jump_bl"] < SEED_TAKEOFF_MIN_BL:
         out.append(f"take-off: first jump {takeoff['first_jump_bl']:.3f} BL < {SEED_TAKEOFF_MIN_BL}")
     if takeoff["min_up"] < TAKEOFF_UPRIGHT:
@@ -97,11 +99,13 @@ def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
     cfg, genomes = evaluate.load_run(run)
     takeoff_rows = fidelity.replays(cfg, "takeoff", genomes)  # the training timestep, and finer for the gate
     take = takeoff_rows[1]
-    comp = fidelity.summary(evaluate.replay(cfg, "compose", genomes)[0])
+    compose_rows = fidelity.replays(cfg, "compose", genomes)
+    comp = compose_rows[1]
     below = robustness.run(cfg, "compose", genomes, str(run))["below_bar"] if robust else None
     gate = fidelity.failures("takeoff", takeoff_rows)
+    compose_gate = fidelity.failures("compose", compose_rows)
     wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
-    failures = bar_failures(take, comp, below, gate)
+    failures = bar_failures(take, comp, below, gate, compose_gate)
     return {
         "seed": seed,
         "run": str(run),
@@ -109,6 +113,7 @@ def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
         "compose": comp,
         "below_robustness_bar": below or [],
         "takeoff_gate_failures": gate,
+        "compose_gate_failures": compose_gate,
         "robustness_checked": robust,
         "wall_s": wall,
         "failures": failures,
