@@ -338,6 +338,10 @@ def test_goal_directed_training_rescores_its_elites_and_files_keep_the_genome(sp
     exp = experiments.make(cfg, "goal", frozen)
     assert train.strategy(cfg, exp).params.reevaluate_elites
     assert not train.strategy(cfg, experiments.make(cfg, "takeoff")).params.reevaluate_elites
+    # with rescore_best the best so far seeks each generation's targets too; a take-off has none to change
+    rescored = dataclasses.replace(cfg, optimizer=dataclasses.replace(cfg.optimizer, rescore_best=True))
+    assert train.strategy(rescored, exp).params.rescore_best and not train.strategy(cfg, exp).params.rescore_best
+    assert not train.rescores_best(rescored, "takeoff")
     path = tmp_path / "c.npz"
     evaluate.save_controllers(path, cfg, {**frozen, "goal": upper[0]}, {"run": "test"})
     _, genomes, _ = evaluate.load_controllers(path)
