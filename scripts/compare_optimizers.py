@@ -48,7 +48,7 @@ def main() -> None:
             data.append(
                 {
                     "run": run.name,
-                    "optimizer": cfg.optimizer.kind,
+                    "optimizer": cfg.optimizer_kind(stage),
                     "seed": cfg.seed,
                     "stage": stage,
                     "evals": evals.tolist(),

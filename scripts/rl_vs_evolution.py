@@ -53,12 +53,12 @@ def main() -> None:
         cfg, genomes = evaluate.load_run(run)
         evals, best = curve(run, "takeoff", cfg)
         steps = evals * cfg.takeoff.steps * cfg.worlds.count
-        ax.plot(steps, best, color=colours[cfg.optimizer.kind], alpha=0.7, lw=1)
+        ax.plot(steps, best, color=colours[cfg.optimizer_kind("takeoff")], alpha=0.7, lw=1)
         one = dataclasses.replace(cfg, worlds=dataclasses.replace(cfg.worlds, count=1))
         m, _ = evaluate.replay(one, "takeoff", genomes)
         s = fidelity.summary(m)
         print(
-            f"| {run.name} ({cfg.optimizer.kind}) | {steps[-1]:,} | {best[-1]:.5f} | "
+            f"| {run.name} ({cfg.optimizer_kind('takeoff')}) | {steps[-1]:,} | {best[-1]:.5f} | "
             f"{m['fitness']:.5f} / {s['first_jump_bl']:.2f} / {s['min_up']:.2f} |"
         )
     for folder in args.ppo:

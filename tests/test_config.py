@@ -59,6 +59,8 @@ def test_randomized_preset_draws_fresh_worlds_with_restarts():
     assert r.worlds.count == 1 and r.randomize.draws == 4 and r.randomize.aggregate == "mean"
     assert (r.optimizer.kind, r.optimizer.restarts, r.ga.restart_stagnation) == ("cmaes", "ipop", 20)
     assert [r.generations(s) for s in config.STAGES] == [100, 30, 15]
+    assert [r.optimizer_kind(s) for s in config.STAGES] == ["cmaes", "cmaes", "rcga"]
+    assert r.optimizer.rescore_best
     # the ranges cover the robustness bar's worlds (friction x0.8 and x1.25, payload +10%)
     assert r.randomize.friction == (0.8, 1.25) and r.randomize.payload == (0.0, 0.1)
 
@@ -330,11 +332,21 @@ def test_an_upright_margin_out_of_range_is_named(margin):
         (["optimizer.restarts=ipop"], "optimizer.restarts is CMA-ES's"),
         (["optimizer.kind=cmaes", "ga.restart_stagnation=5"], "needs optimizer.restarts = restart or ipop"),
         (["optimizer.kind=cmaes", "optimizer.restarts=ipop", "ga.restart_diversity=0.01"], "is the RCGA's"),
+        (["compose.optimizer=cmaes", "ga.restart_stagnation=5"], "needs optimizer.restarts = restart or ipop"),
+        (['landing.optimizer="pso"'], "landing.optimizer must be one of rcga, cmaes .or empty., got 'pso'"),
     ],
 )
 def test_restart_settings_out_of_place_are_named(overrides, message):
     with pytest.raises(config.ConfigError, match=message):
         config.load("tiny", overrides=overrides)
+
+
+def test_a_stage_may_name_its_own_optimiser():
+    cfg = config.load("tiny", overrides=["optimizer.kind=cmaes", "compose.optimizer=rcga"])
+    assert [cfg.optimizer_kind(s) for s in config.STAGES] == ["cmaes", "cmaes", "rcga"]
+    assert config.load("tiny").optimizer_kind("goal") == "rcga"  # empty: optimizer.kind
+    # restarts of either kind are in place once some stage uses that optimiser
+    config.load("tiny", overrides=["compose.optimizer=cmaes", "optimizer.restarts=ipop", "ga.restart_diversity=0.01"])
 
 
 def test_an_unknown_integrator_is_named():

@@ -1,12 +1,13 @@
 """Training: determinism from one seed, and resume from a checkpoint."""
 
+import dataclasses
 import hashlib
 import json
 
 import numpy as np
 import pytest
 
-from locustjump import backends, config, creature, runs, train
+from locustjump import backends, config, creature, experiments, runs, train
 
 
 def _train(cfg, tmp, stage="takeoff", frozen=None, backend=None):
@@ -224,3 +225,19 @@ def test_the_studys_evaluation_counts_include_the_rescored_best(tmp_path, kind):
     train.train_stage(cfg, "takeoff", tmp_path, {}, PerGeneration(backends.make(cfg.eval, creature.build(cfg.physics))))
     evals, _ = study.curve(tmp_path, "takeoff", cfg)
     assert list(evals) == list(np.cumsum(counts)) == [10, 21, 32]
+
+
+def test_each_stage_evolves_with_its_own_optimiser(tmp_path):
+    from locustjump.optim.cmaes import CMAES
+    from locustjump.optim.rcga import RCGA
+
+    cfg = config.load("tiny", overrides=["optimizer.kind=cmaes", "takeoff.optimizer=rcga", "ga.generations=2"])
+    frozen = {s: np.zeros(experiments.genome_size(cfg, s)) for s in ("takeoff", "landing")}
+    assert isinstance(train.strategy(cfg, experiments.make(cfg, "takeoff")), RCGA)
+    assert isinstance(train.strategy(cfg, experiments.make(cfg, "compose", frozen)), CMAES)
+    _train(cfg, tmp_path)  # its checkpoint is the RCGA's, as its stage asks: it resumes (here: is done)
+    assert runs.checkpoint_kind(runs.load_checkpoint(tmp_path / "takeoff" / "checkpoint.ckpt")) == "rcga"
+    _train(cfg, tmp_path)
+    other = dataclasses.replace(cfg, takeoff=dataclasses.replace(cfg.takeoff, optimizer="cmaes"))
+    with pytest.raises(runs.RunError, match="written by rcga, but the config asks for cmaes"):
+        _train(other, tmp_path)

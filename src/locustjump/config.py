@@ -146,6 +146,8 @@ class TakeoffConfig:
     """Robust fitness: the jump earns full credit only if S_y stays this far above
     its bar of 0.5 all trial long, and proportionally less nearer it (0: a step)."""
     generations: int | None = None
+    optimizer: str = ""
+    """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
     turn_commands: tuple[float, ...] = ()
     """A steering take-off (controller.steering = "split", robust fitness): every
     genome jumps once per command u in [-1, 1], aimed u * turn_deg to the left of its
@@ -164,6 +166,8 @@ class LandingConfig:
     rest_window: int = 30
     """Robust fitness: control steps at the end over which rest is averaged."""
     generations: int | None = None
+    optimizer: str = ""
+    """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
 
 
 @dataclass(frozen=True)
@@ -174,6 +178,8 @@ class ComposeConfig:
     segments: int = 5
     """Robust fitness: the trial is cut into this many segments; the worst counts."""
     generations: int | None = None
+    optimizer: str = ""
+    """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
 
 
 @dataclass(frozen=True)
@@ -186,6 +192,8 @@ class TaskConfig:
     switch_every: int = 10
     fitness: str = "robust"
     generations: int | None = None
+    optimizer: str = ""
+    """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
     targets: int = 4
     """Targets each genome is scored on, drawn afresh every generation from the
     run's seed; its fitness is their mean."""
@@ -291,6 +299,9 @@ class Config:
         own = getattr(self, stage).generations
         return self.ga.generations if own is None else own
 
+    def optimizer_kind(self, stage: str) -> str:
+        return getattr(self, stage).optimizer or self.optimizer.kind
+
 
 PRESETS: dict[str, dict] = {
     # The paper's protocol and formulas, as written.
@@ -304,14 +315,16 @@ PRESETS: dict[str, dict] = {
         "worlds": {"count": 2},
     },
     # Issue 14's candidate for every seed: the robust fitness in four worlds drawn afresh
-    # every generation (mean), by CMA-ES with IPOP restarts, at the reduced budget of
-    # the converged-physics study (100 / 30 / 15 generations).
+    # every generation (mean), the best so far scored again in each; take-off and landing
+    # by CMA-ES with IPOP restarts, the compose by the RCGA; at the reduced budget of the
+    # converged-physics study (100 / 30 / 15 generations).
     "randomized": {
         "ga": {"generations": 100, "restart_stagnation": 20},
         "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
         "takeoff": {"fitness": "robust"},
         "landing": {"fitness": "robust", "generations": 30},
-        "compose": {"fitness": "robust", "generations": 15},
+        # the RCGA composes: CMA-ES's compose searches sat on flat plateaus (docs/results.md)
+        "compose": {"fitness": "robust", "generations": 15, "optimizer": "rcga"},
         "randomize": {
             "draws": 4,
             "friction": [0.8, 1.25],
@@ -583,19 +596,24 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"ga.mutation_sigma must be > 0, got {g.mutation_sigma}")
     if cfg.optimizer.kind not in OPTIMIZERS:
         raise ConfigError(f"optimizer.kind must be one of {', '.join(OPTIMIZERS)}, got '{cfg.optimizer.kind}'")
+    for stage in ALL_STAGES:
+        own = getattr(cfg, stage).optimizer
+        if own and own not in OPTIMIZERS:
+            raise ConfigError(f"{stage}.optimizer must be one of {', '.join(OPTIMIZERS)} (or empty), got '{own}'")
+    kinds = {cfg.optimizer_kind(s) for s in ALL_STAGES}  # what some stage evolves with
     if not cfg.optimizer.sigma0 > 0:
         raise ConfigError(f"optimizer.sigma0 must be > 0, got {cfg.optimizer.sigma0}")
     if cfg.optimizer.restarts not in CMA_RESTARTS:
         raise ConfigError(
             f"optimizer.restarts must be one of {', '.join(CMA_RESTARTS)}, got '{cfg.optimizer.restarts}'"
         )
-    if cfg.optimizer.restarts != "none" and cfg.optimizer.kind != "cmaes":
+    if cfg.optimizer.restarts != "none" and "cmaes" not in kinds:
         raise ConfigError(
             "optimizer.restarts is CMA-ES's; the RCGA restarts with ga.restart_stagnation or ga.restart_diversity"
         )
-    if cfg.ga.restart_stagnation > 0 and cfg.optimizer.kind == "cmaes" and cfg.optimizer.restarts == "none":
+    if cfg.ga.restart_stagnation > 0 and "cmaes" in kinds and cfg.optimizer.restarts == "none":
         raise ConfigError("ga.restart_stagnation with CMA-ES needs optimizer.restarts = restart or ipop")
-    if cfg.ga.restart_diversity > 0 and cfg.optimizer.kind != "rcga":
+    if cfg.ga.restart_diversity > 0 and "rcga" not in kinds:
         raise ConfigError("ga.restart_diversity is the RCGA's; CMA-ES restarts with optimizer.restarts")
     if cfg.ga.restart_stagnation < 0:
         raise ConfigError(f"ga.restart_stagnation must be >= 0 (0: never), got {cfg.ga.restart_stagnation}")

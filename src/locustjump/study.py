@@ -181,7 +181,7 @@ def curve(run: Path, stage: str, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
     data = runs.read_metrics(Path(run) / stage / "metrics.csv")
     gen = np.array([int(r["generation"]) for r in data])
     best = np.array([r["best_ever"] for r in data])
-    if cfg.optimizer.kind == "rcga":  # in randomised worlds, or on fresh targets, the elites are scored again
+    if cfg.optimizer_kind(stage) == "rcga":  # in randomised worlds, or on fresh targets, the elites are scored again
         params = train.ga_params(cfg, stage)
         evals = np.array([params.evaluations(int(g) + 1) for g in gen])
     else:  # generations count budget units of ga.population (IPOP's larger ones count more)

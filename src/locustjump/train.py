@@ -48,7 +48,7 @@ def ga_params(cfg: Config, stage: str) -> GAParams:
 
 def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
     """The optimiser of a stage's experiment, from the config."""
-    if cfg.optimizer.kind == "cmaes":
+    if cfg.optimizer_kind(exp.stage) == "cmaes":
         o = cfg.optimizer
         return CMAES(
             cfg.ga.population,
@@ -81,9 +81,10 @@ def train_stage(
     metrics, timing = folder / "metrics.csv", folder / "timing.csv"
     if ckpt.exists() or runs.previous_path(ckpt).exists():
         start_state = runs.load_latest_checkpoint(ckpt)
-        if runs.checkpoint_kind(start_state) != cfg.optimizer.kind:
+        if runs.checkpoint_kind(start_state) != cfg.optimizer_kind(stage):
             raise runs.RunError(
-                f"{ckpt}: written by {runs.checkpoint_kind(start_state)}, but the config asks for {cfg.optimizer.kind}"
+                f"{ckpt}: written by {runs.checkpoint_kind(start_state)}, but the config asks for "
+                f"{cfg.optimizer_kind(stage)}"
             )
         runs.truncate_rows(metrics, start_state.generation)
         runs.truncate_rows(timing, start_state.generation)
