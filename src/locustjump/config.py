@@ -323,7 +323,7 @@ PRESETS: dict[str, dict] = {
         "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
         "takeoff": {"fitness": "robust"},
         "landing": {"fitness": "robust", "generations": 30},
-        # the RCGA composes: CMA-ES's compose searches sat on flat plateaus (docs/results.md)
+        # the RCGA composes: CMA-ES's lengthened its jumps and kept 17 of the bar's 20 (docs/results.md)
         "compose": {"fitness": "robust", "generations": 15, "optimizer": "rcga"},
         "randomize": {
             "draws": 4,
