@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Issue 14's randomisation comparison: how a genome's fitness sums up its randomised
+# worlds. The randomized preset's take-off (CMA-ES with IPOP, the best rescored, 100
+# generations) scores every genome in 4 worlds drawn afresh each generation and takes
+# their mean; `locustjump study --preset randomized` trains exactly that take-off for
+# each seed, so its run folders are this comparison's "mean of 4" arm. Here, for seeds
+# 1-5, the two other arms:
+#   min4   the worst of the same 4 draws (randomize.aggregate = min);
+#   draw1  one fresh draw a generation (randomize.draws = 1): a quarter of the physics,
+#          the best so far scored again in each generation's world.
+# Each run resumes from its last checkpoint, so after an interruption run this again and
+# it goes on where it stopped; finished runs are skipped. Then, for every finished run,
+# the gate (locustjump fidelity) and the take-off's robustness grid (locustjump
+# robustness --stage takeoff). About 10 minutes a min4 run and 3 a draw1 run on the
+# 2 cores.
+#
+# usage: bash scripts/aggregate_study.sh [FOLDER]   (default: runs/aggregate-study)
+set -euo pipefail
+out=${1:-runs/aggregate-study}
+mkdir -p "$out"
+declare -A arm=([min4]="--set randomize.aggregate=min" [draw1]="--set randomize.draws=1")
+for seed in 1 2 3 4 5; do
+  for name in min4 draw1; do
+    run="$out/$name-takeoff-s$seed"
+    if [ -f "$run/takeoff/result.json" ]; then
+      :
+    elif [ -d "$run" ]; then
+      locustjump resume "$run" --quiet >/dev/null
+    else
+      # shellcheck disable=SC2086  # the arm's overrides are words on purpose
+      locustjump train takeoff --preset randomized ${arm[$name]} --seed "$seed" --out "$run" --quiet >/dev/null
+    fi
+    [ -f "$run/robustness/robustness.json" ] || locustjump robustness "$run" --stage takeoff >/dev/null
+  done
+done
+locustjump fidelity "$out"/*-takeoff-s* --stage takeoff || true # exit 1 names a failure; the table says which
