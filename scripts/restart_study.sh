@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Issue 14's restart comparison: each optimiser's restarts against its plain form, at
+# equal budgets (100 generations of 50; an IPOP generation of 100 counts two), seeds 1-5,
+# the robust take-off in two fixed worlds (docs/results.md, "Restarts against the plain
+# search"). The RCGA's four arms first (plain, and re-seeding the non-elites when the
+# diversity falls under 0.002), then CMA-ES's (plain, and IPOP after 20 generations
+# without a new best). Two runs side by side, one core each. Each run resumes from its
+# last checkpoint, so after an interruption run this again and it goes on where it
+# stopped; finished runs are skipped. Then the gate of every finished run. About 7-15
+# minutes a run.
+#
+# usage: bash scripts/restart_study.sh [FOLDER]   (default: runs/restart-study)
+set -euo pipefail
+out=${1:-runs/restart-study}
+mkdir -p "$out"
+declare -A arm=(
+  [rcga-plain]="--set optimizer.kind=rcga"
+  [rcga-diversity]="--set optimizer.kind=rcga --set ga.restart_diversity=0.002"
+  [cmaes-plain]="--set optimizer.kind=cmaes"
+  [cmaes-ipop]="--set optimizer.kind=cmaes --set optimizer.restarts=ipop --set ga.restart_stagnation=20"
+)
+one() {  # the arm's five seeds in turn
+  local name=$1 seed run
+  for seed in 1 2 3 4 5; do
+    run="$out/$name-takeoff-s$seed"
+    if [ -f "$run/takeoff/result.json" ]; then
+      continue
+    elif [ -d "$run" ]; then
+      locustjump resume "$run" --quiet >/dev/null
+    else
+      # shellcheck disable=SC2086  # the arm's overrides are words on purpose
+      locustjump train takeoff --preset robust --set worlds.count=2 --set eval.nthread=1 --set ga.generations=100 \
+        ${arm[$name]} --seed "$seed" --out "$run" --quiet >/dev/null
+    fi
+  done
+}
+for opt in rcga cmaes; do
+  one "$opt-plain" &
+  one "$opt-$([ "$opt" = rcga ] && echo diversity || echo ipop)" &
+  wait
+done
+locustjump fidelity "$out"/*-takeoff-s* --stage takeoff || true # exit 1 names a failure; the table says which
