@@ -66,6 +66,13 @@ def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
         ]
     assert (root / "study.png").stat().st_size > 0
     assert res.stdout.startswith("| seed |") and "passed: 0 of 2 seeds" in res.stdout
+    assert data["requested"] == [1, 2] and "partial" not in (root / "study.md").read_text()
+    assert "seed 1: fails: " in res.stderr and "seed 2: fails: " in res.stderr  # each seed's verdict as it ends
+    # the table written while seeds remain says which
+    partial = root / "partial"
+    study.write(data["rows"][:1], partial, [1, 2, 3])
+    assert json.loads((partial / "study.json").read_text())["requested"] == [1, 2, 3]
+    assert (partial / "study.md").read_text().rstrip().endswith("partial: 1 of 3 seeds so far; still to run: [2, 3]")
     # run again: nothing is trained again, and the table is the same
     before = (root / "tiny-s1" / "compose" / "metrics.csv").read_bytes()
     again = cli("study", "--preset", "tiny", "--seeds", "1-2", "--out", root, "--quiet")
@@ -84,6 +91,10 @@ def test_a_study_never_mixes_two_configs_in_one_folder(tmp_path):
     assert (
         res.stderr.strip().splitlines()[-1].endswith("holds a run of another config; move it, or choose another --out")
     )
+    # every seed's folder is checked before any seed trains: seed 2 is not begun
+    late = cli("study", "--preset", "tiny", "--seeds", "2,1", "--set", "ga.population=10", "--out", root, "--quiet")
+    assert late.returncode == 2 and "tiny-s1: holds a run of another config" in late.stderr
+    assert not (root / "tiny-s2").exists()
 
 
 def test_bad_study_input_is_a_one_line_error(tmp_path):

@@ -356,17 +356,22 @@ def cmd_study(args, argv) -> int:
     _load_config(args)  # a bad config is an error before anything runs
     name = args.preset or "paper"
     root = Path(args.out) if args.out else Path("runs") / f"study-{name}"
-    rows = []
-    for seed in seeds:
+    plan = []
+    for seed in seeds:  # every seed's folder checked before any seed's hours are spent
         cfg = _load_config(argparse.Namespace(**{**vars(args), "seed": seed}))
         run = study.seed_run(root, name, seed)
-        print(f"seed {seed}: {run}", file=sys.stderr)
         study.check_same_config(cfg, run)
+        plan.append((seed, cfg, run))
+    rows = []
+    for seed, cfg, run in plan:
+        print(f"seed {seed}: {run}", file=sys.stderr)
         if not study.finished(run):
             _training(run)
             study.run_seed(cfg, run, ["locustjump"] + argv, _training_progress(args))
         rows.append(study.seed_row(run, seed, robust=not args.no_robustness))
-    files = study.write(rows, root)
+        verdict = "passes" if rows[-1]["passes"] else "fails: " + "; ".join(rows[-1]["failures"])
+        print(f"seed {seed}: {verdict}", file=sys.stderr)
+        files = study.write(rows, root, seeds)  # after every seed: a long study's table so far
     if args.json:
         print(json.dumps({"rows": rows, "summary": study.summary(rows)}))
     else:

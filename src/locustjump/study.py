@@ -140,7 +140,9 @@ def summary(rows: list[dict]) -> dict:
     }
 
 
-def table(rows: list[dict], summ: dict) -> str:
+def table(rows: list[dict], summ: dict, requested: list[int] | None = None) -> str:
+    """The study's table; `requested`: every seed asked for, so that a table written
+    while seeds remain to run says so."""
     lines = [
         "| seed | take-off first jump (BL) | at (m/s) | min S_y | compose jumps | mean jump (BL) | overturned "
         "| last3/first3 | interval CV | bounces | robustness | wall (h) | passes |",
@@ -173,6 +175,9 @@ def table(rows: list[dict], summ: dict) -> str:
     ]
     for r in rows:
         lines += [f"seed {r['seed']}: {f}" for f in r["failures"]]
+    left = [seed for seed in requested or () if seed not in summ["seeds"]]
+    if left:
+        lines.append(f"partial: {len(rows)} of {len(requested)} seeds so far; still to run: {left}")
     return "\n".join(lines)
 
 
@@ -214,10 +219,12 @@ def plot(rows: list[dict], path: Path) -> None:
     plt.close(fig)
 
 
-def write(rows: list[dict], root: Path) -> list[Path]:
+def write(rows: list[dict], root: Path, requested: list[int] | None = None) -> list[Path]:
+    """The study's files for the seeds done so far (written again after each seed)."""
     summ = summary(rows)
     root.mkdir(parents=True, exist_ok=True)
-    runs.atomic_write(root / "study.json", (json.dumps({"rows": rows, "summary": summ}, indent=2) + "\n").encode())
-    runs.atomic_write(root / "study.md", (table(rows, summ) + "\n").encode())
+    data = {"rows": rows, "summary": summ, "requested": requested or summ["seeds"]}
+    runs.atomic_write(root / "study.json", (json.dumps(data, indent=2) + "\n").encode())
+    runs.atomic_write(root / "study.md", (table(rows, summ, requested) + "\n").encode())
     plot(rows, root / "study.png")
     return [root / f for f in FILES]
