@@ -59,7 +59,7 @@ def test_randomized_preset_draws_fresh_worlds_with_restarts():
     assert r.worlds.count == 1 and r.randomize.draws == 4 and r.randomize.aggregate == "mean"
     assert (r.optimizer.kind, r.optimizer.restarts, r.ga.restart_stagnation) == ("cmaes", "ipop", 20)
     assert [r.generations(s) for s in config.STAGES] == [100, 30, 15]
-    assert [r.optimizer_kind(s) for s in config.STAGES] == ["cmaes", "cmaes", "rcga"]
+    assert [r.optimizer_kind(s) for s in config.STAGES] == ["cmaes", "cmaes", "cmaes"]
     assert r.optimizer.rescore_best
     # the ranges cover the robustness bar's worlds (friction x0.8 and x1.25, payload +10%)
     assert r.randomize.friction == (0.8, 1.25) and r.randomize.payload == (0.0, 0.1)
@@ -220,6 +220,9 @@ def test_wrong_type_through_an_override():
         ({"landing": {"rest_window": 0}}, "landing.rest_window"),
         ({"compose": {"switch_every": 0}}, "compose.switch_every"),
         ({"compose": {"segments": 0}}, "compose.segments"),
+        ({"compose": {"jump_cap_m": 0.0}}, "compose.jump_cap_m"),
+        ({"compose": {"jump_cap_m": float("nan")}}, "compose.jump_cap_m"),
+        ({"takeoff": {"fitness": "jumps"}}, "takeoff.fitness"),  # the compose's only
         ({"takeoff": {"generations": 0}}, "takeoff.generations"),
         ({"eval": {"backend": "gpu"}}, "eval.backend"),
         ({"eval": {"nthread": -1}}, "eval.nthread"),

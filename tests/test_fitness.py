@@ -443,6 +443,53 @@ def test_compose_robust_pays_nothing_after_an_overturn():
     assert e[1] < 0.3 * e[0]
 
 
+def hops(n, steps, every, length_m, flight=8):
+    """Grounded, upright trajectories hopping `length_m` forward every `every` samples,
+    each flight `flight` samples long (longer than MIN_FLIGHT_S at 120 Hz)."""
+    tr = grounded(n, steps)
+    x = 0.0
+    for start in range(every, steps - flight, every):
+        tr.contacts[:, start : start + flight] = 0
+        tr.pos[:, start : start + flight, 0] = x + np.linspace(0, length_m, flight + 2)[1:-1]
+        x += length_m
+        tr.pos[:, start + flight :, 0] = x
+    return tr
+
+
+def test_compose_jumps_pays_each_jump_up_to_the_cap_so_only_more_jumps_pay_more():
+    cap = 0.15
+    short, capped, long_ = hops(1, 240, 40, 0.10), hops(1, 240, 40, 0.15), hops(1, 240, 40, 0.40)
+    assert len(flights(short.contacts[0] == 0, min_flight_steps(DT))) == 5  # at samples 40, 80, ..., 200
+    e = [fitness.compose_jumps(t, segments=1, jump_cap_m=cap)[0] for t in (short, capped, long_)]
+    assert e == pytest.approx([5 * 0.10, 5 * 0.15, 5 * 0.15], **EXACT)  # the 0.40 m leaps earn what 0.15 m ones do
+    often = hops(1, 240, 20, 0.15)  # twice as often: 11 jumps
+    assert fitness.compose_jumps(often, segments=1, jump_cap_m=cap)[0] == pytest.approx(11 * 0.15, **EXACT)
+    # the robust compose's |v_x| |v_z| per step is the other way about: it grows with the length
+    backwards = hops(1, 240, 40, -0.2)
+    assert fitness.compose_jumps(backwards, segments=1, jump_cap_m=cap)[0] == 0.0
+
+
+def test_compose_jumps_pays_nothing_from_the_first_overturn_and_counts_the_worst_segment():
+    tr = hops(3, 240, 40, 0.15)  # jumps at samples 40, 80, 120, 160, 200 (flights end at +8)
+    somersault(tr, 1, 120, 130)  # overturns in the third flight; upright again after it
+    assert tr.up[1, 130:].min() == 1.0
+    e = fitness.compose_jumps(tr, segments=1, jump_cap_m=0.15)
+    assert e[0] == pytest.approx(5 * 0.15, **EXACT)
+    assert e[1] == pytest.approx(2 * 0.15, **EXACT)  # the two flights before it, nothing after
+    # five segments of 48.2 samples: one jump begins in each
+    tr.contacts[2, 200:208] = 4  # individual 2 stops jumping in the last segment
+    e5 = fitness.compose_jumps(tr, segments=5, jump_cap_m=0.15)
+    assert e5[0] == pytest.approx(0.5 * (5 * 0.15 / 5) + 0.5 * 0.15, **EXACT)
+    assert e5[2] == pytest.approx(0.5 * (4 * 0.15 / 5) + 0.5 * 0.0, **EXACT)  # fading late costs the worst part
+
+
+def test_compose_jumps_is_nan_for_a_failed_simulation():
+    tr = hops(2, 120, 40, 0.1)
+    tr.failed[1] = True
+    e = fitness.compose_jumps(tr, segments=1, jump_cap_m=0.15)
+    assert e[0] > 0 and np.isnan(e[1])
+
+
 def test_overturned_since():
     up = np.array([[1.0, 0.2, -0.1, 0.5, 1.0], [1.0, 1.0, 0.0, 1.0, 1.0]])
     np.testing.assert_array_equal(

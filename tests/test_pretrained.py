@@ -5,6 +5,8 @@ bar, the test says so as a strict xfail, with the measured figure in docs/result
 if a later controller clears it, the xfail turns into a failure that asks for the
 marker to go."""
 
+import dataclasses
+
 import pytest
 
 from locustjump import config, evaluate, fidelity
@@ -82,3 +84,17 @@ def test_the_shipped_takeoff_is_no_knife_edge(shipped):
         policy = exp.policy(np.repeat(genomes["takeoff"][None], len(offsets), axis=0))
         traj = BatchBackend(creature.build(c.physics), nthread=1).rollout(policy, len(offsets), exp.steps, offsets)
         assert (traj.up.min(axis=1) >= 0.5).all(), (factor, traj.up.min(axis=1))
+
+
+def test_the_jumps_fitness_of_the_shipped_compose_pays_each_jump_at_most_the_cap(shipped):
+    """fitness.compose_jumps on a MuJoCo trial: its flights are the jumps that
+    jump_metrics counts, each worth its forward distance up to the cap, so the score
+    lies between the capped sum of the jumps that went forward and that of all."""
+    cfg, genomes, _ = shipped
+    cap = cfg.compose.jump_cap_m
+    jumps_cfg = dataclasses.replace(cfg, compose=dataclasses.replace(cfg.compose, fitness="jumps", segments=1))
+    out, traj = evaluate.replay(jumps_cfg, "compose", genomes)
+    capped = [min(j["distance_m"], cap) for j in out["jumps"]]  # horizontal distance >= forward
+    assert out["n_jumps"] >= 15 and not out["overturned"]
+    assert 0.9 * sum(capped) <= out["fitness"] <= sum(capped) + 1e-12
+    assert out["fitness"] <= cap * out["n_jumps"] < out["fitness"] + 3 * cap  # the long ones earn the cap

@@ -176,7 +176,9 @@ class ComposeConfig:
     switch_every: int = 10
     fitness: str = "paper"
     segments: int = 5
-    """Robust fitness: the trial is cut into this many segments; the worst counts."""
+    """Robust and jumps fitness: the trial is cut into this many segments; the worst counts."""
+    jump_cap_m: float = 0.15
+    """Jumps fitness: m, the most one jump earns (about a body length, 0.152 m)."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -315,16 +317,17 @@ PRESETS: dict[str, dict] = {
         "worlds": {"count": 2},
     },
     # Issue 14's candidate for every seed: the robust fitness in four worlds drawn afresh
-    # every generation (mean), the best so far scored again in each; take-off and landing
-    # by CMA-ES with IPOP restarts, the compose by the RCGA; at the reduced budget of the
-    # converged-physics study (100 / 30 / 15 generations).
+    # every generation (mean), the best so far scored again in each; CMA-ES with IPOP
+    # restarts; at the reduced budget of the converged-physics study (100 / 30 / 15
+    # generations).
     "randomized": {
         "ga": {"generations": 100, "restart_stagnation": 20},
         "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
         "takeoff": {"fitness": "robust"},
         "landing": {"fitness": "robust", "generations": 30},
-        # the RCGA composes: CMA-ES's lengthened its jumps and kept 17 of the bar's 20 (docs/results.md)
-        "compose": {"fitness": "robust", "generations": 15, "optimizer": "rcga"},
+        # CMA-ES composes: the RCGA's compose collapsed by generation 7 and overturned (seed 1,
+        # docs/results.md); CMA-ES's holds up in every world but makes 17 of the bar's 20 jumps
+        "compose": {"fitness": "robust", "generations": 15},
         "randomize": {
             "draws": 4,
             "friction": [0.8, 1.25],
@@ -471,8 +474,11 @@ MAX_SLOPE_DEG = 20.0
 
 
 def stage_fitness_kinds(stage: str) -> tuple[str, ...]:
-    """The goal-directed stages have no paper formula to keep: robust only."""
-    return ("robust",) if stage in TASK_STAGES else FITNESS_KINDS
+    """The goal-directed stages have no paper formula to keep: robust only. The
+    compose may also pay per jump (jumps: fitness.compose_jumps)."""
+    if stage in TASK_STAGES:
+        return ("robust",)
+    return (*FITNESS_KINDS, "jumps") if stage == "compose" else FITNESS_KINDS
 
 
 def validate_tasks(cfg: Config) -> None:
@@ -662,6 +668,8 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"compose.switch_every must be at least 1, got {cfg.compose.switch_every}")
     if not 1 <= cfg.compose.segments <= cfg.compose.steps:
         raise ConfigError(f"compose.segments must lie in [1, compose.steps], got {cfg.compose.segments}")
+    if not (math.isfinite(cfg.compose.jump_cap_m) and cfg.compose.jump_cap_m > 0):
+        raise ConfigError(f"compose.jump_cap_m must be a positive number of metres, got {cfg.compose.jump_cap_m}")
     if cfg.worlds.count < 1:
         raise ConfigError(f"worlds.count must be at least 1, got {cfg.worlds.count}")
     if not cfg.worlds.hind_start_offset > 0:

@@ -91,9 +91,12 @@ REGISTRY: dict[str, Stage] = {
         fitness={
             "paper": lambda cfg: fit.compose_paper,
             "robust": lambda cfg: functools.partial(fit.compose_robust, segments=cfg.compose.segments),
+            "jumps": lambda cfg: functools.partial(
+                fit.compose_jumps, segments=cfg.compose.segments, jump_cap_m=cfg.compose.jump_cap_m
+            ),
         },
         steps=lambda cfg: cfg.compose.steps,
-        settled={"robust": fit.compose_robust_settled},
+        settled={"robust": fit.compose_robust_settled, "jumps": fit.compose_robust_settled},
     ),
 }
 

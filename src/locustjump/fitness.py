@@ -179,6 +179,35 @@ def compose_robust(traj: Trajectory, segments: int) -> np.ndarray:
     return _finish(0.5 * r.mean(axis=1) + 0.5 * worst, traj)
 
 
+def compose_jumps(traj: Trajectory, segments: int, jump_cap_m: float) -> np.ndarray:
+    """Many jumps, each paid up to a cap: sustained jumping, not a few long leaps.
+
+    Every flight (metrics.flights: airborne from a contact to a touchdown, at least
+    MIN_FLIGHT_S) earns its forward distance, clipped to [0, jump_cap_m]; a flight
+    that ends at or after the first overturn (overturned_since) earns nothing. The
+    robust compose pays per step |v_x| |v_z|, which grows as the cube of the launch
+    speed, so it favours a few long jumps with long waits between them over many
+    shorter ones (docs/results.md). Under the cap a jump longer than it earns no
+    more, and only jumping more often pays. The trial is cut into `segments` equal
+    parts by when each flight began; E is the mean of the parts' credits and the
+    worst part's, in metres, so fading late costs as much as failing early.
+    """
+    n, samples = traj.up.shape
+    over = overturned_since(traj.up)
+    bounds = np.linspace(0, samples, segments + 1)
+    e = np.zeros(n)
+    for i in range(n):
+        credit = np.zeros(segments)
+        for start, end in flights(traj.contacts[i] == 0, min_flight_steps(traj.dt)):
+            if over[i, end]:
+                break  # this flight and every later one: after the overturn
+            forward = traj.pos[i, end, 0] - traj.pos[i, start - 1, 0]
+            part = min(int(np.searchsorted(bounds, start, side="right")) - 1, segments - 1)
+            credit[part] += np.clip(forward, 0.0, jump_cap_m)
+        e[i] = 0.5 * credit.mean() + 0.5 * credit.min()
+    return _finish(e, traj)
+
+
 def compose_robust_settled(traj: Trajectory) -> np.ndarray:
     """(N,) bool: the robust compose fitness is fixed, whatever follows: the torso
     has overturned, and overturned_since pays nothing from then on."""
