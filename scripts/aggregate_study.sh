@@ -1,26 +1,26 @@
 #!/usr/bin/env bash
 # Issue 14's randomisation comparison: how a genome's fitness sums up its randomised
-# worlds. The randomized preset's take-off (CMA-ES with IPOP, the best rescored, 100
-# generations) scores every genome in 4 worlds drawn afresh each generation and takes
-# their mean; `locustjump study --preset randomized` trains exactly that take-off for
-# each seed, so its run folders are this comparison's "mean of 4" arm. Here, for seeds
-# 1-5, the two other arms:
+# worlds. Three arms of the randomized preset's take-off (CMA-ES with IPOP, the best
+# rescored, 100 generations), seeds 1-5:
+#   mean4  the preset as it is: 4 worlds drawn afresh each generation, their mean (the
+#          take-off that `locustjump study --preset randomized` trains for each seed:
+#          the same config, so a study's take-off stage may stand in for it);
 #   min4   the worst of the same 4 draws (randomize.aggregate = min);
 #   draw1  one fresh draw a generation (randomize.draws = 1): a quarter of the physics,
 #          the best so far scored again in each generation's world.
 # Each run resumes from its last checkpoint, so after an interruption run this again and
 # it goes on where it stopped; finished runs are skipped. Then, for every finished run,
-# the gate (locustjump fidelity) and the take-off's robustness grid (locustjump
-# robustness --stage takeoff). About 10 minutes a min4 run and 3 a draw1 run on the
+# the take-off's robustness grid (locustjump robustness --stage takeoff) and the gate
+# (locustjump fidelity). About 9 minutes a mean4 or min4 run and 3 a draw1 run on the
 # 2 cores.
 #
 # usage: bash scripts/aggregate_study.sh [FOLDER]   (default: runs/aggregate-study)
 set -euo pipefail
 out=${1:-runs/aggregate-study}
 mkdir -p "$out"
-declare -A arm=([min4]="--set randomize.aggregate=min" [draw1]="--set randomize.draws=1")
+declare -A arm=([mean4]="" [min4]="--set randomize.aggregate=min" [draw1]="--set randomize.draws=1")
 for seed in 1 2 3 4 5; do
-  for name in min4 draw1; do
+  for name in mean4 min4 draw1; do
     run="$out/$name-takeoff-s$seed"
     if [ -f "$run/takeoff/result.json" ]; then
       :
