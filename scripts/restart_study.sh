@@ -11,6 +11,8 @@
 #
 # usage: bash scripts/restart_study.sh [FOLDER]   (default: runs/restart-study)
 set -euo pipefail
+# shellcheck source=scripts/resumable.sh
+source "$(dirname "$0")/resumable.sh"
 out=${1:-runs/restart-study}
 mkdir -p "$out"
 declare -A arm=(
@@ -20,18 +22,11 @@ declare -A arm=(
   [cmaes-ipop]="--set optimizer.kind=cmaes --set optimizer.restarts=ipop --set ga.restart_stagnation=20"
 )
 one() {  # the arm's five seeds in turn
-  local name=$1 seed run
+  local seed
   for seed in 1 2 3 4 5; do
-    run="$out/$name-takeoff-s$seed"
-    if [ -f "$run/takeoff/result.json" ]; then
-      continue
-    elif [ -d "$run" ]; then
-      locustjump resume "$run" --quiet >/dev/null
-    else
-      # shellcheck disable=SC2086  # the arm's overrides are words on purpose
-      locustjump train takeoff --preset robust --set worlds.count=2 --set eval.nthread=1 --set ga.generations=100 \
-        ${arm[$name]} --seed "$seed" --out "$run" --quiet >/dev/null
-    fi
+    # shellcheck disable=SC2086  # the arm's overrides are words on purpose
+    takeoff_run "$out/$1-takeoff-s$seed" --preset robust --set worlds.count=2 --set eval.nthread=1 \
+      --set ga.generations=100 ${arm[$1]} --seed "$seed"
   done
 }
 for opt in rcga cmaes; do

@@ -9,20 +9,14 @@
 #
 # usage: bash scripts/takeoff_study.sh [FOLDER]   (default: runs/takeoff-study)
 set -euo pipefail
+# shellcheck source=scripts/resumable.sh
+source "$(dirname "$0")/resumable.sh"
 out=${1:-runs/takeoff-study}
 mkdir -p "$out"
 one() {  # optimiser: its five seeds in turn
-  local opt=$1 seed run
+  local seed
   for seed in 1 2 3 4 5; do
-    run="$out/full-$opt-takeoff-s$seed"
-    if [ -f "$run/takeoff/result.json" ]; then
-      continue
-    elif [ -d "$run" ]; then
-      locustjump resume "$run" --quiet >/dev/null
-    else
-      locustjump train takeoff --preset robust --set optimizer.kind="$opt" --set eval.nthread=1 \
-        --seed "$seed" --out "$run" --quiet >/dev/null
-    fi
+    takeoff_run "$out/full-$1-takeoff-s$seed" --preset robust --set optimizer.kind="$1" --set eval.nthread=1 --seed "$seed"
   done
 }
 one rcga &

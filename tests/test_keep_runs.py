@@ -7,25 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from train_helpers import Interrupting
 
 from locustjump import backends, config, creature, runs, train
 
 _spec = importlib.util.spec_from_file_location("keep_runs", Path(__file__).parents[1] / "scripts" / "keep_runs.py")
 keep_runs = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(keep_runs)
-
-
-class _Interrupting:
-    """A real backend that raises KeyboardInterrupt on its n-th evaluation."""
-
-    def __init__(self, inner, n):
-        self.inner, self.n, self.calls = inner, n, 0
-
-    def evaluate(self, exp, genomes):
-        self.calls += 1
-        if self.calls == self.n:
-            raise KeyboardInterrupt
-        return self.inner.evaluate(exp, genomes)
 
 
 def _landing(cfg, run, backend):
@@ -38,7 +26,7 @@ def test_kept_copy_drops_what_resume_never_reads_and_resumes_exactly(tmp_path):
     run = tmp_path / "src" / "run-s0"
     train.train_stage(cfg, "takeoff", run, {}, be)
     with pytest.raises(KeyboardInterrupt):
-        _landing(cfg, run, _Interrupting(be, 4))
+        _landing(cfg, run, Interrupting(be, 4))
     (run / ".lock").write_text("")
 
     kept = keep_runs.keep(tmp_path / "src", tmp_path / "kept")

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from train_helpers import Interrupting
 
 from locustjump import backends, config, creature, experiments, runs, train
 
@@ -38,19 +39,6 @@ def test_thread_count_does_not_change_training(tmp_path):
     assert np.array_equal(g1, g2) and m1 == m2
 
 
-class _Interrupting:
-    """A real backend that raises KeyboardInterrupt on its n-th evaluation."""
-
-    def __init__(self, inner, n):
-        self.inner, self.n, self.calls = inner, n, 0
-
-    def evaluate(self, exp, genomes):
-        self.calls += 1
-        if self.calls == self.n:
-            raise KeyboardInterrupt
-        return self.inner.evaluate(exp, genomes)
-
-
 @pytest.mark.parametrize(
     "extra",
     [
@@ -68,7 +56,7 @@ def test_resume_after_interrupt_matches_an_uninterrupted_run(tmp_path, extra):
     g_ref, m_ref = _train(cfg, tmp_path / "ref")
     cr = creature.build(cfg.physics)
     with pytest.raises(KeyboardInterrupt):
-        train.train_stage(cfg, "takeoff", tmp_path / "cut", {}, _Interrupting(backends.make(cfg.eval, cr), 4))
+        train.train_stage(cfg, "takeoff", tmp_path / "cut", {}, Interrupting(backends.make(cfg.eval, cr), 4))
     state = runs.load_checkpoint(tmp_path / "cut" / "takeoff" / "checkpoint.ckpt")
     assert state.generation == 3
     g, m = _train(cfg, tmp_path / "cut")
