@@ -7,8 +7,9 @@ any folder of them, such as a study's) to DEST/<name of SRC> and leaves out:
 - the checkpoint of every finished stage (its result.json and best_genome.npy say it all).
 An unfinished stage keeps its last checkpoint, so `locustjump resume` (or the study
 command, or a pipeline script) goes on from it bit for bit. A folder copied before is
-brought up to date; files that the source no longer has are left in place, and a copy
-of another run (another config.toml) is refused.
+brought up to date: a stage finished since loses its copied checkpoint, other files
+that the source no longer has are left in place, and a copy of another run (another
+config.toml) is refused.
 
 usage: python3 scripts/keep_runs.py SRC [SRC ...] DEST
 """
@@ -46,6 +47,9 @@ def keep(src: Path, dest: Path) -> list[Path]:
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(path, target)
         written.append(target)
+        if path.name == "result.json":  # finished since the last copy: its checkpoints are dead weight
+            for stale in target.parent.glob("*.ckpt"):
+                stale.unlink()
     return written
 
 

@@ -45,6 +45,14 @@ def test_kept_copy_drops_what_resume_never_reads_and_resumes_exactly(tmp_path):
     assert np.array_equal(resumed, uninterrupted)
     metrics = "landing/metrics.csv"
     assert (copy / metrics).read_bytes() == (reference / metrics).read_bytes()
+    # the source finishes too; kept again, the copy's landing sheds its checkpoint
+    _landing(cfg, run, be)
+    keep_runs.keep(tmp_path / "src", tmp_path / "again")
+    keep_runs.keep(tmp_path / "src", tmp_path / "kept")
+    assert sorted(p.name for p in (copy / "landing").iterdir()) == sorted(
+        p.name for p in (tmp_path / "again" / "src" / "run-s0" / "landing").iterdir()
+    )
+    assert not list((copy / "landing").glob("*.ckpt"))
 
 
 def test_keep_refuses_a_missing_source_in_one_line(tmp_path):
