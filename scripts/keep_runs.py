@@ -5,7 +5,8 @@ is not in the repository is gone the next time. This copies each SRC (a run fold
 any folder of them, such as a study's) to DEST/<name of SRC> and leaves out:
 - the lock (RUN/.lock) and the checkpoint kept from the generation before the last;
 - the checkpoint of every finished stage (its result.json and best_genome.npy say it all).
-An unfinished stage keeps its last checkpoint, so `locustjump resume` (or the study
+A run that a process is training (its lock held) is refused. An unfinished stage keeps
+its last checkpoint, so `locustjump resume` (or the study
 command, or a pipeline script) goes on from it bit for bit. A folder copied before is
 brought up to date: a stage finished since loses its copied checkpoint, other files
 that the source no longer has are left in place, and a copy of another run (another
@@ -19,6 +20,8 @@ from __future__ import annotations
 import shutil
 import sys
 from pathlib import Path
+
+from locustjump import runs
 
 DROPPED = {".lock", "checkpoint.prev.ckpt"}
 
@@ -36,6 +39,12 @@ def keep(src: Path, dest: Path) -> list[Path]:
     """Copy src's kept files under dest / src.name; return the files written."""
     if not src.is_dir():
         raise ValueError(f"{src}: not a folder")
+    for lock in src.rglob(".lock"):  # a run still training would be copied between two of its writes
+        try:
+            with runs.RunLock(lock.parent):
+                pass
+        except runs.RunError as err:
+            raise ValueError(str(err)) from None
     files = sorted(p for p in src.rglob("*") if p.is_file() and kept(p))
     for path in files:  # a copy of another run is never overwritten
         target = dest / src.name / path.relative_to(src)

@@ -2,8 +2,8 @@
 # Issue 14's restart comparison: each optimiser's restarts against its plain form, at
 # equal budgets (100 generations of 50; an IPOP generation of 100 counts two), seeds 1-5,
 # the robust take-off in two fixed worlds (docs/results.md, "Restarts against the plain
-# search"). The RCGA's four arms first (plain, and re-seeding the non-elites when the
-# diversity falls under 0.002), then CMA-ES's (plain, and IPOP after 20 generations
+# search"). Four arms: the RCGA's two first (plain, and re-seeding the non-elites when the
+# diversity falls under 0.002), then CMA-ES's two (plain, and IPOP after 20 generations
 # without a new best). Two runs side by side, one core each. Each run resumes from its
 # last checkpoint, so after an interruption run this again and it goes on where it
 # stopped; finished runs are skipped. Then the gate of every finished run. About 7-15
@@ -31,7 +31,10 @@ one() {  # the arm's five seeds in turn
 }
 for opt in rcga cmaes; do
   one "$opt-plain" &
+  plain=$!
   one "$opt-$([ "$opt" = rcga ] && echo diversity || echo ipop)" &
-  wait
+  restarted=$!
+  wait "$plain" # each arm's own status, so that a crashed arm stops the script
+  wait "$restarted"
 done
-locustjump fidelity "$out"/*-takeoff-s* --stage takeoff || true # exit 1 names a failure; the table says which
+locustjump fidelity "$out"/*-takeoff-s* --stage takeoff || [ $? -eq 1 ] # 1: a run fails the gate; the table says which

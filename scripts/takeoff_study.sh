@@ -20,8 +20,11 @@ one() {  # optimiser: its five seeds in turn
   done
 }
 one rcga &
+rcga=$!
 one cmaes &
-wait
+cmaes=$!
+wait "$rcga" # each optimiser's own status, so that a crashed one stops the script
+wait "$cmaes"
 shopt -s nullglob
 done_runs=("$out"/full-*-takeoff-s*/takeoff/result.json)
-[ ${#done_runs[@]} -gt 0 ] && locustjump fidelity "${done_runs[@]%/takeoff/result.json}" --stage takeoff || true
+[ ${#done_runs[@]} -gt 0 ] && locustjump fidelity "${done_runs[@]%/takeoff/result.json}" --stage takeoff || [ $? -eq 1 ]

@@ -464,7 +464,7 @@ def test_compose_jumps_pays_each_jump_up_to_the_cap_so_only_more_jumps_pay_more(
     assert e == pytest.approx([5 * 0.10, 5 * 0.15, 5 * 0.15], **EXACT)  # the 0.40 m leaps earn what 0.15 m ones do
     often = hops(1, 240, 20, 0.15)  # twice as often: 11 jumps
     assert fitness.compose_jumps(often, segments=1, jump_cap_m=cap)[0] == pytest.approx(11 * 0.15, **EXACT)
-    # the robust compose's |v_x| |v_z| per step is the other way about: it grows with the length
+    # a hop backwards earns nothing
     backwards = hops(1, 240, 40, -0.2)
     assert fitness.compose_jumps(backwards, segments=1, jump_cap_m=cap)[0] == 0.0
 

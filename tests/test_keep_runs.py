@@ -77,3 +77,14 @@ def test_keep_never_overwrites_a_copy_of_another_run(tmp_path):
     (tmp_path / "a" / "run" / "notes.txt").write_text("a, later")  # the same run, further on: updated
     keep_runs.keep(tmp_path / "a" / "run", tmp_path / "kept")
     assert (tmp_path / "kept" / "run" / "notes.txt").read_text() == "a, later"
+
+
+def test_keep_refuses_a_run_that_is_training(tmp_path):
+    run = tmp_path / "src" / "run"
+    run.mkdir(parents=True)
+    (run / "config.toml").write_text("seed = 0\n")
+    with runs.RunLock(run), pytest.raises(ValueError, match="in use by another locustjump process"):
+        keep_runs.keep(tmp_path / "src", tmp_path / "kept")
+    assert not (tmp_path / "kept").exists()
+    keep_runs.keep(tmp_path / "src", tmp_path / "kept")  # released: copied
+    assert (tmp_path / "kept" / "src" / "run" / "config.toml").exists()
