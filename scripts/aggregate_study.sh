@@ -16,21 +16,17 @@
 #
 # usage: bash scripts/aggregate_study.sh [FOLDER]   (default: runs/aggregate-study)
 set -euo pipefail
+# shellcheck source=scripts/resumable.sh
+source "$(dirname "$0")/resumable.sh"
 out=${1:-runs/aggregate-study}
 mkdir -p "$out"
 declare -A arm=([mean4]="" [min4]="--set randomize.aggregate=min" [draw1]="--set randomize.draws=1")
 for seed in 1 2 3 4 5; do
   for name in mean4 min4 draw1; do
     run="$out/$name-takeoff-s$seed"
-    if [ -f "$run/takeoff/result.json" ]; then
-      :
-    elif [ -d "$run" ]; then
-      locustjump resume "$run" --quiet >/dev/null
-    else
-      # shellcheck disable=SC2086  # the arm's overrides are words on purpose
-      locustjump train takeoff --preset randomized ${arm[$name]} --seed "$seed" --out "$run" --quiet >/dev/null
-    fi
+    # shellcheck disable=SC2086  # the arm's overrides are words on purpose
+    takeoff_run "$run" --preset randomized ${arm[$name]} --seed "$seed"
     [ -f "$run/robustness/robustness.json" ] || locustjump robustness "$run" --stage takeoff >/dev/null
   done
 done
-locustjump fidelity "$out"/*-takeoff-s* --stage takeoff || true # exit 1 names a failure; the table says which
+locustjump fidelity "$out"/*-takeoff-s* --stage takeoff || [ $? -eq 1 ] # 1: a run fails the gate; the table says which
