@@ -22,17 +22,12 @@ mkdir -p "$out"
 common=(--preset robust --set controller.steering=split --set "controller.mirror_turns=$mirror"
   --set optimizer.kind=cmaes --set eval.nthread=1
   --set "takeoff.turn_commands=[-1.0,0.0,1.0]" --set optimizer.sigma0=0.2 --init-from pretrained --seed "$seed")
-stage() {  # run, then train's arguments
-  local run=$1
-  shift
-  if [ -f "$run/DONE" ]; then
-    return
-  elif [ -d "$run" ]; then
-    locustjump resume "$run" --quiet >/dev/null
-  else
-    locustjump train "$@" "${common[@]}" --out "$run" --quiet >/dev/null
-  fi
-  touch "$run/DONE"
+# shellcheck source=scripts/resumable.sh
+source "$(dirname "$0")/resumable.sh"
+stage() {  # run, stage, then train's own arguments
+  local run=$1 name=$2
+  shift 2
+  stage_run "$run" "$name" "$@" "${common[@]}"
 }
 t="$out/takeoff-s$seed"
 l="$out/landing-s$seed"

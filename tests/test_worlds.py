@@ -51,6 +51,15 @@ def test_without_draws_a_generation_is_the_stage_experiment():
     assert len(got.draws) == 3 and got.aggregate == "mean"
 
 
+def test_a_stage_may_aggregate_its_draws_its_own_way():
+    cfg = config.load("tiny", overrides=RANGES + ["compose.aggregate=min"])
+    frozen = {s: np.zeros(experiments.genome_size(cfg, s)) for s in ("takeoff", "landing")}
+    compose = experiments.for_generation(experiments.make(cfg, "compose", frozen), cfg, 3)
+    takeoff = experiments.for_generation(experiments.make(cfg, "takeoff"), cfg, 3)
+    assert compose.aggregate == "min" and takeoff.aggregate == "mean"
+    assert cfg.aggregate("landing") == "mean"
+
+
 def test_nominal_worlds_set_the_models_own_fields():
     cr = creature.build(config.PhysicsConfig())
     fields = creature.world_fields(cr, worlds.nominal(2))
@@ -138,6 +147,7 @@ def test_a_pitched_start_tilts_the_torso_and_buries_nothing(pretrained, deg):
         (["randomize.draws=-1"], "randomize.draws must be >= 0"),
         (["randomize.draws=2", "worlds.count=2"], "replaces the fixed worlds"),
         (["randomize.aggregate=median"], "randomize.aggregate must be one of mean, min"),
+        (["compose.aggregate=max"], r"compose.aggregate must be one of mean, min \(or empty\)"),
         (["randomize.friction=[1.2, 0.8]"], r"randomize.friction must be \[low, high\]"),
         (["randomize.payload=[-1.0, 0.1]"], r"randomize.payload must be \[low, high\] with -1.0 < low"),
         (["randomize.start_pitch_deg=45"], r"randomize.start_pitch_deg must lie in \[0, 5.0\]"),

@@ -148,6 +148,9 @@ class TakeoffConfig:
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
+    aggregate: str = ""
+    """How this stage's fitness sums up its randomised draws (mean or min); empty:
+    randomize.aggregate."""
     turn_commands: tuple[float, ...] = ()
     """A steering take-off (controller.steering = "split", robust fitness): every
     genome jumps once per command u in [-1, 1], aimed u * turn_deg to the left of its
@@ -168,6 +171,9 @@ class LandingConfig:
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
+    aggregate: str = ""
+    """How this stage's fitness sums up its randomised draws (mean or min); empty:
+    randomize.aggregate."""
 
 
 @dataclass(frozen=True)
@@ -182,6 +188,9 @@ class ComposeConfig:
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
+    aggregate: str = ""
+    """How this stage's fitness sums up its randomised draws (mean or min); empty:
+    randomize.aggregate."""
 
 
 @dataclass(frozen=True)
@@ -196,6 +205,9 @@ class TaskConfig:
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
+    aggregate: str = ""
+    """How this stage's fitness sums up its randomised draws (mean or min); empty:
+    randomize.aggregate."""
     targets: int = 4
     """Targets each genome is scored on, drawn afresh every generation from the
     run's seed; its fitness is their mean."""
@@ -303,6 +315,9 @@ class Config:
 
     def optimizer_kind(self, stage: str) -> str:
         return getattr(self, stage).optimizer or self.optimizer.kind
+
+    def aggregate(self, stage: str) -> str:
+        return getattr(self, stage).aggregate or self.randomize.aggregate
 
 
 PRESETS: dict[str, dict] = {
@@ -528,6 +543,12 @@ def validate_randomize(cfg: Config) -> None:
         raise ConfigError("randomize.draws replaces the fixed worlds: set worlds.count = 1 with it")
     if r.aggregate not in RANDOMIZE_AGGREGATES:
         raise ConfigError(f"randomize.aggregate must be one of {', '.join(RANDOMIZE_AGGREGATES)}, got '{r.aggregate}'")
+    for stage in ALL_STAGES:
+        own = getattr(cfg, stage).aggregate
+        if own and own not in RANDOMIZE_AGGREGATES:
+            raise ConfigError(
+                f"{stage}.aggregate must be one of {', '.join(RANDOMIZE_AGGREGATES)} (or empty), got '{own}'"
+            )
     for name, floor in (("friction", 0.0), ("payload", -1.0), ("strength", 0.0)):
         lo, hi = getattr(r, name)
         if not floor < lo <= hi:
