@@ -42,6 +42,21 @@ def test_draws_are_a_pure_function_of_seed_stage_and_generation():
     assert np.all(np.abs(a.slope) <= np.deg2rad(5.0)) and not a.is_nominal() and worlds.nominal(2).is_nominal()
 
 
+def test_stratified_draws_put_one_world_in_each_stratum_of_every_range():
+    r = config.load("tiny", overrides=RANGES + ["randomize.draws=4", "randomize.sampling=stratified"]).randomize
+    ranges = {"friction": r.friction, "payload": r.payload, "strength": r.strength}
+    for generation in range(5):
+        got = worlds.draw(r, 1, "compose", generation)
+        for name, (lo, hi) in ranges.items():
+            strata = np.floor((getattr(got, name) - lo) / (hi - lo) * 4).astype(int)
+            assert sorted(strata) == [0, 1, 2, 3], (name, generation)
+        slope_strata = np.floor((got.slope + np.deg2rad(5.0)) / np.deg2rad(10.0) * 4).astype(int)
+        assert sorted(slope_strata) == [0, 1, 2, 3]
+    uniform = config.load("tiny", overrides=RANGES + ["randomize.draws=4"]).randomize
+    lows = [np.min(worlds.draw(uniform, 1, "compose", g).friction) for g in range(40)]
+    assert max(lows) > 0.7 + 0.6 / 4  # uniform draws: some generation has no world in the lowest quarter
+
+
 def test_without_draws_a_generation_is_the_stage_experiment():
     cfg = config.load("tiny")
     exp = experiments.make(cfg, "takeoff")
@@ -147,6 +162,7 @@ def test_a_pitched_start_tilts_the_torso_and_buries_nothing(pretrained, deg):
         (["randomize.draws=-1"], "randomize.draws must be >= 0"),
         (["randomize.draws=2", "worlds.count=2"], "replaces the fixed worlds"),
         (["randomize.aggregate=median"], "randomize.aggregate must be one of mean, min"),
+        (["randomize.sampling=sobol"], "randomize.sampling must be one of uniform, stratified"),
         (["compose.aggregate=max"], r"compose.aggregate must be one of mean, min \(or empty\)"),
         (["randomize.friction=[1.2, 0.8]"], r"randomize.friction must be \[low, high\]"),
         (["randomize.payload=[-1.0, 0.1]"], r"randomize.payload must be \[low, high\] with -1.0 < low"),

@@ -266,6 +266,10 @@ class RandomizeConfig:
     (the fixed [worlds] apply instead)."""
     aggregate: str = "mean"
     """How a genome's fitness sums up its draws: mean, or min (the worst)."""
+    sampling: str = "uniform"
+    """How a generation draws its worlds: uniform (each value independently), or
+    stratified (each range cut into `draws` equal strata, one draw in each, so that
+    every generation scores near both ends of every range)."""
     friction: tuple[float, float] = (1.0, 1.0)
     """Ground friction: every geom's sliding friction times a factor drawn uniformly here."""
     payload: tuple[float, float] = (0.0, 0.0)
@@ -484,6 +488,7 @@ def parse_override(text: str) -> dict:
 
 
 RANDOMIZE_AGGREGATES = ("mean", "min")
+RANDOMIZE_SAMPLINGS = ("uniform", "stratified")
 MAX_START_PITCH_DEG = 5.0
 MAX_SLOPE_DEG = 20.0
 
@@ -543,6 +548,8 @@ def validate_randomize(cfg: Config) -> None:
         raise ConfigError("randomize.draws replaces the fixed worlds: set worlds.count = 1 with it")
     if r.aggregate not in RANDOMIZE_AGGREGATES:
         raise ConfigError(f"randomize.aggregate must be one of {', '.join(RANDOMIZE_AGGREGATES)}, got '{r.aggregate}'")
+    if r.sampling not in RANDOMIZE_SAMPLINGS:
+        raise ConfigError(f"randomize.sampling must be one of {', '.join(RANDOMIZE_SAMPLINGS)}, got '{r.sampling}'")
     for stage in ALL_STAGES:
         own = getattr(cfg, stage).aggregate
         if own and own not in RANDOMIZE_AGGREGATES:

@@ -58,12 +58,20 @@ def nominal(k: int) -> Worlds:
     return Worlds(one, zero, one.copy(), zero.copy(), zero.copy(), zero.copy())
 
 
+def stratified(rng: np.random.Generator, k: int) -> np.ndarray:
+    """k draws in [0, 1), one in each of the k equal strata, in random order (a Latin
+    hypercube, field by field): every generation then reaches both ends of a range."""
+    return (rng.permutation(k) + rng.uniform(0.0, 1.0, k)) / k
+
+
 def draw(r: RandomizeConfig, seed: int, stage: str, generation: int) -> Worlds:
     """The r.draws worlds of one generation of one stage."""
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, ALL_STAGES.index(stage), generation, 7])))
     k = r.draws
 
     def uniform(lo, hi):
+        if r.sampling == "stratified":
+            return lo + (hi - lo) * stratified(rng, k)
         return rng.uniform(lo, hi, k)
 
     return Worlds(
