@@ -83,6 +83,14 @@ def test_nominal_worlds_set_the_models_own_fields():
         np.testing.assert_array_equal(values[1], own, err_msg=name)
 
 
+def test_aggregates_over_worlds_by_hand():
+    f = np.array([[1.0, 0.2, 3.0], [3.0, 0.0, np.nan]])  # 2 worlds x 3 genomes
+    np.testing.assert_array_equal(worlds.aggregate(f, "mean")[:2], [2.0, 0.1])
+    np.testing.assert_array_equal(worlds.aggregate(f, "min")[:2], [1.0, 0.0])
+    np.testing.assert_allclose(worlds.aggregate(f, "mean_worst")[:2], [1.5, 0.05])
+    assert all(np.isnan(worlds.aggregate(f, how)[2]) for how in config.RANDOMIZE_AGGREGATES)
+
+
 def test_a_slope_tilts_gravity_downhill_along_x():
     cr = creature.build(config.PhysicsConfig())
     w = dataclasses.replace(worlds.nominal(1), slope=np.array([np.deg2rad(10.0)]))
@@ -163,7 +171,7 @@ def test_a_pitched_start_tilts_the_torso_and_buries_nothing(pretrained, deg):
         (["randomize.draws=2", "worlds.count=2"], "replaces the fixed worlds"),
         (["randomize.aggregate=median"], "randomize.aggregate must be one of mean, min"),
         (["randomize.sampling=sobol"], "randomize.sampling must be one of uniform, stratified"),
-        (["compose.aggregate=max"], r"compose.aggregate must be one of mean, min \(or empty\)"),
+        (["compose.aggregate=max"], r"compose.aggregate must be one of mean, min, mean_worst \(or empty\)"),
         (["randomize.friction=[1.2, 0.8]"], r"randomize.friction must be \[low, high\]"),
         (["randomize.payload=[-1.0, 0.1]"], r"randomize.payload must be \[low, high\] with -1.0 < low"),
         (["randomize.start_pitch_deg=45"], r"randomize.start_pitch_deg must lie in \[0, 5.0\]"),

@@ -149,8 +149,8 @@ class TakeoffConfig:
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
     aggregate: str = ""
-    """How this stage's fitness sums up its randomised draws (mean or min); empty:
-    randomize.aggregate."""
+    """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
+    empty: randomize.aggregate."""
     turn_commands: tuple[float, ...] = ()
     """A steering take-off (controller.steering = "split", robust fitness): every
     genome jumps once per command u in [-1, 1], aimed u * turn_deg to the left of its
@@ -172,8 +172,8 @@ class LandingConfig:
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
     aggregate: str = ""
-    """How this stage's fitness sums up its randomised draws (mean or min); empty:
-    randomize.aggregate."""
+    """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
+    empty: randomize.aggregate."""
 
 
 @dataclass(frozen=True)
@@ -189,8 +189,8 @@ class ComposeConfig:
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
     aggregate: str = ""
-    """How this stage's fitness sums up its randomised draws (mean or min); empty:
-    randomize.aggregate."""
+    """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
+    empty: randomize.aggregate."""
 
 
 @dataclass(frozen=True)
@@ -206,8 +206,8 @@ class TaskConfig:
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
     aggregate: str = ""
-    """How this stage's fitness sums up its randomised draws (mean or min); empty:
-    randomize.aggregate."""
+    """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
+    empty: randomize.aggregate."""
     targets: int = 4
     """Targets each genome is scored on, drawn afresh every generation from the
     run's seed; its fitness is their mean."""
@@ -265,7 +265,8 @@ class RandomizeConfig:
     seed; every genome runs in each, and its fitness is their `aggregate`. 0: off
     (the fixed [worlds] apply instead)."""
     aggregate: str = "mean"
-    """How a genome's fitness sums up its draws: mean, or min (the worst)."""
+    """How a genome's fitness sums up its draws: mean, min (the worst), or mean_worst
+    (their half-sum)."""
     sampling: str = "uniform"
     """How a generation draws its worlds: uniform (each value independently), or
     stratified (each range cut into `draws` equal strata, one draw in each, so that
@@ -487,7 +488,7 @@ def parse_override(text: str) -> dict:
     return out
 
 
-RANDOMIZE_AGGREGATES = ("mean", "min")
+RANDOMIZE_AGGREGATES = ("mean", "min", "mean_worst")
 RANDOMIZE_SAMPLINGS = ("uniform", "stratified")
 MAX_START_PITCH_DEG = 5.0
 MAX_SLOPE_DEG = 20.0

@@ -85,7 +85,11 @@ def draw(r: RandomizeConfig, seed: int, stage: str, generation: int) -> Worlds:
 
 
 def aggregate(fitness: np.ndarray, how: str) -> np.ndarray:
-    """(K, N) fitness of N genomes in K worlds -> (N,); NaN (a failed world) fails the genome."""
+    """(K, N) fitness of N genomes in K worlds -> (N,); NaN (a failed world) fails the
+    genome. mean_worst, the half-sum of the two: the worst world still costs, and the
+    others still grade genomes that all stall somewhere (min alone is then flat)."""
     if how == "min":
         return np.min(fitness, axis=0)
+    if how == "mean_worst":
+        return 0.5 * np.mean(fitness, axis=0) + 0.5 * np.min(fitness, axis=0)
     return np.mean(fitness, axis=0)
