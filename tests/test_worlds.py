@@ -74,6 +74,20 @@ def test_a_stage_may_aggregate_its_draws_its_own_way():
     assert compose.aggregate == "min" and takeoff.aggregate == "mean"
     assert cfg.aggregate("landing") == "mean"
 
+    own = config.load("tiny", overrides=RANGES + ["compose.sampling=stratified"])
+    everywhere = config.load("tiny", overrides=RANGES + ["randomize.sampling=stratified"])
+    for stage, same_as in (("compose", everywhere), ("takeoff", cfg)):
+        a, b = (
+            worlds.draw(own.stage_randomize(stage), 1, stage, 2),
+            worlds.draw(same_as.stage_randomize(stage), 1, stage, 2),
+        )
+        for f in worlds.FIELDS:
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    assert not np.array_equal(
+        worlds.draw(everywhere.stage_randomize("takeoff"), 1, "takeoff", 2).friction,
+        worlds.draw(own.stage_randomize("takeoff"), 1, "takeoff", 2).friction,
+    )
+
 
 def test_nominal_worlds_set_the_models_own_fields():
     cr = creature.build(config.PhysicsConfig())
@@ -171,6 +185,7 @@ def test_a_pitched_start_tilts_the_torso_and_buries_nothing(pretrained, deg):
         (["randomize.draws=2", "worlds.count=2"], "replaces the fixed worlds"),
         (["randomize.aggregate=median"], "randomize.aggregate must be one of mean, min"),
         (["randomize.sampling=sobol"], "randomize.sampling must be one of uniform, stratified"),
+        (["landing.sampling=sobol"], r"landing.sampling must be one of uniform, stratified \(or empty\)"),
         (["compose.aggregate=max"], r"compose.aggregate must be one of mean, min, mean_worst \(or empty\)"),
         (["randomize.friction=[1.2, 0.8]"], r"randomize.friction must be \[low, high\]"),
         (["randomize.payload=[-1.0, 0.1]"], r"randomize.payload must be \[low, high\] with -1.0 < low"),

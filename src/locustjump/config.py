@@ -151,6 +151,9 @@ class TakeoffConfig:
     aggregate: str = ""
     """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
     empty: randomize.aggregate."""
+    sampling: str = ""
+    """How this stage draws its randomised worlds (as randomize.sampling); empty:
+    randomize.sampling."""
     turn_commands: tuple[float, ...] = ()
     """A steering take-off (controller.steering = "split", robust fitness): every
     genome jumps once per command u in [-1, 1], aimed u * turn_deg to the left of its
@@ -174,6 +177,9 @@ class LandingConfig:
     aggregate: str = ""
     """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
     empty: randomize.aggregate."""
+    sampling: str = ""
+    """How this stage draws its randomised worlds (as randomize.sampling); empty:
+    randomize.sampling."""
 
 
 @dataclass(frozen=True)
@@ -191,6 +197,9 @@ class ComposeConfig:
     aggregate: str = ""
     """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
     empty: randomize.aggregate."""
+    sampling: str = ""
+    """How this stage draws its randomised worlds (as randomize.sampling); empty:
+    randomize.sampling."""
 
 
 @dataclass(frozen=True)
@@ -208,6 +217,9 @@ class TaskConfig:
     aggregate: str = ""
     """How this stage's fitness sums up its randomised draws (as randomize.aggregate);
     empty: randomize.aggregate."""
+    sampling: str = ""
+    """How this stage draws its randomised worlds (as randomize.sampling); empty:
+    randomize.sampling."""
     targets: int = 4
     """Targets each genome is scored on, drawn afresh every generation from the
     run's seed; its fitness is their mean."""
@@ -323,6 +335,11 @@ class Config:
 
     def aggregate(self, stage: str) -> str:
         return getattr(self, stage).aggregate or self.randomize.aggregate
+
+    def stage_randomize(self, stage: str) -> RandomizeConfig:
+        """[randomize] as this stage draws from it: its own sampling, if it sets one."""
+        own = getattr(self, stage).sampling
+        return dataclasses.replace(self.randomize, sampling=own) if own else self.randomize
 
 
 PRESETS: dict[str, dict] = {
@@ -552,11 +569,10 @@ def validate_randomize(cfg: Config) -> None:
     if r.sampling not in RANDOMIZE_SAMPLINGS:
         raise ConfigError(f"randomize.sampling must be one of {', '.join(RANDOMIZE_SAMPLINGS)}, got '{r.sampling}'")
     for stage in ALL_STAGES:
-        own = getattr(cfg, stage).aggregate
-        if own and own not in RANDOMIZE_AGGREGATES:
-            raise ConfigError(
-                f"{stage}.aggregate must be one of {', '.join(RANDOMIZE_AGGREGATES)} (or empty), got '{own}'"
-            )
+        for key, known in (("aggregate", RANDOMIZE_AGGREGATES), ("sampling", RANDOMIZE_SAMPLINGS)):
+            own = getattr(getattr(cfg, stage), key)
+            if own and own not in known:
+                raise ConfigError(f"{stage}.{key} must be one of {', '.join(known)} (or empty), got '{own}'")
     for name, floor in (("friction", 0.0), ("payload", -1.0), ("strength", 0.0)):
         lo, hi = getattr(r, name)
         if not floor < lo <= hi:

@@ -214,7 +214,7 @@ def for_generation(exp: Experiment, cfg: Config, generation: int) -> Experiment:
         exp = dataclasses.replace(exp, targets=targets)
     if not cfg.randomize.draws:
         return exp
-    draws = worlds_mod.draw(cfg.randomize, cfg.seed, exp.stage, generation)
+    draws = worlds_mod.draw(cfg.stage_randomize(exp.stage), cfg.seed, exp.stage, generation)
     return dataclasses.replace(exp, draws=draws, aggregate=cfg.aggregate(exp.stage))
 
 
