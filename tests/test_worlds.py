@@ -72,7 +72,7 @@ def test_a_stage_may_aggregate_its_draws_its_own_way():
     compose = experiments.for_generation(experiments.make(cfg, "compose", frozen), cfg, 3)
     takeoff = experiments.for_generation(experiments.make(cfg, "takeoff"), cfg, 3)
     assert compose.aggregate == "min" and takeoff.aggregate == "mean"
-    assert cfg.aggregate("landing") == "mean"
+    assert cfg.stage_randomize("landing").aggregate == "mean"
 
     own = config.load("tiny", overrides=RANGES + ["compose.sampling=stratified"])
     everywhere = config.load("tiny", overrides=RANGES + ["randomize.sampling=stratified"])

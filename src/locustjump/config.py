@@ -333,13 +333,11 @@ class Config:
     def optimizer_kind(self, stage: str) -> str:
         return getattr(self, stage).optimizer or self.optimizer.kind
 
-    def aggregate(self, stage: str) -> str:
-        return getattr(self, stage).aggregate or self.randomize.aggregate
-
     def stage_randomize(self, stage: str) -> RandomizeConfig:
-        """[randomize] as this stage draws from it: its own sampling, if it sets one."""
-        own = getattr(self, stage).sampling
-        return dataclasses.replace(self.randomize, sampling=own) if own else self.randomize
+        """[randomize] as this stage uses it: its own aggregate and sampling, where set."""
+        s = getattr(self, stage)
+        own = {key: getattr(s, key) for key in ("aggregate", "sampling") if getattr(s, key)}
+        return dataclasses.replace(self.randomize, **own)
 
 
 PRESETS: dict[str, dict] = {

@@ -164,7 +164,7 @@ class Experiment:
     switch_every: int  # the upper ANN chooses every this many steps (compose)
     start_offsets: tuple[float, ...] = (0.0,)  # per world: the hind joints' start angle, rad
     draws: Worlds | None = None  # randomised worlds of one generation (for_generation), or none
-    aggregate: str = "mean"  # how a genome's fitness sums up its draws (Config.aggregate)
+    aggregate: str = "mean"  # how a genome's fitness sums up its draws (Config.stage_randomize)
     commands: tuple[float, ...] = ()  # turn commands: every genome runs once per command (Backend.evaluate)
     targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
     mirror: str = "none"  # controller.mirror_turns
@@ -214,8 +214,8 @@ def for_generation(exp: Experiment, cfg: Config, generation: int) -> Experiment:
         exp = dataclasses.replace(exp, targets=targets)
     if not cfg.randomize.draws:
         return exp
-    draws = worlds_mod.draw(cfg.stage_randomize(exp.stage), cfg.seed, exp.stage, generation)
-    return dataclasses.replace(exp, draws=draws, aggregate=cfg.aggregate(exp.stage))
+    r = cfg.stage_randomize(exp.stage)
+    return dataclasses.replace(exp, draws=worlds_mod.draw(r, cfg.seed, exp.stage, generation), aggregate=r.aggregate)
 
 
 def check_stage(cfg: Config, stage: str) -> None:

@@ -69,18 +69,18 @@ def draw(r: RandomizeConfig, seed: int, stage: str, generation: int) -> Worlds:
     rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, ALL_STAGES.index(stage), generation, 7])))
     k = r.draws
 
-    def uniform(lo, hi):
+    def within(lo, hi):
         if r.sampling == "stratified":
             return lo + (hi - lo) * stratified(rng, k)
         return rng.uniform(lo, hi, k)
 
     return Worlds(
-        friction=uniform(*r.friction),
-        payload=uniform(*r.payload),
-        strength=uniform(*r.strength),
-        start_posture=uniform(0.0, r.start_posture),  # the crouch folds phi2 to its limit: only outward
-        start_pitch=np.deg2rad(uniform(-r.start_pitch_deg, r.start_pitch_deg)),
-        slope=np.deg2rad(uniform(-r.slope_deg, r.slope_deg)),
+        friction=within(*r.friction),
+        payload=within(*r.payload),
+        strength=within(*r.strength),
+        start_posture=within(0.0, r.start_posture),  # the crouch folds phi2 to its limit: only outward
+        start_pitch=np.deg2rad(within(-r.start_pitch_deg, r.start_pitch_deg)),
+        slope=np.deg2rad(within(-r.slope_deg, r.slope_deg)),
     )
 
 
