@@ -55,8 +55,12 @@ def test_robust_and_quick_presets():
 
 def test_randomized_preset_draws_fresh_worlds_with_restarts():
     r = config.load("randomized")
-    assert (r.takeoff.fitness, r.landing.fitness, r.compose.fitness) == ("robust",) * 3
+    assert (r.takeoff.fitness, r.landing.fitness, r.compose.fitness) == ("robust", "robust", "jumps")
     assert r.worlds.count == 1 and r.randomize.draws == 4 and r.randomize.aggregate == "mean"
+    # the compose alone sums its worlds up as (mean + worst) / 2 of stratified draws
+    takeoff, compose = r.stage_randomize("takeoff"), r.stage_randomize("compose")
+    assert (takeoff.aggregate, takeoff.sampling) == ("mean", "uniform")
+    assert (compose.aggregate, compose.sampling) == ("mean_worst", "stratified")
     assert (r.optimizer.kind, r.optimizer.restarts, r.ga.restart_stagnation) == ("cmaes", "ipop", 20)
     assert [r.generations(s) for s in config.STAGES] == [100, 30, 15]
     assert [r.optimizer_kind(s) for s in config.STAGES] == ["cmaes", "cmaes", "cmaes"]

@@ -360,9 +360,14 @@ PRESETS: dict[str, dict] = {
         "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
         "takeoff": {"fitness": "robust"},
         "landing": {"fitness": "robust", "generations": 30},
-        # CMA-ES composes: the RCGA's compose collapsed by generation 7 and overturned (seed 1,
-        # docs/results.md); CMA-ES's holds up in every world but makes 17 of the bar's 20 jumps
-        "compose": {"fitness": "robust", "generations": 15},
+        # CMA-ES composes for jumps, scored on (mean + worst) / 2 of stratified worlds: the
+        # mean alone overturned, the worst alone lost what it found (seed 1, docs/results.md)
+        "compose": {
+            "fitness": "jumps",
+            "aggregate": "mean_worst",
+            "sampling": "stratified",
+            "generations": 15,
+        },
         "randomize": {
             "draws": 4,
             "friction": [0.8, 1.25],
