@@ -1,15 +1,15 @@
 """The shipped controllers (src/locustjump/data/pretrained.npz) against issue 13's
-bar: the fidelity gate, and the shipped bar of fidelity.py, at the training
-timestep, half and a quarter of it. Where the shipped controllers fall short of the
-bar, the test says so as a strict xfail, with the measured figure in docs/results.md:
-if a later controller clears it, the xfail turns into a failure that asks for the
-marker to go."""
+bar (the fidelity gate, and the shipped bar of fidelity.py, at the training
+timestep, half and a quarter of it) and issue 14's (study.judge, as a study's
+seed). Where the shipped controllers fall short of the bar, the test says so as a
+strict xfail, with the measured figure in docs/results.md: if a later controller
+clears it, the xfail turns into a failure that asks for the marker to go."""
 
 import dataclasses
 
 import pytest
 
-from locustjump import config, evaluate, fidelity
+from locustjump import config, evaluate, fidelity, study
 
 
 @pytest.fixture(scope="module")
@@ -24,10 +24,14 @@ def replays(shipped):
     return {stage: fidelity.replays(cfg, stage, genomes) for stage in ("takeoff", "landing", "compose")}
 
 
-def test_the_shipped_controllers_were_evolved_in_the_default_physics(shipped):
+def test_the_shipped_controllers_are_a_seed_of_the_randomized_preset_in_the_default_physics(shipped):
+    """They are the best seed of the randomized preset's study (issue 14), so their
+    config is that preset's, but for the seed and how it was evaluated."""
     cfg, _, provenance = shipped
     assert cfg.physics == config.PhysicsConfig(), provenance
-    assert cfg.worlds.count == 2 and all(getattr(cfg, s).fitness == "robust" for s in ("takeoff", "landing", "compose"))
+    preset = config.load("randomized", overrides=[f"seed={cfg.seed}"])
+    assert dataclasses.replace(cfg, eval=preset.eval) == preset, provenance
+    assert provenance["command"][:2] == ["locustjump", "study"], provenance
 
 
 @pytest.mark.parametrize("stage", ["takeoff", "landing", "compose"])
@@ -52,7 +56,7 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the shipped take-off jumps 0.94 BL at dt and 0.91 at dt/4, short of 1 BL: no evolved ANN "
+    reason="the shipped take-off jumps 0.92 BL at dt and 0.94 at dt/4, short of 1 BL: no evolved ANN "
     "has reached 1 BL in converged physics yet (docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
@@ -62,28 +66,49 @@ def test_the_shipped_takeoff_jumps_one_body_length(replays):
 def test_the_shipped_takeoffs_only_shortfall_is_its_distance(replays):
     lines = fidelity.shipped_shortfalls("takeoff", replays["takeoff"])
     assert lines and all("first jump" in line for line in lines), lines
-    assert min(r["first_jump_bl"] for r in replays["takeoff"].values()) >= 0.9
+    assert min(r["first_jump_bl"] for r in replays["takeoff"].values()) >= study.SEED_TAKEOFF_MIN_BL
 
 
-def test_the_shipped_takeoff_is_no_knife_edge(shipped):
-    """Started with its hind joints 0 to 2e-2 rad from the crouch, at the training step
-    and at a quarter of it, the shipped take-off always lands upright (measured: min
-    S_y 0.56-0.91); the knife-edge fixtures overturn at some of these offsets."""
-    import dataclasses
-
+def takeoff_start_offsets(shipped, factor):
+    """The shipped take-off's lowest S_y from hind joints started 0 to 2e-2 rad off the
+    crouch (the randomized preset trains up to 1e-2), at timestep dt / factor."""
     import numpy as np
 
     from locustjump import creature, experiments
     from locustjump.backends.batch import BatchBackend
 
     cfg, genomes, _ = shipped
-    offsets = np.array([0.0, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2, 2e-2])
-    for factor in (1, 4):
-        c = fidelity.at_factor(cfg, factor)
-        exp = experiments.make(dataclasses.replace(c, worlds=config.WorldsConfig()), "takeoff")
-        policy = exp.policy(np.repeat(genomes["takeoff"][None], len(offsets), axis=0))
-        traj = BatchBackend(creature.build(c.physics), nthread=1).rollout(policy, len(offsets), exp.steps, offsets)
-        assert (traj.up.min(axis=1) >= 0.5).all(), (factor, traj.up.min(axis=1))
+    offsets = np.array([0.0, 1e-4, 3e-4, 1e-3, 3e-3, 5e-3, 1e-2, 1.5e-2, 2e-2])
+    c = fidelity.at_factor(cfg, factor)
+    exp = experiments.make(dataclasses.replace(c, worlds=config.WorldsConfig()), "takeoff")
+    policy = exp.policy(np.repeat(genomes["takeoff"][None], len(offsets), axis=0))
+    traj = BatchBackend(creature.build(c.physics), nthread=1).rollout(policy, len(offsets), exp.steps, offsets)
+    return traj.up.min(axis=1)
+
+
+@pytest.mark.parametrize("factor", [2, 4])
+def test_the_shipped_takeoff_lands_upright_from_every_start_posture_in_converged_physics(shipped, factor):
+    """At half and a quarter of the training step (measured: min S_y 0.60-0.92), the
+    knife-edge fixtures overturn at some of these offsets."""
+    assert (takeoff_start_offsets(shipped, factor) >= 0.5).all()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="at the training step a 5e-3 rad start drops the shipped take-off's S_y to 0.09 and 2e-2 "
+    "overturns it, where dt/2 and dt/4 land upright: perturbed landings are not converged at dt "
+    "(docs/results.md)",
+)
+def test_the_shipped_takeoff_lands_upright_from_every_start_posture_at_the_training_step(shipped):
+    assert (takeoff_start_offsets(shipped, 1) >= 0.5).all()
+
+
+def test_the_shipped_pipeline_passes_the_studys_bar(shipped):
+    """The bar a study's seed must clear (study.bar_failures: take-off, compose, both
+    gates, the robustness replay), judged as the study judges its seeds."""
+    cfg, genomes, _ = shipped
+    verdict = study.judge(cfg, genomes, "pretrained")
+    assert verdict["failures"] == [] and verdict["passes"], verdict["failures"]
 
 
 def test_the_jumps_fitness_of_the_shipped_compose_pays_each_jump_at_most_the_cap(shipped):

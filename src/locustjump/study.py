@@ -95,30 +95,33 @@ def bar_failures(
     return out
 
 
-def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
-    cfg, genomes = evaluate.load_run(run)
+def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> dict:
+    """A pipeline's controllers against the bar: the take-off and compose metrics at
+    the training timestep, the fidelity gates, the robustness replay, and the failures.
+    The study's rows and the pretrained acceptance tests both judge this way."""
     takeoff_rows = fidelity.replays(cfg, "takeoff", genomes)  # the training timestep, and finer for the gate
-    take = takeoff_rows[1]
     compose_rows = fidelity.replays(cfg, "compose", genomes)
-    comp = compose_rows[1]
-    below = robustness.run(cfg, "compose", genomes, str(run))["below_bar"] if robust else None
+    take, comp = takeoff_rows[1], compose_rows[1]
+    below = robustness.run(cfg, "compose", genomes, source)["below_bar"] if robust else None
     gate = fidelity.failures("takeoff", takeoff_rows)
     compose_gate = fidelity.failures("compose", compose_rows)
-    wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
     failures = bar_failures(take, comp, below, gate, compose_gate)
     return {
-        "seed": seed,
-        "run": str(run),
         "takeoff": take,
         "compose": comp,
         "below_robustness_bar": below or [],
         "takeoff_gate_failures": gate,
         "compose_gate_failures": compose_gate,
         "robustness_checked": robust,
-        "wall_s": wall,
         "failures": failures,
         "passes": not failures,
     }
+
+
+def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
+    cfg, genomes = evaluate.load_run(run)
+    wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
+    return {"seed": seed, "run": str(run), **judge(cfg, genomes, str(run), robust), "wall_s": wall}
 
 
 def summary(rows: list[dict]) -> dict:
