@@ -88,8 +88,8 @@ def takeoff_start_offsets(shipped, factor):
 
 @pytest.mark.parametrize("factor", [2, 4])
 def test_the_shipped_takeoff_lands_upright_from_every_start_posture_in_converged_physics(shipped, factor):
-    """At half and a quarter of the training step (measured: min S_y 0.60-0.92), the
-    knife-edge fixtures overturn at some of these offsets."""
+    """At half and a quarter of the training step it lands upright from every offset
+    (measured: min S_y 0.60-0.92); the knife-edge fixtures overturn from some of them."""
     assert (takeoff_start_offsets(shipped, factor) >= 0.5).all()
 
 
