@@ -379,3 +379,17 @@ def test_a_stored_config_with_a_model_file_keeps_the_files_integrator():
 def test_worlds_must_stay_near_the_crouch():
     with pytest.raises(config.ConfigError, match=r"worlds: the last world starts 0.2 rad from the crouch"):
         config.load("tiny", overrides=["worlds.count=3", "worlds.hind_start_offset=0.1"])
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["compose.select_worlds=8"], "compose.select_worlds scores in randomised worlds: set randomize.draws"),
+        (["randomize.draws=2", "compose.select_worlds=-1"], "compose.select_worlds must be >= 0"),
+        (["randomize.draws=2", "compose.select_worlds=8", "compose.select_candidates=0"], "select_candidates >= 1"),
+    ],
+)
+def test_a_final_selection_out_of_place_is_named(overrides, message):
+    with pytest.raises(config.ConfigError, match=message):
+        config.load("tiny", overrides=overrides)
+    assert config.load("tiny", overrides=["randomize.draws=2", "compose.select_worlds=8"]).compose.select_worlds == 8

@@ -229,3 +229,76 @@ def test_each_stage_evolves_with_its_own_optimiser(tmp_path):
     other = dataclasses.replace(cfg, takeoff=dataclasses.replace(cfg.takeoff, optimizer="cmaes"))
     with pytest.raises(runs.RunError, match="written by rcga, but the config asks for cmaes"):
         _train(other, tmp_path)
+
+
+def test_choose_takes_the_highest_finite_score_and_the_latest_on_a_tie():
+    assert train.choose(np.array([0.3, 0.7, 0.2])) == 1
+    assert train.choose(np.array([0.7, 0.2, 0.7])) == 2
+    assert train.choose(np.array([np.nan, 0.1, np.nan])) == 1
+    assert train.choose(np.array([np.nan, np.nan])) == 1  # none finite: the last best so far stays
+
+
+_SELECT = [
+    "ga.generations=4",
+    "ga.population=8",
+    "randomize.draws=2",
+    "randomize.friction=[0.5, 1.5]",
+    "optimizer.rescore_best=true",
+    "compose.select_worlds=3",
+    "compose.select_candidates=3",
+]
+
+
+def _compose(cfg, folder, backend=None):
+    frozen = {s: np.full(experiments.genome_size(cfg, s), 0.1) for s in ("takeoff", "landing")}
+    be = backend or backends.make(cfg.eval, creature.build(cfg.physics))
+    return train.train_stage(cfg, "compose", folder, frozen, be), frozen
+
+
+def test_compose_ends_with_the_best_of_its_bests_so_far_in_held_out_worlds(tmp_path):
+    cfg = config.load("tiny", overrides=_SELECT)
+    rec = _Recording(backends.make(cfg.eval, creature.build(cfg.physics)))
+    best, frozen = _compose(cfg, tmp_path, rec)
+    folder = tmp_path / "compose"
+    rows = np.load(folder / train.CHAMPIONS)
+    assert len(rows) >= 1 and list(rows[:, 0]) == sorted(set(rows[:, 0]))
+    assert all(not np.array_equal(a[1:], b[1:]) for a, b in zip(rows[:-1], rows[1:], strict=True))  # each a new best
+    final = runs.load_checkpoint(folder / "checkpoint.ckpt").best_genome
+    assert np.array_equal(rows[-1, 1:], final)  # the last best so far is a candidate
+    lines = (folder / train.SELECTION).read_text().splitlines()
+    assert lines[0] == "generation,score,chosen" and len(lines) - 1 == min(3, len(rows))
+    chosen = [int(line.split(",")[2]) for line in lines[1:]]
+    assert chosen.count(1) == 1
+    # scored again, independently, in the held-out worlds: the chosen one is the best of them
+    candidates = rows[-3:, 1:]
+    exp = experiments.for_selection(experiments.make(cfg, "compose", frozen), cfg, 3)
+    fitness, _ = backends.make(cfg.eval, creature.build(cfg.physics)).evaluate(exp, candidates)
+    assert [runs.fmt(f) for f in fitness] == [line.split(",")[1] for line in lines[1:]]
+    assert np.array_equal(best, candidates[train.choose(fitness)])
+    assert np.array_equal(np.load(folder / "best_genome.npy"), best)
+    result = json.loads((folder / "result.json").read_text())["selected"]
+    assert result["worlds"] == 3 and result["evaluations"] == 3 * len(candidates)
+    # the selection's worlds (the last evaluation): three, none of them a training generation's
+    *training, selecting = rec.frictions
+    assert selecting == tuple(exp.draws.friction) and len(selecting) == 3
+    assert not set(selecting) & {f for fs in training for f in fs}
+
+
+@pytest.mark.parametrize("cut", [3, 5], ids=["in-training", "in-the-selection"])
+def test_a_resumed_compose_selects_what_an_uninterrupted_one_does(tmp_path, cut):
+    cfg = config.load("tiny", overrides=_SELECT)
+    ref, _ = _compose(cfg, tmp_path / "ref")
+    be = backends.make(cfg.eval, creature.build(cfg.physics))
+    with pytest.raises(KeyboardInterrupt):
+        _compose(cfg, tmp_path / "cut", Interrupting(be, cut))  # 4 generations, then the selection
+    best, _ = _compose(cfg, tmp_path / "cut")
+    assert np.array_equal(best, ref)
+    for name in (train.CHAMPIONS, train.SELECTION, "metrics.csv"):
+        assert (tmp_path / "cut" / "compose" / name).read_bytes() == (tmp_path / "ref" / "compose" / name).read_bytes()
+
+
+def test_without_select_worlds_compose_keeps_its_last_best_and_writes_no_champions(tmp_path):
+    cfg = config.load("tiny", overrides=[o for o in _SELECT if not o.startswith("compose.select")])
+    best, _ = _compose(cfg, tmp_path)
+    assert np.array_equal(best, runs.load_checkpoint(tmp_path / "compose" / "checkpoint.ckpt").best_genome)
+    assert not (tmp_path / "compose" / train.CHAMPIONS).exists()

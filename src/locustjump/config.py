@@ -200,6 +200,13 @@ class ComposeConfig:
     sampling: str = ""
     """How this stage draws its randomised worlds (as randomize.sampling); empty:
     randomize.sampling."""
+    select_worlds: int = 0
+    """Randomised worlds: after the last generation, the latest `select_candidates`
+    genomes that were the search's best so far are scored in this many worlds of a
+    stream training never drew (stratified over [randomize]'s ranges), and the best
+    by this stage's aggregate is the stage's result. 0: off, the last best so far."""
+    select_candidates: int = 8
+    """select_worlds: how many of the latest bests so far are scored."""
 
 
 @dataclass(frozen=True)
@@ -576,6 +583,14 @@ def validate_randomize(cfg: Config) -> None:
             own = getattr(getattr(cfg, stage), key)
             if own and own not in known:
                 raise ConfigError(f"{stage}.{key} must be one of {', '.join(known)} (or empty), got '{own}'")
+    c = cfg.compose
+    if c.select_worlds < 0 or c.select_candidates < 1:
+        raise ConfigError(
+            f"compose.select_worlds must be >= 0 and compose.select_candidates >= 1, got "
+            f"{c.select_worlds} and {c.select_candidates}"
+        )
+    if c.select_worlds and not r.draws:
+        raise ConfigError("compose.select_worlds scores in randomised worlds: set randomize.draws >= 1 with it")
     for name, floor in (("friction", 0.0), ("payload", -1.0), ("strength", 0.0)):
         lo, hi = getattr(r, name)
         if not floor < lo <= hi:

@@ -218,6 +218,14 @@ def for_generation(exp: Experiment, cfg: Config, generation: int) -> Experiment:
     return dataclasses.replace(exp, draws=worlds_mod.draw(r, cfg.seed, exp.stage, generation), aggregate=r.aggregate)
 
 
+def for_selection(exp: Experiment, cfg: Config, n_worlds: int) -> Experiment:
+    """The experiment of a stage's final choice among its bests so far: n_worlds
+    stratified over [randomize]'s ranges, of a stream training never drew."""
+    r = dataclasses.replace(cfg.stage_randomize(exp.stage), draws=n_worlds, sampling="stratified")
+    worlds = worlds_mod.draw(r, cfg.seed, exp.stage, 0, stream=worlds_mod.SELECTION_STREAM)
+    return dataclasses.replace(exp, draws=worlds, aggregate=r.aggregate)
+
+
 def check_stage(cfg: Config, stage: str) -> None:
     """A stage this config cannot run is a ConfigError, named."""
     if stage in TASK_STAGES and cfg.controller.steering == "none":

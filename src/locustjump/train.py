@@ -68,6 +68,55 @@ def _row(m: dict) -> str:
     return ",".join([str(m["generation"]), *values, str(m["n_failed"])]) + "\n"
 
 
+CHAMPIONS = "champions.npy"  # (rows, 1 + G): a generation, then the genome that was best so far after it
+SELECTION = "selection.csv"  # the final choice's scores (ComposeConfig.select_worlds)
+
+
+def selects(cfg: Config, stage: str) -> bool:
+    """Does the stage end with a choice among its bests so far (ComposeConfig.select_worlds)?"""
+    return stage == "compose" and cfg.compose.select_worlds > 0
+
+
+def load_champions(path: Path, size: int) -> np.ndarray:
+    return np.load(path, allow_pickle=False) if Path(path).exists() else np.empty((0, 1 + size))
+
+
+def record_champion(path: Path, generation: int, genome: np.ndarray) -> None:
+    """Append the best so far after `generation`, unless it is the last one recorded."""
+    rows = load_champions(path, genome.size)
+    if len(rows) and np.array_equal(rows[-1, 1:], genome):
+        return
+    runs.save_npy(path, np.vstack([rows, np.concatenate([[float(generation)], genome])[None]]))
+
+
+def truncate_champions(path: Path, generation: int) -> None:
+    """Keep the bests so far of generations before `generation` (resume, as runs.truncate_rows)."""
+    if Path(path).exists():
+        rows = np.load(path, allow_pickle=False)
+        runs.save_npy(path, rows[rows[:, 0] < generation])
+
+
+def choose(fitness: np.ndarray) -> int:
+    """The candidate with the highest finite score; on a tie, the latest."""
+    score = np.where(np.isfinite(fitness), fitness, -np.inf)
+    return len(score) - 1 - int(np.argmax(score[::-1]))
+
+
+def select_final(cfg: Config, exp: experiments.Experiment, backend, folder: Path) -> tuple[np.ndarray, dict]:
+    """The stage's result: of its latest bests so far, the best in worlds training never
+    drew (a held-out set, so that a best of lucky draws does not win). Writes selection.csv."""
+    c = cfg.compose
+    rows = load_champions(folder / CHAMPIONS, exp.layout.size)[-c.select_candidates :]
+    fitness = np.asarray(backend.evaluate(experiments.for_selection(exp, cfg, c.select_worlds), rows[:, 1:])[0])
+    i = choose(fitness)
+    lines = [
+        f"{int(g)},{runs.fmt(f)},{int(k == i)}\n" for k, (g, f) in enumerate(zip(rows[:, 0], fitness, strict=True))
+    ]
+    runs.atomic_write(folder / SELECTION, ("generation,score,chosen\n" + "".join(lines)).encode())
+    info = {"generation": int(rows[i, 0]), "score": float(fitness[i]), "candidates": len(rows)}
+    return rows[i, 1:].copy(), dict(info, worlds=c.select_worlds, evaluations=len(rows) * c.select_worlds)
+
+
 def train_stage(
     cfg: Config, stage: str, run: Path, frozen: dict, backend, progress: Progress | None = None
 ) -> np.ndarray:
@@ -88,6 +137,7 @@ def train_stage(
             )
         runs.truncate_rows(metrics, start_state.generation)
         runs.truncate_rows(timing, start_state.generation)
+        truncate_champions(folder / CHAMPIONS, start_state.generation)
         prior = runs.read_metrics(timing)
         wall0 = prior[-1]["wall_s"] if prior else 0.0
         say({"event": "resume", "stage": stage, "generation": start_state.generation})
@@ -111,11 +161,16 @@ def train_stage(
         runs.append_line(metrics, runs.METRICS_HEADER, _row(m))
         wall = wall0 + time.perf_counter() - start
         runs.append_line(timing, runs.TIMING_HEADER, f"{m['generation']},{m['eval_s']:.4f},{wall:.3f}\n")
+        if selects(cfg, stage):
+            record_champion(folder / CHAMPIONS, m["generation"], state.best_genome)
         runs.save_checkpoint(ckpt, state)
         done_here += 1
         per = (time.perf_counter() - start) / done_here
         say({"event": "generation", "stage": stage, "total": total, "eta_s": per * (total - state.generation), **m})
-    runs.save_npy(folder / "best_genome.npy", state.best_genome)
+    best, selected = state.best_genome, None
+    if selects(cfg, stage):
+        best, selected = select_final(cfg, exp, backend, folder)
+    runs.save_npy(folder / "best_genome.npy", best)
     result = {
         "stage": stage,
         "generations": state.generation,
@@ -125,8 +180,10 @@ def train_stage(
     }
     if getattr(state, "restarts", 0):  # the RCGA's opt-in restarts (ga.restart_*)
         result["restarts"] = state.restarts
+    if selected:
+        result["selected"] = selected
     runs.atomic_write(folder / "result.json", (json.dumps(result, indent=2) + "\n").encode())
-    return state.best_genome
+    return best
 
 
 def frozen_for(stage: str, run: Path, cfg: Config) -> dict:

@@ -64,9 +64,15 @@ def stratified(rng: np.random.Generator, k: int) -> np.ndarray:
     return (rng.permutation(k) + rng.uniform(0.0, 1.0, k)) / k
 
 
-def draw(r: RandomizeConfig, seed: int, stage: str, generation: int) -> Worlds:
-    """The r.draws worlds of one generation of one stage."""
-    rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, ALL_STAGES.index(stage), generation, 7])))
+TRAINING_STREAM = 7  # the generations' draws
+SELECTION_STREAM = 11  # the final choice's worlds (ComposeConfig.select_worlds): never drawn in training
+
+
+def draw(r: RandomizeConfig, seed: int, stage: str, generation: int, stream: int = TRAINING_STREAM) -> Worlds:
+    """The r.draws worlds of one generation of one stage (or of another stream)."""
+    rng = np.random.Generator(
+        np.random.PCG64(np.random.SeedSequence([seed, ALL_STAGES.index(stage), generation, stream]))
+    )
     k = r.draws
 
     def within(lo, hi):
