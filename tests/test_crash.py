@@ -162,3 +162,30 @@ def test_two_processes_cannot_write_one_run(tmp_path):
     assert rc == 2 and "in use by another locustjump process" in err
     rc, _, err = run(["resume", folder, "--quiet"])
     assert rc == 0, err
+
+
+def test_sigint_stops_a_background_study_cleanly_and_it_goes_on_where_it_stopped(tmp_path, reference):
+    """A study started in the background (`nohup ... &`: SIGINT ignored from the start)
+    still stops cleanly on SIGINT, tells the user the command that goes on, and that
+    command ends its seed where an uninterrupted pipeline of the same seed ends."""
+    root = tmp_path / "study"
+    args = ["study", "--preset", "tiny", "--set", "ga.generations=4", "--seeds", "5", "--out", root, "--quiet"]
+    args += ["--no-robustness"]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    p = subprocess.Popen(
+        [sys.executable, "-m", "locustjump.cli", *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN),
+    )
+    wait_for_rows(root / "tiny-s5" / "takeoff" / "metrics.csv", 3)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Continue with: locustjump study --preset tiny" in err and "Traceback" not in err
+    assert not (root / "tiny-s5" / "compose" / "result.json").exists()
+    rc, _, err = run(args)
+    assert rc == 0, err
+    assert final_state(root / "tiny-s5") == reference

@@ -6,6 +6,7 @@ import argparse
 import json
 import logging
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -366,7 +367,9 @@ def cmd_study(args, argv) -> int:
     for seed, cfg, run in plan:
         print(f"seed {seed}: {run}", file=sys.stderr)
         if not study.finished(run):
-            _training(run)
+            # a Ctrl-C goes on with the study, not with this one seed
+            again = shlex.join(["locustjump", *argv])
+            _interrupt_hint[:] = [f"the last complete generation is checkpointed. Continue with: {again}"]
             study.run_seed(cfg, run, ["locustjump"] + argv, _training_progress(args))
         rows.append(study.seed_row(run, seed, robust=not args.no_robustness))
         verdict = "passes" if rows[-1]["passes"] else "fails: " + "; ".join(rows[-1]["failures"])
@@ -595,7 +598,7 @@ def main(argv: list[str] | None = None) -> int:
     from locustjump.runs import RunError
 
     _log_warnings_to_stderr()
-    if args.command in ("train", "reproduce", "resume"):
+    if args.command in ("train", "reproduce", "resume", "study"):
         _install_interrupt_handler()
     try:
         code = COMMANDS[args.command](args, argv)
