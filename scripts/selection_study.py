@@ -1,9 +1,11 @@
 """Does the compose's final choice in held-out worlds (compose.select_worlds) pick a
 sturdier gait? For each run, every candidate the selection scored: its score in the
-held-out worlds, whether it was chosen, whether it was the search's own last best, its
-jump counts at dt, dt/2 and dt/4, and where it misses the robustness bar.
+held-out worlds, whether it was chosen, whether it was the search's own last best, in
+how many held-out worlds it makes the bar's 10 jumps without overturning, its jump
+counts at dt, dt/2 and dt/4, and where it misses the robustness bar.
 
-usage: python3 scripts/selection_study.py RUN...   (runs trained with compose.select_worlds)
+usage: python3 scripts/selection_study.py [--held-out-only] RUN...   (runs trained with
+       compose.select_worlds; --held-out-only: no replays at other timesteps nor the bar)
 """
 
 from __future__ import annotations
@@ -14,32 +16,39 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, fidelity, robustness, runs, train
+from locustjump import evaluate, experiments, fidelity, robustness, runs, train
 
 
-def main(paths: list[str]) -> None:
-    for run in map(Path, paths):
+def main(args: list[str]) -> None:
+    held_out_only = "--held-out-only" in args
+    for run in (Path(a) for a in args if a != "--held-out-only"):
         cfg, genomes = evaluate.load_run(run)
         folder = run / "compose"
         with open(folder / train.SELECTION) as f:
             scored = list(csv.DictReader(f))
         rows = np.load(folder / train.CHAMPIONS, allow_pickle=False)[-len(scored) :]
         last = runs.load_checkpoint(folder / "checkpoint.ckpt").best_genome
+        held_out = experiments.for_selection(experiments.make(cfg, "compose", genomes), cfg, cfg.compose.select_worlds)
         for line, row in zip(scored, rows, strict=True):
             controllers = dict(genomes, compose=row[1:])
-            replays = fidelity.replays(cfg, "compose", controllers)
-            below = robustness.run(cfg, "compose", controllers, str(run))["below_bar"]
-            jumps = " / ".join(str(replays[k]["n_jumps"]) for k in (1, 2, 4))
-            overturned = any(replays[k]["overturned"] for k in (1, 2, 4))
+            survives = line.get("survives")  # selection.csv holds it since the choice goes by it
+            if survives is None:
+                trials = robustness.measure_worlds(cfg, "compose", controllers, held_out.draws)
+                survives = sum(t["n_jumps"] >= robustness.BAR_MIN_JUMPS and not t["overturned"] for t in trials)
             tags = [
                 t for t, on in (("chosen", line["chosen"] == "1"), ("last best", np.array_equal(row[1:], last))) if on
             ]
-            print(
+            text = (
                 f"{run.name}, best after generation {line['generation']} ({', '.join(tags) or '-'}): "
-                f"score {float(line['score']):.4f}; {jumps} jumps, overturned {overturned}; "
-                f"below the bar: {'; '.join(below) or 'none'}",
-                flush=True,
+                f"score {float(line['score']):.4f}; survives {survives} of {len(held_out.draws)} held-out worlds"
             )
+            if not held_out_only:
+                replays = fidelity.replays(cfg, "compose", controllers)
+                below = robustness.run(cfg, "compose", controllers, str(run))["below_bar"]
+                jumps = " / ".join(str(replays[k]["n_jumps"]) for k in (1, 2, 4))
+                overturned = any(replays[k]["overturned"] for k in (1, 2, 4))
+                text += f"; {jumps} jumps, overturned {overturned}; below the bar: {'; '.join(below) or 'none'}"
+            print(text, flush=True)
 
 
 if __name__ == "__main__":

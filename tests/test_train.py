@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from train_helpers import Interrupting
 
-from locustjump import backends, config, creature, experiments, runs, train
+from locustjump import backends, config, creature, experiments, rollout, runs, train
 
 
 def _train(cfg, tmp, stage="takeoff", frozen=None, backend=None):
@@ -231,11 +231,12 @@ def test_each_stage_evolves_with_its_own_optimiser(tmp_path):
         _train(other, tmp_path)
 
 
-def test_choose_takes_the_highest_finite_score_and_the_latest_on_a_tie():
-    assert train.choose(np.array([0.3, 0.7, 0.2])) == 1
-    assert train.choose(np.array([0.7, 0.2, 0.7])) == 2
-    assert train.choose(np.array([np.nan, 0.1, np.nan])) == 1
-    assert train.choose(np.array([np.nan, np.nan])) == 1  # none finite: the last best so far stays
+def test_choose_takes_the_most_survived_worlds_then_the_highest_finite_score_then_the_latest():
+    assert train.choose([3, 5, 4], [0.9, 0.1, 0.8]) == 1  # survival first: a score does not buy it
+    assert train.choose([5, 5, 4], [0.3, 0.7, 0.9]) == 1
+    assert train.choose([2, 2, 2], [0.7, 0.2, 0.7]) == 2
+    assert train.choose([0, 0, 0], [np.nan, 0.1, np.nan]) == 1
+    assert train.choose([0, 0], [np.nan, np.nan]) == 1  # nothing to tell them apart: the last best so far
 
 
 _SELECT = [
@@ -266,31 +267,54 @@ def test_compose_ends_with_the_best_of_its_bests_so_far_in_held_out_worlds(tmp_p
     final = runs.load_checkpoint(folder / "checkpoint.ckpt").best_genome
     assert np.array_equal(rows[-1, 1:], final)  # the last best so far is a candidate
     lines = (folder / train.SELECTION).read_text().splitlines()
-    assert lines[0] == "generation,score,chosen" and len(lines) - 1 == min(3, len(rows))
-    chosen = [int(line.split(",")[2]) for line in lines[1:]]
-    assert chosen.count(1) == 1
-    # scored again, independently, in the held-out worlds: the chosen one is the best of them
+    assert lines[0] == "generation,survives,score,chosen" and len(lines) - 1 == min(3, len(rows))
+    table = [line.split(",") for line in lines[1:]]
+    assert [int(t[3]) for t in table].count(1) == 1
+    # scored again, independently and all in one batch, in the held-out worlds
     candidates = rows[-3:, 1:]
     exp = experiments.for_selection(experiments.make(cfg, "compose", frozen), cfg, 3)
     fitness, _ = backends.make(cfg.eval, creature.build(cfg.physics)).evaluate(exp, candidates)
-    assert [runs.fmt(f) for f in fitness] == [line.split(",")[1] for line in lines[1:]]
-    assert np.array_equal(best, candidates[train.choose(fitness)])
+    assert [runs.fmt(f) for f in fitness] == [t[2] for t in table]
+    survives = [int(t[1]) for t in table]
+    assert all(0 <= n <= 3 for n in survives)
+    assert np.array_equal(best, candidates[train.choose(survives, fitness)])
     assert np.array_equal(np.load(folder / "best_genome.npy"), best)
     result = json.loads((folder / "result.json").read_text())["selected"]
-    assert result["worlds"] == 3 and result["evaluations"] == 3 * len(candidates)
-    # the selection's worlds (the last evaluation): three, none of them a training generation's
-    *training, selecting = rec.frictions
-    assert selecting == tuple(exp.draws.friction) and len(selecting) == 3
-    assert not set(selecting) & {f for fs in training for f in fs}
+    assert result["worlds"] == 3 and result["trials"] == 3 * len(candidates)
+    # the held-out worlds: three, none of them one of the four generations'
+    assert len(rec.frictions) == 4 and len(exp.draws) == 3
+    assert not set(exp.draws.friction) & {f for fs in rec.frictions for f in fs}
 
 
-@pytest.mark.parametrize("cut", [3, 5], ids=["in-training", "in-the-selection"])
-def test_a_resumed_compose_selects_what_an_uninterrupted_one_does(tmp_path, cut):
+class _InterruptAfter:
+    """A real backend that, once its n-th evaluation has returned, sets the Ctrl-C event:
+    the next rollout (here the final selection's) stops at its first step."""
+
+    def __init__(self, inner, n):
+        self.inner, self.n, self.calls = inner, n, 0
+
+    def evaluate(self, exp, genomes):
+        out = self.inner.evaluate(exp, genomes)
+        self.calls += 1
+        if self.calls == self.n:
+            rollout.INTERRUPT.set()
+        return out
+
+
+@pytest.mark.parametrize("where", ["in-training", "in-the-selection"])
+def test_a_resumed_compose_selects_what_an_uninterrupted_one_does(tmp_path, where):
     cfg = config.load("tiny", overrides=_SELECT)
     ref, _ = _compose(cfg, tmp_path / "ref")
     be = backends.make(cfg.eval, creature.build(cfg.physics))
-    with pytest.raises(KeyboardInterrupt):
-        _compose(cfg, tmp_path / "cut", Interrupting(be, cut))  # 4 generations, then the selection
+    cut = Interrupting(be, 3) if where == "in-training" else _InterruptAfter(be, 4)  # 4 generations, then the choice
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            _compose(cfg, tmp_path / "cut", cut)
+    finally:
+        rollout.INTERRUPT.clear()
+    assert not (tmp_path / "cut" / "compose" / "result.json").exists()
+    generation = runs.load_checkpoint(tmp_path / "cut" / "compose" / "checkpoint.ckpt").generation
+    assert generation == (2 if where == "in-training" else 4)
     best, _ = _compose(cfg, tmp_path / "cut")
     assert np.array_equal(best, ref)
     for name in (train.CHAMPIONS, train.SELECTION, "metrics.csv"):

@@ -202,11 +202,12 @@ class ComposeConfig:
     randomize.sampling."""
     select_worlds: int = 0
     """Randomised worlds: after the last generation, the latest `select_candidates`
-    genomes that were the search's best so far are scored in this many worlds of a
-    stream training never drew (stratified over [randomize]'s ranges), and the best
-    by this stage's aggregate is the stage's result. 0: off, the last best so far."""
+    genomes that were the search's best so far are replayed in this many worlds of a
+    stream training never drew (stratified over [randomize]'s ranges); the one that
+    survives the most (10 jumps, never overturned; the stage's aggregate breaks a tie)
+    is the stage's result. 0: off, the last best so far."""
     select_candidates: int = 8
-    """select_worlds: how many of the latest bests so far are scored."""
+    """select_worlds: how many of the latest bests so far are replayed."""
 
 
 @dataclass(frozen=True)
@@ -369,11 +370,13 @@ PRESETS: dict[str, dict] = {
         "landing": {"fitness": "robust", "generations": 30},
         # CMA-ES composes for jumps, scored on (mean + worst) / 2 of stratified worlds: the
         # mean alone overturned, the worst alone lost what it found (seed 1, docs/results.md)
+        # and the one of its last 8 bests so far that survives the most of 24 held-out worlds
         "compose": {
             "fitness": "jumps",
             "aggregate": "mean_worst",
             "sampling": "stratified",
             "generations": 15,
+            "select_worlds": 24,
         },
         "randomize": {
             "draws": 4,

@@ -21,6 +21,7 @@ import numpy as np
 
 from locustjump import __version__, creature, experiments, optim, runs
 from locustjump import backends as backends_mod
+from locustjump import worlds as worlds_mod
 from locustjump.config import ALL_STAGES, TASK_STAGES, Config, ConfigError
 from locustjump.optim.cmaes import CMAES
 from locustjump.optim.rcga import RCGA, GAParams
@@ -96,25 +97,39 @@ def truncate_champions(path: Path, generation: int) -> None:
         runs.save_npy(path, rows[rows[:, 0] < generation])
 
 
-def choose(fitness: np.ndarray) -> int:
-    """The candidate with the highest finite score; on a tie, the latest."""
-    score = np.where(np.isfinite(fitness), fitness, -np.inf)
-    return len(score) - 1 - int(np.argmax(score[::-1]))
+def choose(survives, score) -> int:
+    """The candidate that survives the most held-out worlds; of those, the one with the
+    highest finite score; on a tie, the latest."""
+    score = np.where(np.isfinite(score), score, -np.inf)
+    keys = list(zip(survives, score, strict=True))
+    return max(i for i, key in enumerate(keys) if key == max(keys))
 
 
-def select_final(cfg: Config, exp: experiments.Experiment, backend, folder: Path) -> tuple[np.ndarray, dict]:
-    """The stage's result: of its latest bests so far, the best in worlds training never
-    drew (a held-out set, so that a best of lucky draws does not win). Writes selection.csv."""
+def select_final(cfg: Config, exp: experiments.Experiment, folder: Path, frozen: dict) -> tuple[np.ndarray, dict]:
+    """The stage's result: of its latest bests so far, the one that survives the most
+    worlds training never drew (a held-out set, so that a best of lucky draws does not
+    win): the robustness bar's 10 jumps without overturning; the score (the stage's
+    aggregate there) breaks a tie. Writes selection.csv."""
+    from locustjump import robustness
+
     c = cfg.compose
     rows = load_champions(folder / CHAMPIONS, exp.layout.size)[-c.select_candidates :]
-    fitness = np.asarray(backend.evaluate(experiments.for_selection(exp, cfg, c.select_worlds), rows[:, 1:])[0])
-    i = choose(fitness)
+    held_out = experiments.for_selection(exp, cfg, c.select_worlds)
+    survives, score = [], []
+    for genome in rows[:, 1:]:
+        trials = robustness.measure_worlds(
+            cfg, exp.stage, dict(frozen, **{exp.stage: genome}), held_out.draws, nthread=cfg.eval.nthread
+        )
+        survives.append(sum(t["n_jumps"] >= robustness.BAR_MIN_JUMPS and not t["overturned"] for t in trials))
+        score.append(float(worlds_mod.aggregate(np.array([[t["fitness"]] for t in trials]), held_out.aggregate)[0]))
+    i = choose(survives, score)
     lines = [
-        f"{int(g)},{runs.fmt(f)},{int(k == i)}\n" for k, (g, f) in enumerate(zip(rows[:, 0], fitness, strict=True))
+        f"{int(g)},{n},{runs.fmt(f)},{int(k == i)}\n"
+        for k, (g, n, f) in enumerate(zip(rows[:, 0], survives, score, strict=True))
     ]
-    runs.atomic_write(folder / SELECTION, ("generation,score,chosen\n" + "".join(lines)).encode())
-    info = {"generation": int(rows[i, 0]), "score": float(fitness[i]), "candidates": len(rows)}
-    return rows[i, 1:].copy(), dict(info, worlds=c.select_worlds, evaluations=len(rows) * c.select_worlds)
+    runs.atomic_write(folder / SELECTION, ("generation,survives,score,chosen\n" + "".join(lines)).encode())
+    info = {"generation": int(rows[i, 0]), "survives": survives[i], "score": score[i], "candidates": len(rows)}
+    return rows[i, 1:].copy(), dict(info, worlds=c.select_worlds, trials=len(rows) * c.select_worlds)
 
 
 def train_stage(
@@ -169,7 +184,7 @@ def train_stage(
         say({"event": "generation", "stage": stage, "total": total, "eta_s": per * (total - state.generation), **m})
     best, selected = state.best_genome, None
     if selects(cfg, stage):
-        best, selected = select_final(cfg, exp, backend, folder)
+        best, selected = select_final(cfg, exp, folder, frozen)
     runs.save_npy(folder / "best_genome.npy", best)
     result = {
         "stage": stage,
