@@ -26,8 +26,8 @@ def main(args: list[str]) -> None:
         folder = run / "compose"
         with open(folder / train.SELECTION) as f:
             scored = list(csv.DictReader(f))
-        rows = np.load(folder / train.CHAMPIONS, allow_pickle=False)[-len(scored) :]
-        last = runs.load_checkpoint(folder / "checkpoint.ckpt").best_genome
+        champions = np.load(folder / train.CHAMPIONS, allow_pickle=False)
+        rows, last = champions[-len(scored) :], champions[-1, 1:]  # the last: the search's own last best
         held_out = experiments.for_selection(experiments.make(cfg, "compose", genomes), cfg, cfg.compose.select_worlds)
         for line, row in zip(scored, rows, strict=True):
             controllers = dict(genomes, compose=row[1:])
