@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, experiments, fidelity, robustness, runs, train
+from locustjump import evaluate, fidelity, robustness, runs, train
 
 
 def main(args: list[str]) -> None:
@@ -28,19 +28,15 @@ def main(args: list[str]) -> None:
             scored = list(csv.DictReader(f))
         champions = np.load(folder / train.CHAMPIONS, allow_pickle=False)
         rows, last = champions[-len(scored) :], champions[-1, 1:]  # the last: the search's own last best
-        held_out = experiments.for_selection(experiments.make(cfg, "compose", genomes), cfg, cfg.compose.select_worlds)
         for line, row in zip(scored, rows, strict=True):
             controllers = dict(genomes, compose=row[1:])
-            survives = line.get("survives")  # selection.csv holds it since the choice goes by it
-            if survives is None:
-                trials = robustness.measure_worlds(cfg, "compose", controllers, held_out.draws)
-                survives = sum(t["n_jumps"] >= robustness.BAR_MIN_JUMPS and not t["overturned"] for t in trials)
             tags = [
                 t for t, on in (("chosen", line["chosen"] == "1"), ("last best", np.array_equal(row[1:], last))) if on
             ]
             text = (
                 f"{run.name}, best after generation {line['generation']} ({', '.join(tags) or '-'}): "
-                f"score {float(line['score']):.4f}; survives {survives} of {len(held_out.draws)} held-out worlds"
+                f"score {float(line['score']):.4f}; "
+                f"survives {line['survives']} of {cfg.compose.select_worlds} held-out worlds"
             )
             if not held_out_only:
                 replays = fidelity.replays(cfg, "compose", controllers)
@@ -54,5 +50,5 @@ def main(args: list[str]) -> None:
 if __name__ == "__main__":
     try:
         main(sys.argv[1:])
-    except (runs.RunError, FileNotFoundError) as err:
+    except (runs.RunError, FileNotFoundError, KeyError) as err:
         sys.exit(f"selection_study: {err}")
