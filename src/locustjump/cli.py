@@ -14,6 +14,8 @@ from locustjump import __version__, gl
 from locustjump.config import (
     ALL_STAGES,
     BACKENDS,
+    MAX_STEPS,
+    MAX_SUBSTEPS,
     PRESETS,
     PRETRAINED_NAMES,
     STAGES,
@@ -89,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--pretrained", choices=PRETRAINED_NAMES, metavar="NAME", help="render a shipped controller instead of a run"
     )
     p.add_argument("--out", metavar="DIR", help="output folder (default: RUN/render, or render-pretrained)")
+    p.add_argument("--force", action="store_true", help="replace the files of an earlier render where they exist")
 
     p = sub.add_parser("report", help="write RUN/report.html, one self-contained page")
     p.add_argument("run", metavar="RUN")
@@ -155,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--gym", action="store_true", help="instead: the vector environment against SyncVectorEnv (needs [gym])"
     )
-    p.add_argument("--num-envs", type=int, default=50, help="--gym: locusts per vector environment")
+    p.add_argument("--num-envs", type=int, default=None, help="--gym: locusts per vector environment (default: 50)")
     p.add_argument(
         "--quick", action="store_true", help="short episodes and fewer sizes (a smoke run, not the reported figures)"
     )
@@ -213,13 +216,14 @@ def _training_progress(args):
 
 
 def cmd_train(args, argv) -> int:
-    from locustjump import creature, runs, train
+    from locustjump import backends, creature, runs, train
 
     cfg = _load_config(args)
     # check every input, and compile the model, before anything is written
     found = train.check_sources(args.stage, {"takeoff": args.takeoff, "landing": args.landing}, cfg)
     warm = None if args.init_from is None else train.check_warm_start(args.stage, args.init_from, cfg)
     creature.build(cfg.physics)
+    backends.check_reachable(cfg.eval)
     run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)
     runs.prepare_run_dir(run, args.force)
     _training(run)
@@ -235,10 +239,11 @@ def cmd_train(args, argv) -> int:
 
 
 def cmd_reproduce(args, argv) -> int:
-    from locustjump import creature, runs, train
+    from locustjump import backends, creature, runs, train
 
     cfg = _load_config(args)
     creature.build(cfg.physics)  # a model that does not compile fails here, before any write
+    backends.check_reachable(cfg.eval)
     run = Path(args.out) if args.out else runs.default_run_dir(f"reproduce-{args.preset or 'paper'}", cfg)
     runs.prepare_run_dir(run, args.force)
     _training(run)
@@ -299,6 +304,8 @@ def cmd_render(args, argv) -> int:
     )
     if args.run is not None and not Path(args.run).is_dir():
         raise build.runs.RunError(f"{args.run}: run folder not found")
+    if not args.force:
+        build.check_out(out, stages)
     metrics = build.render_all(
         Path(args.run) if args.run else None, stages, out, pretrained=args.pretrained, progress=_say
     )
@@ -357,12 +364,16 @@ def cmd_study(args, argv) -> int:
     _load_config(args)  # a bad config is an error before anything runs
     name = args.preset or "paper"
     root = Path(args.out) if args.out else Path("runs") / f"study-{name}"
+    study.check_root(root, name)
     plan = []
     for seed in seeds:  # every seed's folder checked before any seed's hours are spent
         cfg = _load_config(argparse.Namespace(**{**vars(args), "seed": seed}))
         run = study.seed_run(root, name, seed)
         study.check_same_config(cfg, run)
         plan.append((seed, cfg, run))
+    from locustjump import backends
+
+    backends.check_reachable(plan[0][1].eval)
     rows = []
     for seed, cfg, run in plan:
         print(f"seed {seed}: {run}", file=sys.stderr)
@@ -388,10 +399,12 @@ def cmd_evaluate(args, argv) -> int:
 
     if (args.run is None) == (args.pretrained is None):
         raise ConfigError("evaluate needs either a RUN folder or --pretrained NAME, not both")
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps must be at least 1, got {args.steps}")
+    if args.steps is not None and not 1 <= args.steps <= MAX_STEPS:
+        raise ConfigError(f"--steps must lie in [1, {MAX_STEPS}], got {args.steps}")
     if args.pretrained:
         cfg, genomes, provenance, stage = evaluate.load_named(args.pretrained)
+        if args.stage is not None and args.stage != stage:
+            raise ConfigError(f"--stage {args.stage} and --pretrained {args.pretrained} name different stages")
     else:
         cfg, genomes = evaluate.load_run(Path(args.run))
         stage = args.stage or next((s for s in reversed(ALL_STAGES) if s in genomes), None)
@@ -434,6 +447,16 @@ def cmd_fidelity(args, argv) -> int:
             sources.append(("pretrained steering", *evaluate.load_controllers(steering)[:2]))
     if not sources:
         raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
+    from locustjump.config import substeps_for
+
+    for name, cfg, genomes in sources:  # every source checked before the first replay
+        if substeps_for(cfg.physics.timestep) * max(factors) > MAX_SUBSTEPS:
+            raise ConfigError(
+                f"--factors: {max(factors)} x {name}'s {substeps_for(cfg.physics.timestep)} physics steps per control "
+                f"step is more than {MAX_SUBSTEPS}"
+            )
+        if args.stage and not any(s in genomes for s in args.stage):
+            raise evaluate.runs.RunError(f"{name}: has no {' or '.join(args.stage)} stage (have: {', '.join(genomes)})")
     results = []
     for name, cfg, genomes in sources:
         for stage in [s for s in (args.stage or ALL_STAGES) if s in genomes]:
@@ -497,11 +520,14 @@ def cmd_bench(args, argv) -> int:
 
     if args.repeats < 1 or args.check_generations < 0:
         raise ConfigError("--repeats must be >= 1 and --check-generations >= 0")
+    if args.num_envs is not None and not args.gym:
+        raise ConfigError("--num-envs sizes the --gym benchmark; pass --gym with it")
     if args.gym:
-        if args.num_envs < 1:
-            raise ConfigError(f"--num-envs must be at least 1, got {args.num_envs}")
+        num_envs = 50 if args.num_envs is None else args.num_envs
+        if num_envs < 1:
+            raise ConfigError(f"--num-envs must be at least 1, got {num_envs}")
         try:
-            out = bench.vector_env_profile(n=args.num_envs, repeats=args.repeats)
+            out = bench.vector_env_profile(n=num_envs, repeats=args.repeats)
         except ImportError as err:  # the [gym] extra is not installed
             raise ConfigError(str(err)) from None
         if args.json:
@@ -611,6 +637,13 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BROKEN_PIPE
     except (ConfigError, RunError, ModelError, BackendError, gl.GLUnavailable) as err:
         print(f"locustjump: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as err:  # a path the checks above did not foresee: still one line that names it
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"locustjump: error: {where}{err.strerror or err}", file=sys.stderr)
+        return EXIT_USAGE
+    except MemoryError as err:
+        print(f"locustjump: error: out of memory ({err}); use a smaller population, trial or network", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("; ".join(["locustjump: interrupted", *_interrupt_hint]), file=sys.stderr)

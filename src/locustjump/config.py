@@ -21,6 +21,11 @@ STEERING = ("none", "split")  # controller.steering
 MIRROR_TURNS = ("none", "flip", "average")  # controller.mirror_turns
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
 MAX_WORLD_OFFSET = 0.1  # rad: worlds are small perturbations of the crouch, not other postures
+# Sizes past which a run would exhaust memory or never end: an error, not an attempt
+MAX_POPULATION = 100_000
+MAX_HIDDEN = 10_000
+MAX_STEPS = 1_000_000  # control steps of one trial (2.3 h of simulated time)
+MAX_SUBSTEPS = 1024  # physics steps per control step: 1/122880 s
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
 STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reproduce runs
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
@@ -479,6 +484,9 @@ def from_dict(data: dict) -> Config:
     return cfg
 
 
+SECTIONS = tuple(f.name for f in dataclasses.fields(Config) if f.name != "seed")  # the TOML tables, in order
+
+
 def to_dict(cfg: Config) -> dict:
     out = dataclasses.asdict(cfg)
     for section in out.values():  # TOML has no null: leave unset options out
@@ -618,6 +626,12 @@ def load(preset: str = "paper", path: str | None = None, overrides: typing.Seque
                 data = merge(data, tomllib.load(f))
         except FileNotFoundError:
             raise ConfigError(f"{path}: config file not found") from None
+        except IsADirectoryError:
+            raise ConfigError(f"{path}: is a folder, not a config file") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{path}: not a UTF-8 TOML file") from None
+        except OSError as err:
+            raise ConfigError(f"{path}: cannot read it ({err.strerror})") from None
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: not valid TOML: {err}") from None
     for text in overrides:
@@ -646,9 +660,14 @@ def validate(cfg: Config) -> None:
             f"worlds: the last world starts {(w.count - 1) * w.hind_start_offset:g} rad from the crouch "
             f"((count - 1) x hind_start_offset); at most {MAX_WORLD_OFFSET} is a small perturbation"
         )
+    if substeps_for(cfg.physics.timestep) > MAX_SUBSTEPS:
+        raise ConfigError(
+            f"physics.timestep={cfg.physics.timestep!r} is {substeps_for(cfg.physics.timestep)} steps per control "
+            f"step; at most {MAX_SUBSTEPS} (1/{round(MAX_SUBSTEPS / CONTROL_DT)} s)"
+        )
     g = cfg.ga
-    if g.population < 4:
-        raise ConfigError(f"ga.population must be at least 4, got {g.population}")
+    if not 4 <= g.population <= MAX_POPULATION:
+        raise ConfigError(f"ga.population must lie in [4, {MAX_POPULATION}], got {g.population}")
     if g.generations < 1:
         raise ConfigError(f"ga.generations must be at least 1, got {g.generations}")
     for name in ("elite_frac", "crossover_frac", "blx_frac", "mutation_rate"):
@@ -692,8 +711,8 @@ def validate(cfg: Config) -> None:
     if not 0.0 <= cfg.ga.restart_diversity < 1.0:
         raise ConfigError(f"ga.restart_diversity must lie in [0, 1) (0: never), got {cfg.ga.restart_diversity}")
     c = cfg.controller
-    if c.hidden < 1:
-        raise ConfigError(f"controller.hidden must be at least 1, got {c.hidden}")
+    if not 1 <= c.hidden <= MAX_HIDDEN:
+        raise ConfigError(f"controller.hidden must lie in [1, {MAX_HIDDEN}], got {c.hidden}")
     if c.steering not in STEERING:
         raise ConfigError(f"controller.steering must be one of {', '.join(STEERING)}, got '{c.steering}'")
     if c.mirror_turns not in MIRROR_TURNS:
@@ -714,8 +733,8 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{stage}.fitness must be one of {', '.join(kinds)}, got '{s.fitness}'")
         if s.generations is not None and s.generations < 1:
             raise ConfigError(f"{stage}.generations must be at least 1, got {s.generations}")
-        if s.steps < 1:
-            raise ConfigError(f"{stage}.steps must be at least 1, got {s.steps}")
+        if not 1 <= s.steps <= MAX_STEPS:
+            raise ConfigError(f"{stage}.steps must lie in [1, {MAX_STEPS}], got {s.steps}")
     if not 0.0 <= cfg.takeoff.upright_margin <= 0.5:
         raise ConfigError(f"takeoff.upright_margin must lie in [0, 0.5], got {cfg.takeoff.upright_margin}")
     validate_turns(cfg)

@@ -240,7 +240,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
     frozen = dict(frozen or {})
     missing = [s for s in spec.needs if s not in frozen]
     if missing:
-        raise ValueError(f"stage {stage} needs the {' and '.join(missing)} genome(s) of an earlier run")
+        raise ConfigError(f"stage {stage} needs the {' and '.join(missing)} genome(s) of an earlier run")
     check_stage(cfg, stage)
     layouts = {s: layout(cfg, s) for s in spec.needs}
     genomes = {s: layouts[s].check(frozen[s], f"{s} genome")[0] for s in spec.needs}

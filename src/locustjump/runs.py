@@ -246,10 +246,19 @@ def truncate_rows(path: Path, generation: int) -> None:
 
 
 def read_metrics(path: Path) -> list[dict]:
+    """A stage's metrics.csv, one dict of floats per generation; RunError naming the
+    line where one does not read."""
     import csv
 
-    with open(path) as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        rows = []
+        for row in reader:
+            try:
+                rows.append({k: float(v) for k, v in row.items()})
+            except (TypeError, ValueError):  # a cut-off row (None) or text
+                raise RunError(f"{path} line {reader.line_num}: not a row of numbers") from None
+        return rows
 
 
 # ----- run folders -----------------------------------------------------------------------
@@ -289,16 +298,63 @@ def default_run_dir(kind: str, cfg, root: str = "runs") -> Path:
     return Path(root) / f"{kind}-s{cfg.seed}-{stamp}"
 
 
+def lock_holder(run: Path) -> str | None:
+    """The pid of the process training in `run` (its RunLock held), or None."""
+    lock = Path(run) / ".lock"
+    try:
+        fd = os.open(lock, os.O_RDONLY)
+    except OSError:  # no lock file (or none to read): nobody holds it
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return None
+    finally:
+        os.close(fd)
+
+
+def check_not_in_use(path: Path) -> None:
+    """RunError if a process trains in `path`, or in a run folder directly inside it (a study's)."""
+    path = Path(path)
+    if not path.is_dir():
+        return
+    for run in [path, *(p for p in path.iterdir() if p.is_dir())]:
+        holder = lock_holder(run)
+        if holder is not None:
+            raise RunError(f"{run}: in use by another locustjump process (pid {holder}); wait for it or stop it")
+
+
+def aside_path(path: Path) -> Path:
+    """Where --force moves `path`: a name no file has yet."""
+    stem = f"{path.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}"
+    aside, k = path.with_name(stem), 1
+    while aside.exists() or aside.is_symlink():
+        k += 1
+        aside = path.with_name(f"{stem}-{k}")
+    return aside
+
+
 def prepare_run_dir(path: Path, force: bool) -> Path:
     """Create an empty run folder. An existing non-empty one is never overwritten:
-    without force it is an error; with force it is moved aside, not deleted."""
+    without force it is an error; with force it is moved aside, not deleted, unless
+    a process is training in it."""
     path = Path(path)
     if path.exists() and (not path.is_dir() or any(path.iterdir())):
+        what = "run folder exists" if path.is_dir() else "exists and is not a folder"
         if not force:
-            raise RunError(f"{path}: run folder exists; pass --force to move it aside, or resume it")
-        aside = path.with_name(f"{path.name}.replaced-{time.strftime('%Y%m%d-%H%M%S')}")
-        path.rename(aside)
-    path.mkdir(parents=True, exist_ok=True)
+            raise RunError(f"{path}: {what}; pass --force to move it aside, or choose another --out")
+        check_not_in_use(path)
+        try:
+            path.rename(aside_path(path))
+        except OSError as err:
+            raise RunError(f"{path}: cannot move it aside ({err.strerror})") from None
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RunError(f"{path}: cannot create the run folder ({err.strerror})") from None
     return path
 
 
@@ -307,21 +363,66 @@ def write_run(path: Path, cfg, info: dict) -> None:
     atomic_write(path / "run.json", (json.dumps(info, indent=2, sort_keys=True) + "\n").encode())
 
 
+def read_text(path: Path) -> str:
+    """A run file's text; RunError if it is a folder, unreadable or not UTF-8."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise RunError(f"{path}: not a UTF-8 text file") from None
+    except IsADirectoryError:
+        raise RunError(f"{path}: is a folder, not a file") from None
+    except OSError as err:
+        raise RunError(f"{path}: cannot read it ({err.strerror})") from None
+
+
 def read_config(run: Path):
+    """A run's config.toml. Every section must be there: write_run writes them all, so a
+    missing one is a damaged file, never the defaults."""
     p = Path(run) / "config.toml"
     if not p.exists():
         raise RunError(f"{run}: not a run folder (no config.toml)")
+    text = read_text(p)
     try:
-        return config_mod.loads_toml(p.read_text())
-    except config_mod.ConfigError as err:
-        raise RunError(f"{p}: {err}") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise RunError(f"{p}: not valid TOML: {err}") from None
+    missing = ["seed"] * ("seed" not in data) + [f"[{name}]" for name in config_mod.SECTIONS if name not in data]
+    if missing:
+        raise RunError(f"{p}: incomplete (missing {', '.join(missing)}); it is not the config the run was written with")
+    try:
+        return config_mod.loads_toml(text)
+    except config_mod.ConfigError as err:
+        raise RunError(f"{p}: {err}") from None
 
 
 def read_info(run: Path) -> dict:
+    """A run's run.json ({} where there is none); RunError if it is damaged."""
     p = Path(run) / "run.json"
-    return json.loads(p.read_text()) if p.exists() else {}
+    if not p.exists():
+        return {}
+    try:
+        info = json.loads(read_text(p))
+    except json.JSONDecodeError:
+        raise RunError(f"{p}: not valid JSON") from None
+    if not isinstance(info, dict):
+        raise RunError(f"{p}: not a JSON object")
+    stages = info.get("stages", [])
+    if not isinstance(stages, list) or any(s not in config_mod.ALL_STAGES for s in stages):
+        known = ", ".join(config_mod.ALL_STAGES)
+        raise RunError(f"{p}: 'stages' must be a list of stage names ({known}), got {stages!r}")
+    return info
+
+
+def read_result(run: Path, stage: str) -> dict:
+    """A finished stage's result.json; RunError if it is damaged."""
+    p = Path(run) / stage / "result.json"
+    try:
+        result = json.loads(read_text(p))
+    except json.JSONDecodeError:
+        raise RunError(f"{p}: not valid JSON") from None
+    if not isinstance(result, dict) or not all(k in result for k in ("generations", "wall_s")):
+        raise RunError(f"{p}: not a stage's result (expected generations and wall_s)")
+    return result
 
 
 def stage_done(run: Path, stage: str) -> bool:

@@ -27,9 +27,12 @@ SEED_COMPOSE_MIN_FADE = 0.5
 FILES = ("study.json", "study.md", "study.png")
 
 
+MAX_SEEDS = 1000  # a study of more is a typo, not hours well spent
+
+
 def parse_seeds(text: str) -> list[int]:
     """'1-5', '1,3,7' or '2' -> the seeds, in order, each once."""
-    seeds: list[int] = []
+    seeds: dict[int, None] = {}  # ordered, and a set
     for part in str(text).split(","):
         m = re.fullmatch(r"\s*(\d+)\s*(?:-\s*(\d+)\s*)?", part)
         if not m:
@@ -37,12 +40,44 @@ def parse_seeds(text: str) -> list[int]:
         lo, hi = int(m.group(1)), int(m.group(2) or m.group(1))
         if hi < lo:
             raise ValueError(f"--seeds: {part.strip()} runs backwards")
-        seeds += [s for s in range(lo, hi + 1) if s not in seeds]
-    return seeds
+        if hi - lo >= MAX_SEEDS:  # before the range is built
+            raise ValueError(f"--seeds: {part.strip()} is more than {MAX_SEEDS} seeds")
+        seeds.update(dict.fromkeys(range(lo, hi + 1)))
+        if len(seeds) > MAX_SEEDS:
+            raise ValueError(f"--seeds: {text!r} is more than {MAX_SEEDS} seeds")
+    return list(seeds)
 
 
 def seed_run(root: Path, name: str, seed: int) -> Path:
     return Path(root) / f"{name}-s{seed}"
+
+
+def check_root(root: Path, name: str) -> None:
+    """A study writes only into its own folder: a new or empty one, or one that holds a
+    study of this preset (its study.json, or seed folders a study made). Anything else
+    is the user's, and is left alone."""
+    root = Path(root)
+    if not root.exists():
+        return
+    if not root.is_dir():
+        raise runs.RunError(f"{root}: exists and is not a folder; choose another --out")
+    if (root / "config.toml").exists():
+        raise runs.RunError(f"{root}: is a run folder, not a study's; choose another --out")
+    table = root / "study.json"
+    if table.exists():
+        try:
+            rows = json.loads(runs.read_text(table))["rows"]
+            others = [r["run"] for r in rows if not Path(r["run"]).name.startswith(f"{name}-s")]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            raise runs.RunError(f"{table}: not a study's table; choose another --out") from None
+        if others:
+            raise runs.RunError(f"{root}: holds another preset's study ({Path(others[0]).name}); choose another --out")
+        return
+    if any(root.iterdir()) and not any(
+        p.is_dir() and re.fullmatch(rf"{re.escape(name)}-s\d+", p.name) and runs.read_info(p).get("study")
+        for p in root.iterdir()
+    ):
+        raise runs.RunError(f"{root}: holds files that are not a {name} study's (no study.json); choose another --out")
 
 
 def finished(run: Path) -> bool:
@@ -120,7 +155,7 @@ def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> 
 
 def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
     cfg, genomes = evaluate.load_run(run)
-    wall = sum(json.loads((run / s / "result.json").read_text())["wall_s"] for s in STAGES)
+    wall = sum(runs.read_result(run, s)["wall_s"] for s in STAGES)
     return {"seed": seed, "run": str(run), **judge(cfg, genomes, str(run), robust), "wall_s": wall}
 
 
@@ -193,7 +228,7 @@ def curve(run: Path, stage: str, cfg: Config) -> tuple[np.ndarray, np.ndarray]:
         params = train.ga_params(cfg, stage)
         evals = np.array([params.evaluations(int(g) + 1) for g in gen])
     else:  # generations count budget units of ga.population (IPOP's larger ones count more)
-        done = json.loads((Path(run) / stage / "result.json").read_text())["generations"]
+        done = runs.read_result(run, stage)["generations"]
         again = np.arange(len(gen)) if train.rescores_best(cfg, stage) else 0  # the best so far, from the second on
         evals = np.r_[gen[1:], done] * cfg.ga.population + again
     return evals, best

@@ -219,7 +219,7 @@ def run_stages(cfg: Config, run: Path, stages, progress: Progress | None = None)
                 runs.fault_point("stage")
         finally:
             backend.close()
-    return {s: json.loads((Path(run) / s / "result.json").read_text()) for s in stages}
+    return {s: runs.read_result(run, s) for s in stages}
 
 
 def check_sources(stage: str, sources: dict, cfg: Config) -> dict:

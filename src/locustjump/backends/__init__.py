@@ -16,7 +16,27 @@ from locustjump.backends.base import UNSTABLE_WARNINGS, Backend, BackendError
 from locustjump.config import BACKENDS, EvalConfig
 from locustjump.creature import Creature
 
-__all__ = ["UNSTABLE_WARNINGS", "Backend", "BackendError", "make"]
+__all__ = ["UNSTABLE_WARNINGS", "Backend", "BackendError", "check_reachable", "make"]
+
+RAY_CONNECT_TIMEOUT_S = 5.0
+
+
+def check_reachable(cfg: EvalConfig, timeout: float = RAY_CONNECT_TIMEOUT_S) -> None:
+    """BackendError if eval.ray_address names a host:port that does not answer, said
+    before any run folder is written (Ray itself would retry for minutes)."""
+    if cfg.backend != "ray" or not cfg.ray_address or cfg.ray_address in ("auto", "local"):
+        return
+    import socket
+
+    address = cfg.ray_address.removeprefix("ray://")
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        known = "host:port, ray://host:port, auto or local"
+        raise BackendError(f"eval.ray_address must be {known}, got {cfg.ray_address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as err:
+        raise BackendError(f"eval.ray_address: cannot reach Ray at {cfg.ray_address} ({err.strerror or err})") from None
 
 
 def make(cfg: EvalConfig, creature: Creature) -> Backend:

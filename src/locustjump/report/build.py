@@ -154,25 +154,46 @@ def source(run: Path | None, pretrained: str | None):
     return cfg, genomes, Path(run).name, runs.read_info(run)
 
 
+def rendered_files(out: Path, stages) -> list[Path]:
+    """The files in out that rendering `stages` writes again (each named for its stage)."""
+    if not out.is_dir():
+        return []
+    names = tuple(stages or ALL_STAGES)
+    return sorted(
+        p for p in out.iterdir() if p.name == "fitness.png" or any(p.name.startswith((f"{s}.", f"{s}_")) for s in names)
+    )
+
+
+def check_out(out: Path, stages) -> None:
+    """RunError if out is not a folder to render into, or holds files rendering would replace."""
+    if out.exists() and not out.is_dir():
+        raise runs.RunError(f"{out}: exists and is not a folder; choose another --out")
+    there = rendered_files(out, stages)
+    if there:
+        listed = ", ".join(p.name for p in there[:3]) + (", ..." if len(there) > 3 else "")
+        raise runs.RunError(f"{out}: {listed} exist; pass --force to replace them, or choose another --out")
+
+
 def render_all(run: Path | None, stages, out: Path, pretrained: str | None = None, progress=None) -> dict:
     cfg, genomes, label, _ = source(run, pretrained)
     stages = [s for s in (stages or ALL_STAGES) if s in genomes]
     if not stages:
         raise runs.RunError(f"{run}: has no finished stage to render")
-    if progress:
-        progress(f"[render] offscreen OpenGL: MUJOCO_GL={gl.current()}")
-    result = {
-        s: (render_task if s in TASK_STAGES else render_stage)(cfg, s, genomes, out, label, progress=progress)
-        for s in stages
-    }
+    rows = {}  # read first: a damaged metrics file is an error before anything is written
     if run is not None and not pretrained:
         rows = {
             s: runs.read_metrics(Path(run) / s / "metrics.csv")
             for s in ALL_STAGES
             if (Path(run) / s / "metrics.csv").exists()
         }
-        if rows:
-            plots.fitness_curves(out / "fitness.png", rows)
+    if progress:
+        progress(f"[render] offscreen OpenGL: MUJOCO_GL={gl.current()}")
+    result = {
+        s: (render_task if s in TASK_STAGES else render_stage)(cfg, s, genomes, out, label, progress=progress)
+        for s in stages
+    }
+    if rows:
+        plots.fitness_curves(out / "fitness.png", rows)
     return result
 
 
@@ -254,13 +275,14 @@ def write_report(run: Path, progress=None) -> Path:
     """RUN/report.html: one self-contained page (images and video inlined)."""
     run = Path(run)
     cfg = runs.read_config(run)
+    for s in ALL_STAGES:  # every result read before the rendering writes anything
+        if runs.stage_done(run, s):
+            runs.read_result(run, s)
     out = run / "render"
     metrics = render_all(run, None, out, progress=progress)
     last = [s for s in STAGES if s in metrics][-1]
     m = metrics[last]
-    wall = sum(
-        json.loads((run / s / "result.json").read_text())["wall_s"] for s in ALL_STAGES if runs.stage_done(run, s)
-    )
+    wall = sum(runs.read_result(run, s)["wall_s"] for s in ALL_STAGES if runs.stage_done(run, s))
     headline = {k: m[k] for k, _, _ in HEADLINE} | {"wall_s": wall, "stage": last}
     headline["tasks"] = {s: metrics[s]["summary"] for s in TASK_STAGES if s in metrics}  # goal-directed stages
     (run / "report.json").write_text(json.dumps(headline, indent=1) + "\n")
