@@ -206,3 +206,11 @@ def test_an_unreachable_ray_address_fails_fast_before_anything_is_written(tmp_pa
     res = cli("train", "takeoff", "--preset", "tiny", "--backend", "ray", "--set", address, "--out", out)
     assert_clean_error(res, "cannot reach Ray")
     assert not out.exists()
+
+
+def test_a_file_where_a_run_folder_goes_is_named_as_a_file(tmp_path):
+    (tmp_path / "genome.npy").write_bytes(b"not a run")
+    res = cli("train", "takeoff", "--preset", "tiny", "--init-from", tmp_path / "genome.npy", "--out", tmp_path / "r")
+    assert_clean_error(res, "genome.npy", "a file, not a run folder")
+    assert_clean_error(cli("evaluate", tmp_path / "genome.npy"), "a file, not a run folder")
+    assert not (tmp_path / "r").exists()

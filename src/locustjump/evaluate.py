@@ -21,6 +21,8 @@ from locustjump.metrics import BOUNCE_BL, jump_metrics, target_metrics, target_s
 def load_run(run: Path) -> tuple[Config, dict]:
     """The config and every stage genome a run has (its own or frozen inputs)."""
     run = Path(run)
+    if run.exists() and not run.is_dir():
+        raise runs.RunError(f"{run}: a file, not a run folder (a controllers file ends in .npz)")
     if not run.is_dir():
         raise runs.RunError(f"{run}: run folder not found")
     cfg = runs.read_config(run)
