@@ -35,10 +35,10 @@ def test_force_never_moves_a_run_a_process_is_training(tmp_path, tiny_run):
     run = tmp_path / "busy"
     shutil.copytree(tiny_run, run)
     with runs.RunLock(run):  # held as a training process holds it
-        assert runs.lock_holder(run) is not None
         res = cli("train", "takeoff", "--preset", "tiny", "--force", "--out", run, "--quiet")
         assert_clean_error(res, str(run), "in use by another locustjump process")
-    assert runs.lock_holder(run) is None  # released
+    with runs.RunLock(run):  # released: it can be taken again
+        pass
     assert sorted(p.name for p in tmp_path.iterdir()) == ["busy"]  # not moved aside
     study_dir = tmp_path / "study"  # nor a study whose seed folder is in use
     study_dir.mkdir()
@@ -96,6 +96,17 @@ def test_study_never_takes_over_a_folder_not_its_own(tmp_path, tiny_run):
         study.check_root(other, "tiny")
     study.check_root(tmp_path / "new", "tiny")  # a new folder, an empty one, a study's own: fine
     study.check_root(tmp_path / "other", "quick")
+    (tmp_path / "empty").mkdir()
+    study.check_root(tmp_path / "empty", "tiny")
+    cut = tmp_path / "cut"  # a first seed cut short: before its run.json, or before anything
+    (cut / "tiny-s1").mkdir(parents=True)
+    study.check_root(cut, "tiny")
+    shutil.copy(tiny_run / "config.toml", cut / "tiny-s1")
+    study.check_root(cut, "tiny")
+    (cut / "notes.txt").write_text("mine too")  # beside a study's seed folders: still the study's
+    study.check_root(cut, "tiny")
+    with pytest.raises(runs.RunError, match="not a quick study's"):
+        study.check_root(cut, "quick")
 
 
 @pytest.mark.parametrize("text", ["", "seed = 2\n\n[physics]\ntimestep = 0.001041\n"])
@@ -136,6 +147,9 @@ def test_a_damaged_run_json_is_one_line(copy, text, words):
 def test_a_damaged_result_or_metrics_file_is_one_line_and_writes_nothing(copy):
     (copy / "takeoff" / "result.json").write_text("{oops")
     assert_clean_error(cli("resume", copy, "--quiet"), "takeoff", "result.json", "not valid JSON")
+    shutil.rmtree(copy / "render", ignore_errors=True)
+    assert_clean_error(cli("report", copy), "result.json", "not valid JSON")
+    assert not (copy / "render").exists() and not (copy / "report.html").exists()  # read before any write
     (copy / "takeoff" / "result.json").write_text("{}")
     with pytest.raises(runs.RunError, match="not a stage's result"):
         runs.read_result(copy, "takeoff")
@@ -172,7 +186,7 @@ def test_commands_refuse_sizes_and_pairs_that_cannot_work(tiny_run):
     assert_clean_error(cli("evaluate", tiny_run, "--steps", "99999999999"), "--steps")
     assert_clean_error(cli("evaluate", "--pretrained", "takeoff", "--stage", "compose"), "different stages")
     assert_clean_error(cli("fidelity", tiny_run, "--factors", "1", "10000000000"), "--factors")
-    assert_clean_error(cli("fidelity", tiny_run, "--stage", "goal"), "has no goal stage")
+    assert_clean_error(cli("fidelity", tiny_run, "--stage", "goal"), "no goal stage in")
     assert_clean_error(cli("bench", "--num-envs", "5"), "--gym")
     assert_clean_error(cli("study", "--preset", "tiny", "--seeds", "0-100000000"), "more than 1000 seeds")
 
@@ -214,3 +228,11 @@ def test_a_file_where_a_run_folder_goes_is_named_as_a_file(tmp_path):
     assert_clean_error(res, "genome.npy", "a file, not a run folder")
     assert_clean_error(cli("evaluate", tmp_path / "genome.npy"), "a file, not a run folder")
     assert not (tmp_path / "r").exists()
+
+
+def test_fidelity_checks_a_stage_that_only_some_sources_have(copy, tiny_run):
+    shutil.rmtree(copy / "landing")  # a take-off-only run beside the whole pipeline
+    shutil.rmtree(copy / "compose")
+    res = cli("fidelity", copy, tiny_run, "--stage", "landing", "--factors", "1", "2", "--json")
+    assert res.returncode in (0, 1), res.stderr  # 1: a gait the gate fails; the tiny run is no gait
+    assert [r["name"] for r in json.loads(res.stdout)] == [str(tiny_run)]

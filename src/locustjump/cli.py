@@ -304,8 +304,7 @@ def cmd_render(args, argv) -> int:
     )
     if args.run is not None and not Path(args.run).is_dir():
         raise build.runs.RunError(f"{args.run}: run folder not found")
-    if not args.force:
-        build.check_out(out, stages)
+    build.check_out(out, stages, curves=not args.pretrained, force=args.force)
     metrics = build.render_all(
         Path(args.run) if args.run else None, stages, out, pretrained=args.pretrained, progress=_say
     )
@@ -371,9 +370,10 @@ def cmd_study(args, argv) -> int:
         run = study.seed_run(root, name, seed)
         study.check_same_config(cfg, run)
         plan.append((seed, cfg, run))
-    from locustjump import backends
+    if not all(study.finished(run) for _, _, run in plan):  # Ray is needed only to train
+        from locustjump import backends
 
-    backends.check_reachable(plan[0][1].eval)
+        backends.check_reachable(plan[0][1].eval)
     rows = []
     for seed, cfg, run in plan:
         print(f"seed {seed}: {run}", file=sys.stderr)
@@ -449,14 +449,16 @@ def cmd_fidelity(args, argv) -> int:
         raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
     from locustjump.config import substeps_for
 
-    for name, cfg, genomes in sources:  # every source checked before the first replay
+    for name, cfg, _ in sources:  # every source checked before the first replay
         if substeps_for(cfg.physics.timestep) * max(factors) > MAX_SUBSTEPS:
             raise ConfigError(
                 f"--factors: {max(factors)} x {name}'s {substeps_for(cfg.physics.timestep)} physics steps per control "
                 f"step is more than {MAX_SUBSTEPS}"
             )
-        if args.stage and not any(s in genomes for s in args.stage):
-            raise evaluate.runs.RunError(f"{name}: has no {' or '.join(args.stage)} stage (have: {', '.join(genomes)})")
+    for stage in args.stage or ():  # a stage no source has is a typo, not a pass
+        if not any(stage in genomes for _, _, genomes in sources):
+            names = ", ".join(name for name, _, _ in sources)
+            raise evaluate.runs.RunError(f"no {stage} stage in {names}")
     results = []
     for name, cfg, genomes in sources:
         for stage in [s for s in (args.stage or ALL_STAGES) if s in genomes]:
@@ -640,8 +642,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except OSError as err:  # a path the checks above did not foresee: still one line that names it
         where = f"{err.filename}: " if err.filename else ""
-        print(f"locustjump: error: {where}{err.strerror or err}", file=sys.stderr)
-        return EXIT_USAGE
+        print("; ".join([f"locustjump: error: {where}{err.strerror or err}", *_interrupt_hint]), file=sys.stderr)
+        return 1 if _interrupt_hint else EXIT_USAGE  # 1: it failed in training (a full disk), not on its input
     except MemoryError as err:
         print(f"locustjump: error: out of memory ({err}); use a smaller population, trial or network", file=sys.stderr)
         return EXIT_USAGE

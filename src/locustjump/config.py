@@ -484,9 +484,6 @@ def from_dict(data: dict) -> Config:
     return cfg
 
 
-SECTIONS = tuple(f.name for f in dataclasses.fields(Config) if f.name != "seed")  # the TOML tables, in order
-
-
 def to_dict(cfg: Config) -> dict:
     out = dataclasses.asdict(cfg)
     for section in out.values():  # TOML has no null: leave unset options out

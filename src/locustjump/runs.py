@@ -298,33 +298,40 @@ def default_run_dir(kind: str, cfg, root: str = "runs") -> Path:
     return Path(root) / f"{kind}-s{cfg.seed}-{stamp}"
 
 
-def lock_holder(run: Path) -> str | None:
-    """The pid of the process training in `run` (its RunLock held), or None."""
-    lock = Path(run) / ".lock"
-    try:
-        fd = os.open(lock, os.O_RDONLY)
-    except OSError:  # no lock file (or none to read): nobody holds it
-        return None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-    else:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return None
-    finally:
-        os.close(fd)
+class HeldRuns:
+    """The locks of `path` and of the run folders directly inside it (a study's), held
+    while the folder is moved: a RunError if a process trains in one, and none can
+    start to until they are released. Only existing lock files are taken (nothing is
+    added to a folder that is not a run's); a flock moves with its folder."""
 
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.fds: list[int] = []
 
-def check_not_in_use(path: Path) -> None:
-    """RunError if a process trains in `path`, or in a run folder directly inside it (a study's)."""
-    path = Path(path)
-    if not path.is_dir():
-        return
-    for run in [path, *(p for p in path.iterdir() if p.is_dir())]:
-        holder = lock_holder(run)
-        if holder is not None:
-            raise RunError(f"{run}: in use by another locustjump process (pid {holder}); wait for it or stop it")
+    def __enter__(self):
+        runs = [self.path, *(p for p in self.path.iterdir() if p.is_dir())] if self.path.is_dir() else []
+        for run in runs:
+            try:
+                fd = os.open(run / ".lock", os.O_RDWR)
+            except OSError:  # no lock file: never trained in
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+                os.close(fd)
+                self.__exit__()
+                raise RunError(
+                    f"{run}: in use by another locustjump process (pid {holder}); wait for it or stop it"
+                ) from None
+            self.fds.append(fd)
+        return self
+
+    def __exit__(self, *exc):
+        for fd in self.fds:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+        self.fds = []
 
 
 def aside_path(path: Path) -> Path:
@@ -346,11 +353,11 @@ def prepare_run_dir(path: Path, force: bool) -> Path:
         what = "run folder exists" if path.is_dir() else "exists and is not a folder"
         if not force:
             raise RunError(f"{path}: {what}; pass --force to move it aside, or choose another --out")
-        check_not_in_use(path)
-        try:
-            path.rename(aside_path(path))
-        except OSError as err:
-            raise RunError(f"{path}: cannot move it aside ({err.strerror})") from None
+        with HeldRuns(path):
+            try:
+                path.rename(aside_path(path))
+            except OSError as err:
+                raise RunError(f"{path}: cannot move it aside ({err.strerror})") from None
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -375,9 +382,15 @@ def read_text(path: Path) -> str:
         raise RunError(f"{path}: cannot read it ({err.strerror})") from None
 
 
+# The tables every run's config.toml has held since the first: later ones ([optimizer],
+# [worlds], ...) may be missing from an older run, and take their defaults. [eval] is
+# written last, so a file cut short lacks it.
+CORE_SECTIONS = ("physics", "controller", "ga", "takeoff", "landing", "compose", "eval")
+
+
 def read_config(run: Path):
-    """A run's config.toml. Every section must be there: write_run writes them all, so a
-    missing one is a damaged file, never the defaults."""
+    """A run's config.toml. Its core tables must be there: a file without them is
+    damaged (emptied, cut short), and is never read as the defaults."""
     p = Path(run) / "config.toml"
     if not p.exists():
         raise RunError(f"{run}: not a run folder (no config.toml)")
@@ -386,7 +399,7 @@ def read_config(run: Path):
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise RunError(f"{p}: not valid TOML: {err}") from None
-    missing = ["seed"] * ("seed" not in data) + [f"[{name}]" for name in config_mod.SECTIONS if name not in data]
+    missing = ["seed"] * ("seed" not in data) + [f"[{name}]" for name in CORE_SECTIONS if name not in data]
     if missing:
         raise RunError(f"{p}: incomplete (missing {', '.join(missing)}); it is not the config the run was written with")
     try:

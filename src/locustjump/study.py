@@ -73,11 +73,16 @@ def check_root(root: Path, name: str) -> None:
         if others:
             raise runs.RunError(f"{root}: holds another preset's study ({Path(others[0]).name}); choose another --out")
         return
-    if any(root.iterdir()) and not any(
-        p.is_dir() and re.fullmatch(rf"{re.escape(name)}-s\d+", p.name) and runs.read_info(p).get("study")
-        for p in root.iterdir()
-    ):
+    if any(root.iterdir()) and not any(_seed_folder(p, name) for p in root.iterdir()):
         raise runs.RunError(f"{root}: holds files that are not a {name} study's (no study.json); choose another --out")
+
+
+def _seed_folder(path: Path, name: str) -> bool:
+    """Is `path` a seed folder a study of this preset made (even one cut short before
+    its run.json was written; check_same_config then checks its config)?"""
+    if not (path.is_dir() and re.fullmatch(rf"{re.escape(name)}-s\d+", path.name)):
+        return False
+    return not any(path.iterdir()) or (path / "config.toml").exists()
 
 
 def finished(run: Path) -> bool:

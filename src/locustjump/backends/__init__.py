@@ -24,11 +24,14 @@ RAY_CONNECT_TIMEOUT_S = 5.0
 def check_reachable(cfg: EvalConfig, timeout: float = RAY_CONNECT_TIMEOUT_S) -> None:
     """BackendError if eval.ray_address names a host:port that does not answer, said
     before any run folder is written (Ray itself would retry for minutes)."""
-    if cfg.backend != "ray" or not cfg.ray_address or cfg.ray_address in ("auto", "local"):
+    address = cfg.ray_address
+    if cfg.backend != "ray" or not address or address in ("auto", "local"):
+        return
+    if "://" in address and not address.startswith("ray://"):  # another client scheme: Ray's to resolve
         return
     import socket
 
-    address = cfg.ray_address.removeprefix("ray://")
+    address = address.removeprefix("ray://")
     host, sep, port = address.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         known = "host:port, ray://host:port, auto or local"

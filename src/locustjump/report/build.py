@@ -154,21 +154,25 @@ def source(run: Path | None, pretrained: str | None):
     return cfg, genomes, Path(run).name, runs.read_info(run)
 
 
-def rendered_files(out: Path, stages) -> list[Path]:
-    """The files in out that rendering `stages` writes again (each named for its stage)."""
+def rendered_files(out: Path, stages, curves: bool = True) -> list[Path]:
+    """The files in out that rendering `stages` writes again (each named for its
+    stage, and a run's fitness curves)."""
     if not out.is_dir():
         return []
     names = tuple(stages or ALL_STAGES)
     return sorted(
-        p for p in out.iterdir() if p.name == "fitness.png" or any(p.name.startswith((f"{s}.", f"{s}_")) for s in names)
+        p
+        for p in out.iterdir()
+        if (curves and p.name == "fitness.png") or any(p.name.startswith((f"{s}.", f"{s}_")) for s in names)
     )
 
 
-def check_out(out: Path, stages) -> None:
-    """RunError if out is not a folder to render into, or holds files rendering would replace."""
+def check_out(out: Path, stages, curves: bool = True, force: bool = False) -> None:
+    """RunError if out is not a folder to render into, or (unless force) holds files
+    rendering would replace."""
     if out.exists() and not out.is_dir():
         raise runs.RunError(f"{out}: exists and is not a folder; choose another --out")
-    there = rendered_files(out, stages)
+    there = [] if force else rendered_files(out, stages, curves)
     if there:
         listed = ", ".join(p.name for p in there[:3]) + (", ..." if len(there) > 3 else "")
         raise runs.RunError(f"{out}: {listed} exist; pass --force to replace them, or choose another --out")
