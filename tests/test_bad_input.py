@@ -124,7 +124,7 @@ def test_a_run_config_that_is_binary_or_a_folder_is_one_line(copy, tmp_path):
     (copy / "config.toml").write_bytes(b"\xff\xfe\x00junk")
     assert_clean_error(cli("evaluate", copy), "config.toml", "not a UTF-8")
     (tmp_path / "bin.toml").write_bytes(b"\xff\xfe")
-    with pytest.raises(ConfigError, match="not a UTF-8 TOML file"):
+    with pytest.raises(ConfigError, match="not a UTF-8 text file"):
         config.load("tiny", str(tmp_path / "bin.toml"))
     with pytest.raises(ConfigError, match="is a folder"):
         config.load("tiny", str(tmp_path))

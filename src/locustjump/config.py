@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import tomllib
 import types
 import typing
@@ -612,23 +613,29 @@ def validate_randomize(cfg: Config) -> None:
             raise ConfigError(f"randomize.{name} must lie in [0, {top}], got {getattr(r, name)}")
 
 
+def read_text(path) -> str:
+    """A config or run file's text; ConfigError if it is a folder, unreadable or not UTF-8."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            return f.read()
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a UTF-8 text file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, not a file") from None
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read it ({err.strerror})") from None
+
+
 def load(preset: str = "paper", path: str | None = None, overrides: typing.Sequence[str] = ()) -> Config:
     """Preset, then the TOML file, then each --set override, in that order."""
     if preset not in PRESETS:
         raise ConfigError(f"unknown preset '{preset}' (known: {', '.join(PRESETS)})")
     data = merge({}, PRESETS[preset])
     if path is not None:
+        if not os.path.lexists(path):
+            raise ConfigError(f"{path}: config file not found")
         try:
-            with open(path, "rb") as f:
-                data = merge(data, tomllib.load(f))
-        except FileNotFoundError:
-            raise ConfigError(f"{path}: config file not found") from None
-        except IsADirectoryError:
-            raise ConfigError(f"{path}: is a folder, not a config file") from None
-        except UnicodeDecodeError:
-            raise ConfigError(f"{path}: not a UTF-8 TOML file") from None
-        except OSError as err:
-            raise ConfigError(f"{path}: cannot read it ({err.strerror})") from None
+            data = merge(data, tomllib.loads(read_text(path)))
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: not valid TOML: {err}") from None
     for text in overrides:

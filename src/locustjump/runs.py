@@ -373,13 +373,9 @@ def write_run(path: Path, cfg, info: dict) -> None:
 def read_text(path: Path) -> str:
     """A run file's text; RunError if it is a folder, unreadable or not UTF-8."""
     try:
-        return Path(path).read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise RunError(f"{path}: not a UTF-8 text file") from None
-    except IsADirectoryError:
-        raise RunError(f"{path}: is a folder, not a file") from None
-    except OSError as err:
-        raise RunError(f"{path}: cannot read it ({err.strerror})") from None
+        return config_mod.read_text(path)
+    except config_mod.ConfigError as err:
+        raise RunError(str(err)) from None
 
 
 # The tables every run's config.toml has held since the first: later ones ([optimizer],
