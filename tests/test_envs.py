@@ -211,7 +211,7 @@ def test_a_finished_episode_must_be_reset():
         ({"start_noise": -1.0}, "start_noise must be finite and at most 0.1 rad"),
         ({"start_noise": float("nan")}, "start_noise must be finite"),
         ({"stage": "hop"}, "unknown stage 'hop'"),
-        ({"overrides": "takeoff.steps=0"}, "takeoff.steps must be at least 1"),
+        ({"overrides": "takeoff.steps=0"}, r"takeoff.steps must lie in \[1, "),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):
