@@ -22,6 +22,7 @@ from locustjump.config import (
     STEERING_FILE,
     TASK_STAGES,
     ConfigError,
+    substeps_for,
 )
 
 EXIT_USAGE = 2
@@ -447,8 +448,6 @@ def cmd_fidelity(args, argv) -> int:
             sources.append(("pretrained steering", *evaluate.load_controllers(steering)[:2]))
     if not sources:
         raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
-    from locustjump.config import substeps_for
-
     for name, cfg, _ in sources:  # every source checked before the first replay
         if substeps_for(cfg.physics.timestep) * max(factors) > MAX_SUBSTEPS:
             raise ConfigError(
