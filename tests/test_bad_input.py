@@ -236,3 +236,15 @@ def test_fidelity_checks_a_stage_that_only_some_sources_have(copy, tiny_run):
     res = cli("fidelity", copy, tiny_run, "--stage", "landing", "--factors", "1", "2", "--json")
     assert res.returncode in (0, 1), res.stderr  # 1: a gait the gate fails; the tiny run is no gait
     assert [r["name"] for r in json.loads(res.stdout)] == [str(tiny_run)]
+
+
+def test_a_model_file_not_named_xml_is_one_line_and_leaves_no_mujoco_log(tmp_path):
+    notes = tmp_path / "notes"  # no extension: the case MuJoCo warns about
+    notes.write_text("not a model\n")
+    out = tmp_path / "never"
+    res = cli(
+        "train", "takeoff", "--preset", "tiny", "--set", f'physics.model_file="{notes}"', "--out", out, cwd=tmp_path
+    )
+    assert_clean_error(res, "physics.model_file", str(notes), "not an MJCF file")
+    assert "WARNING" not in res.stderr
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists() and not out.exists()

@@ -104,8 +104,11 @@ def test_controllers_files_round_trip_and_bad_ones_are_refused(tmp_path):
     with pytest.raises(evaluate.runs.RunError, match="not found"):
         evaluate.load_controllers(tmp_path / "none.npz")
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
-    with pytest.raises(evaluate.runs.RunError, match="not a controllers file"):
-        evaluate.load_controllers(tmp_path / "bad.npz")
+    with pytest.raises(evaluate.runs.RunError, match=r"not a controllers file \(it is not a \.npz file\)"):
+        evaluate.load_controllers(tmp_path / "bad.npz")  # numpy alone calls it pickled data
+    (tmp_path / "bad.npy").write_text("0.5\n")
+    with pytest.raises(evaluate.runs.RunError, match=r"not a readable \.npy genome \(it is not a \.npy file\)"):
+        evaluate.runs.load_genome(tmp_path / "bad.npy")
     evaluate.save_controllers(tmp_path / "short.npz", cfg, {"takeoff": g[:100]}, {})
     with pytest.raises(evaluate.runs.RunError, match=r"\(261,\)"):
         evaluate.load_controllers(tmp_path / "short.npz")

@@ -73,7 +73,7 @@ def load_controllers(path: Path) -> tuple[Config, dict, dict]:
     and the genome of each stage it holds. The pretrained file is one."""
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with runs.load_numpy(path, "npz") as z:
             cfg = config_mod.loads_toml(str(z["config"]))
             provenance = json.loads(str(z["provenance"]))
             genomes = {s: z[s] for s in ALL_STAGES if s in z.files}

@@ -95,9 +95,22 @@ def save_npy(path: Path, array: np.ndarray) -> None:
     atomic_write(path, buf.getvalue())
 
 
+NUMPY_MAGIC = {"npy": b"\x93NUMPY", "npz": b"PK\x03\x04"}  # np.save's header; np.savez's zip
+
+
+def load_numpy(path: Path, kind: str):
+    """np.load for a file that must be .npy or .npz (`kind`). A file that is neither is a
+    ValueError that says so: numpy itself reports any such file as pickled data."""
+    with open(path, "rb") as f:
+        head = f.read(len(NUMPY_MAGIC[kind]))
+    if head != NUMPY_MAGIC[kind]:
+        raise ValueError(f"it is not a .{kind} file")
+    return np.load(path, allow_pickle=False)
+
+
 def load_genome(path: Path, expected_size: int | None = None) -> np.ndarray:
     try:
-        g = np.load(path, allow_pickle=False)
+        g = load_numpy(path, "npy")
     except FileNotFoundError:
         raise RunError(f"{path}: genome file not found") from None
     except (ValueError, OSError, EOFError) as err:

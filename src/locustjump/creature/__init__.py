@@ -80,6 +80,10 @@ def build(physics: PhysicsConfig) -> Creature:
     path = physics.model_file
     if path and not os.path.isfile(path):
         raise ModelError(f"physics.model_file: {path}: file not found")
+    if path and not path.lower().endswith(".xml"):
+        # MuJoCo picks a decoder by extension: without .xml it prints a warning and
+        # leaves MUJOCO_LOG.TXT in the working folder before it fails.
+        raise ModelError(f"physics.model_file: {path}: not an MJCF file (the name must end in .xml)")
     try:
         return Creature.from_model(load_model(physics.timestep, path or None, physics.integrator))
     except (ValueError, KeyError) as err:
