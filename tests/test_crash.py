@@ -17,7 +17,8 @@ import pytest
 from locustjump import runs
 
 STAGES = ("takeoff", "landing", "compose")
-ARGS = ["reproduce", "--preset", "tiny", "--set", "ga.generations=4", "--seed", "5", "--quiet"]
+# No report: it is three quarters of a run's time, and not what these tests check.
+ARGS = ["reproduce", "--preset", "tiny", "--set", "ga.generations=4", "--seed", "5", "--quiet", "--no-report"]
 
 
 def start(args, env_extra=None):

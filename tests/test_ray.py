@@ -26,10 +26,10 @@ def _can_unshare() -> bool:
 
 @pytest.mark.skipif(pytest.importorskip("ray", reason="pip install 'locustjump[ray]'") is None, reason="no ray")
 @pytest.mark.skipif(not _can_unshare(), reason="needs root for unshare --net (CI runs as root)")
-@pytest.mark.parametrize("order", ["in file order", "reversed"])
-def test_ray_backend_in_a_private_network_namespace(tmp_path, order):
-    """Run twice, the second time with the tests in reverse order: none may depend
-    on what an earlier one left behind."""
+def test_ray_backend_in_a_private_network_namespace(tmp_path):
+    """The tests run in reverse order, so that none can lean on what the one before it
+    in the file left behind (run directly, ray_inner.py goes in file order; one pass
+    here, not both, keeps a minute off the suite)."""
     env = dict(os.environ, LOCUSTJUMP_RAY_TMP=str(tmp_path), PYTHONUNBUFFERED="1")
     inner = str(HERE / "ray_inner.py")
     ids = subprocess.run(
@@ -41,8 +41,7 @@ def test_ray_backend_in_a_private_network_namespace(tmp_path, order):
     ).stdout.split()
     ids = [i for i in ids if "::" in i]
     assert len(ids) >= 5, ids
-    if order == "reversed":
-        ids.reverse()
+    ids.reverse()
     cmd = f"ip link set lo up && exec {sys.executable} -m pytest -q -p no:cacheprovider " + " ".join(
         map(shlex.quote, ids)
     )
