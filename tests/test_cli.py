@@ -18,7 +18,8 @@ REPO = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "tiny"
-    res = cli("reproduce", "--preset", "tiny", "--seed", "3", "--out", out, "--quiet")
+    # no report: tests/test_report.py makes and checks one, and it is most of the time
+    res = cli("reproduce", "--preset", "tiny", "--seed", "3", "--out", out, "--quiet", "--no-report")
     assert res.returncode == 0, res.stderr
     return out
 
