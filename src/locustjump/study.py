@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, fidelity, robustness, runs, train
+from locustjump import evaluate, experiments, fidelity, robustness, runs, train
 from locustjump.config import STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
 
@@ -246,13 +246,20 @@ def plot(rows: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, len(STAGES), figsize=(4 * len(STAGES), 3.2))
+    rescored = set()
     for r in rows:
         cfg = runs.read_config(Path(r["run"]))
         for ax, stage in zip(axes, STAGES, strict=True):
             evals, best = curve(Path(r["run"]), stage, cfg)
             ax.plot(evals, best, lw=1, label=f"seed {r['seed']}")
+            rcga_fresh = cfg.optimizer_kind(stage) == "rcga" and experiments.varies_by_generation(cfg, stage)
+            if rcga_fresh or train.rescores_best(cfg, stage):  # the RCGA scores its elites again there
+                rescored.add(stage)
     for ax, stage in zip(axes, STAGES, strict=True):
-        ax.set_title(stage)
+        # A best scored again in each generation's fresh worlds rises and falls with them.
+        ax.set_title(f"{stage}: best so far, scored again in each generation's worlds" if stage in rescored else stage)
+        if stage in rescored:
+            ax.title.set_fontsize(8)
         ax.set_xlabel("evaluations")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("best fitness so far")
