@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, experiments, fidelity, robustness, runs, train
+from locustjump import evaluate, fidelity, robustness, runs, train
 from locustjump.config import STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
 
@@ -252,8 +252,7 @@ def plot(rows: list[dict], path: Path) -> None:
         for ax, stage in zip(axes, STAGES, strict=True):
             evals, best = curve(Path(r["run"]), stage, cfg)
             ax.plot(evals, best, lw=1, label=f"seed {r['seed']}")
-            rcga_fresh = cfg.optimizer_kind(stage) == "rcga" and experiments.varies_by_generation(cfg, stage)
-            if rcga_fresh or train.rescores_best(cfg, stage):  # the RCGA scores its elites again there
+            if train.best_scored_again(cfg, stage):
                 rescored.add(stage)
     for ax, stage in zip(axes, STAGES, strict=True):
         # A best scored again in each generation's fresh worlds rises and falls with them.

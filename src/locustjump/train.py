@@ -47,6 +47,12 @@ def ga_params(cfg: Config, stage: str) -> GAParams:
     )
 
 
+def best_scored_again(cfg: Config, stage: str) -> bool:
+    """Is the stage's best so far scored again each generation (so its curve can fall)?"""
+    p = ga_params(cfg, stage)
+    return p.reevaluate_elites if cfg.optimizer_kind(stage) == "rcga" else p.rescore_best
+
+
 def strategy(cfg: Config, exp: experiments.Experiment) -> RCGA | CMAES:
     """The optimiser of a stage's experiment, from the config."""
     if cfg.optimizer_kind(exp.stage) == "cmaes":
