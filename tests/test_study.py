@@ -8,7 +8,7 @@ import json
 import pytest
 from cli_helpers import cli
 
-from locustjump import runs, study
+from locustjump import robustness, runs, study
 
 
 @pytest.mark.parametrize("text, seeds", [("1-5", [1, 2, 3, 4, 5]), ("2", [2]), ("1,3,2-4", [1, 3, 2, 4])])
@@ -49,6 +49,35 @@ def test_the_bar_passes_a_good_seed_and_names_each_shortfall():
     assert study.bar_failures(*row(), None) == ["robustness: not replayed (--no-robustness)"]
 
 
+def test_the_robustness_summary_counts_the_grid_points_a_gait_keeps_jumping_upright_at():
+    def point(jumps, overturned=False, failed=False):
+        return {"n_jumps": jumps, "overturned": overturned, "failed": failed}
+
+    rows = [point(10), point(30), point(9), point(25, overturned=True), point(40, failed=True)]
+    assert robustness.kept_points(rows) == 2
+
+
+def seed(n, passes=True, kept=20, jumps=30, mean_bl=0.5):
+    return {
+        "seed": n,
+        "passes": passes,
+        "robustness_kept": kept,
+        "compose": {"n_jumps": jumps, "mean_jump_bl": mean_bl},
+    }
+
+
+def test_the_best_seed_passes_then_keeps_most_robustness_points_then_goes_furthest():
+    rows = [
+        seed(1, kept=20, jumps=20, mean_bl=1.0),  # 20 BL
+        seed(2, kept=20, jumps=75, mean_bl=0.4),  # 30 BL: the longest of the most robust
+        seed(3, kept=19, jumps=50, mean_bl=1.3),  # further, but kept fewer points
+        seed(4, passes=False, kept=26, jumps=90, mean_bl=1.5),  # fails the bar
+    ]
+    assert study.best_seed(rows)["seed"] == 2
+    assert study.best_seed(rows[2:])["seed"] == 3
+    assert study.best_seed(rows[3:]) is None
+
+
 def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
     root = tmp_path / "st"
     res = cli("study", "--preset", "tiny", "--seeds", "1-2", "--out", root, "--quiet")
@@ -66,6 +95,10 @@ def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
         ]
     assert (root / "study.png").stat().st_size > 0
     assert res.stdout.startswith("| seed |") and "passed: 0 of 2 seeds" in res.stdout
+    assert "best seed: none passes" in res.stdout and data["summary"]["best_seed"] is None
+    for r in data["rows"]:  # the robustness summary: the grid points kept, of all replayed
+        assert 0 <= r["robustness_kept"] < r["robustness_points"] == sum(map(len, robustness.GRID.values()))
+        assert f"| below, {r['robustness_kept']}/{r['robustness_points']} |" in res.stdout
     assert data["requested"] == [1, 2] and "partial" not in (root / "study.md").read_text()
     assert "seed 1: fails: " in res.stderr and "seed 2: fails: " in res.stderr  # each seed's verdict as it ends
     # the table written while seeds remain says which

@@ -211,6 +211,13 @@ def bar_shortfalls(rows: list[dict]) -> list[str]:
     return out
 
 
+def kept_points(rows: list[dict]) -> int:
+    """How many grid points the controller keeps jumping upright at: at least
+    BAR_MIN_JUMPS jumps, never overturned, the simulation stable. The bar asks this
+    of BAR_POINTS; the whole grid's count says how far past them it goes."""
+    return sum(r["n_jumps"] >= BAR_MIN_JUMPS and not r["overturned"] and not r["failed"] for r in rows)
+
+
 def bar_text() -> str:
     points = ", ".join(point_name(p, v) for p, v in BAR_POINTS)
     return f"at least {BAR_MIN_JUMPS} jumps, never overturned, at {points}"

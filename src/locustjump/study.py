@@ -142,7 +142,8 @@ def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> 
     takeoff_rows = fidelity.replays(cfg, "takeoff", genomes)  # the training timestep, and finer for the gate
     compose_rows = fidelity.replays(cfg, "compose", genomes)
     take, comp = takeoff_rows[1], compose_rows[1]
-    below = robustness.run(cfg, "compose", genomes, source)["below_bar"] if robust else None
+    rob = robustness.run(cfg, "compose", genomes, source) if robust else None
+    below = rob["below_bar"] if robust else None
     gate = fidelity.failures("takeoff", takeoff_rows)
     compose_gate = fidelity.failures("compose", compose_rows)
     failures = bar_failures(take, comp, below, gate, compose_gate)
@@ -153,6 +154,9 @@ def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> 
         "takeoff_gate_failures": gate,
         "compose_gate_failures": compose_gate,
         "robustness_checked": robust,
+        # the robustness summary: grid points kept (robustness.kept_points) of all replayed
+        "robustness_kept": robustness.kept_points(rob["rows"]) if robust else None,
+        "robustness_points": len(rob["rows"]) if robust else None,
         "failures": failures,
         "passes": not failures,
     }
@@ -164,6 +168,18 @@ def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
     return {"seed": seed, "run": str(run), **judge(cfg, genomes, str(run), robust), "wall_s": wall}
 
 
+def compose_distance_bl(row: dict) -> float:
+    """The compose trial's summed jump distances, in body lengths."""
+    return row["compose"]["n_jumps"] * row["compose"]["mean_jump_bl"]
+
+
+def best_seed(rows: list[dict]) -> dict | None:
+    """The seed to ship: of those that pass the bar, the one that keeps jumping at the
+    most robustness grid points, and of those the longest compose; None if none passes."""
+    passing = [r for r in rows if r["passes"]]
+    return max(passing, key=lambda r: (r["robustness_kept"], compose_distance_bl(r)), default=None)
+
+
 def summary(rows: list[dict]) -> dict:
     """Pass rate; median, min and max of the headline figures over the seeds."""
 
@@ -171,8 +187,10 @@ def summary(rows: list[dict]) -> dict:
         v = np.asarray(values, dtype=float)
         return {"median": float(np.median(v)), "min": float(v.min()), "max": float(v.max())}
 
+    best = best_seed(rows)
     return {
         "seeds": [r["seed"] for r in rows],
+        "best_seed": best["seed"] if best else None,
         "passed": sum(r["passes"] for r in rows),
         "pass_rate": sum(r["passes"] for r in rows) / len(rows),
         "takeoff_first_jump_bl": spread([r["takeoff"]["first_jump_bl"] for r in rows]),
@@ -188,14 +206,17 @@ def table(rows: list[dict], summ: dict, requested: list[int] | None = None) -> s
     while seeds remain to run says so."""
     lines = [
         "| seed | take-off first jump (BL) | at (m/s) | min S_y | compose jumps | mean jump (BL) | overturned "
-        "| last3/first3 | interval CV | bounces | robustness | wall (h) | passes |",
+        "| last3/first3 | interval CV | bounces | robustness (points kept) | wall (h) | passes |",
         "|---" * 13 + "|",
     ]
     for r in rows:
         t, c = r["takeoff"], r["compose"]
         fade = "-" if c["last3_over_first3"] is None else f"{c['last3_over_first3']:.2f}"
         cv = "-" if c["interval_cv"] is None else f"{c['interval_cv']:.2f}"
-        rob = "not run" if not r["robustness_checked"] else ("ok" if not r["below_robustness_bar"] else "below")
+        rob = "not run"
+        if r["robustness_checked"]:
+            verdict = "ok" if not r["below_robustness_bar"] else "below"
+            rob = f"{verdict}, {r['robustness_kept']}/{r['robustness_points']}"  # grid points kept
         lines.append(
             f"| {r['seed']} | {t['first_jump_bl']:.3f} | {t['takeoff_speed_mps']:.3f} | {t['min_up']:.3f} "
             f"| {c['n_jumps']} | {c['mean_jump_bl']:.3f} | {'yes' if c['overturned'] else 'no'} | {fade} | {cv} "
@@ -206,6 +227,12 @@ def table(rows: list[dict], summ: dict, requested: list[int] | None = None) -> s
     lines += [
         "",
         f"passed: {s['passed']} of {len(rows)} seeds ({100 * s['pass_rate']:.0f}%)",
+        "best seed: "
+        + (
+            f"{s['best_seed']} (of those that pass, the most robustness grid points kept, then the longest compose)"
+            if s["best_seed"] is not None
+            else "none passes"
+        ),
         *(
             f"{name}: median {s[key]['median']:.3g} [{s[key]['min']:.3g}, {s[key]['max']:.3g}]"
             for key, name in (
