@@ -62,7 +62,7 @@ def test_randomized_preset_draws_fresh_worlds_with_restarts():
     assert (takeoff.aggregate, takeoff.sampling) == ("mean", "uniform")
     assert (compose.aggregate, compose.sampling) == ("mean_worst", "stratified")
     assert (r.optimizer.kind, r.optimizer.restarts, r.ga.restart_stagnation) == ("cmaes", "ipop", 20)
-    assert [r.generations(s) for s in config.STAGES] == [100, 30, 15]
+    assert [r.generations(s) for s in config.STAGES] == [150, 30, 15]
     assert [r.optimizer_kind(s) for s in config.STAGES] == ["cmaes", "cmaes", "cmaes"]
     assert r.optimizer.rescore_best
     assert (r.compose.select_worlds, r.compose.select_candidates) == (24, 8)  # the compose's final choice

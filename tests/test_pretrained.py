@@ -27,13 +27,15 @@ def replays(shipped):
 def test_the_shipped_controllers_are_a_seed_of_the_randomized_preset_in_the_default_physics(shipped):
     """They are the best seed of the randomized preset's study (issue 14), so their
     config is that preset's, but for the seed and how it was evaluated; and, until a seed
-    of the preset's present study replaces them, for its final choice in held-out worlds
-    (compose.select_worlds), which came after them: they are the search's last best."""
+    of the preset's present study replaces them, for what came after them: the compose's
+    final choice in held-out worlds (compose.select_worlds; theirs is the search's last
+    best) and the take-off's 150 generations (theirs had 100)."""
     cfg, _, provenance = shipped
     assert cfg.physics == config.PhysicsConfig(), provenance
-    preset = config.load("randomized", overrides=[f"seed={cfg.seed}"])
+    overrides = [f"seed={cfg.seed}"]
     if cfg.compose.select_worlds == 0:  # study-r4's seed 1 (docs/results.md)
-        preset = dataclasses.replace(preset, compose=dataclasses.replace(preset.compose, select_worlds=0))
+        overrides += ["compose.select_worlds=0", "ga.generations=100"]
+    preset = config.load("randomized", overrides=overrides)
     assert dataclasses.replace(cfg, eval=preset.eval) == preset, provenance
     assert provenance["command"][:2] == ["locustjump", "study"], provenance
 

@@ -367,10 +367,11 @@ PRESETS: dict[str, dict] = {
     },
     # Issue 14's candidate for every seed: the robust fitness in four worlds drawn afresh
     # every generation (mean), the best so far scored again in each; CMA-ES with IPOP
-    # restarts; at the reduced budget of the converged-physics study (100 / 30 / 15
-    # generations).
+    # restarts; 150 / 30 / 15 generations: the take-off's 100 of the converged-physics
+    # study left seed 5 short of the bar after an IPOP restart, and 150 did not
+    # (docs/results.md, study-r5).
     "randomized": {
-        "ga": {"generations": 100, "restart_stagnation": 20},
+        "ga": {"generations": 150, "restart_stagnation": 20},
         "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
         "takeoff": {"fitness": "robust"},
         "landing": {"fitness": "robust", "generations": 30},
