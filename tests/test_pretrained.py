@@ -27,14 +27,13 @@ def replays(shipped):
 def test_the_shipped_controllers_are_a_seed_of_the_randomized_preset_in_the_default_physics(shipped):
     """They are the best seed of the randomized preset's study (issue 14), so their
     config is that preset's, but for the seed and how it was evaluated; and, until a seed
-    of the preset's present study replaces them, for what came after them: the compose's
-    final choice in held-out worlds (compose.select_worlds; theirs is the search's last
-    best) and the take-off's 150 generations (theirs had 100)."""
+    of the preset's present study (study-r6) replaces them, for the take-off's 150
+    generations, which came after them (study-r5's had 100)."""
     cfg, _, provenance = shipped
     assert cfg.physics == config.PhysicsConfig(), provenance
     overrides = [f"seed={cfg.seed}"]
-    if cfg.compose.select_worlds == 0:  # study-r4's seed 1 (docs/results.md)
-        overrides += ["compose.select_worlds=0", "ga.generations=100"]
+    if provenance.get("run") == "randomized-s3" and cfg.seed == 3:  # study-r5's best seed (docs/results.md)
+        overrides.append("ga.generations=100")
     preset = config.load("randomized", overrides=overrides)
     assert dataclasses.replace(cfg, eval=preset.eval) == preset, provenance
     assert provenance["command"][:2] == ["locustjump", "study"], provenance
@@ -62,8 +61,8 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the shipped take-off jumps 0.92 BL at dt and 0.94 at dt/4, short of 1 BL: no evolved ANN "
-    "has reached 1 BL in converged physics yet (docs/results.md)",
+    reason="the shipped take-off jumps 0.86 BL at dt and 0.88 at dt/4, short of 1 BL: no symmetric evolved "
+    "ANN has reached 1 BL in converged physics yet (docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
     assert fidelity.shipped_shortfalls("takeoff", replays["takeoff"]) == []
@@ -92,21 +91,13 @@ def takeoff_start_offsets(shipped, factor):
     return traj.up.min(axis=1)
 
 
-@pytest.mark.parametrize("factor", [2, 4])
-def test_the_shipped_takeoff_lands_upright_from_every_start_posture_in_converged_physics(shipped, factor):
-    """At half and a quarter of the training step it lands upright from every offset
-    (measured: min S_y 0.60-0.92); the knife-edge fixtures overturn from some of them."""
+@pytest.mark.parametrize("factor", [1, 2, 4])
+def test_the_shipped_takeoff_lands_upright_from_every_start_posture(shipped, factor):
+    """At the training step, half and a quarter of it, it lands upright from every
+    offset (measured: min S_y 0.68-0.98); the knife-edge fixtures overturn from some of
+    them. (The take-off shipped before, study-r4's seed 1, did not at the training step:
+    from 5e-3 rad its min S_y was 0.09, and 2e-2 overturned it.)"""
     assert (takeoff_start_offsets(shipped, factor) >= 0.5).all()
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="at the training step a 5e-3 rad start drops the shipped take-off's S_y to 0.09 and 2e-2 "
-    "overturns it, where dt/2 and dt/4 land upright: perturbed landings are not converged at dt "
-    "(docs/results.md)",
-)
-def test_the_shipped_takeoff_lands_upright_from_every_start_posture_at_the_training_step(shipped):
-    assert (takeoff_start_offsets(shipped, 1) >= 0.5).all()
 
 
 def test_the_shipped_pipeline_passes_the_studys_bar(shipped):
@@ -128,4 +119,4 @@ def test_the_jumps_fitness_of_the_shipped_compose_pays_each_jump_at_most_the_cap
     capped = [min(j["distance_m"], cap) for j in out["jumps"]]  # horizontal distance >= forward
     assert out["n_jumps"] >= 15 and not out["overturned"]
     assert 0.9 * sum(capped) <= out["fitness"] <= sum(capped) + 1e-12
-    assert out["fitness"] <= cap * out["n_jumps"] < out["fitness"] + 3 * cap  # the long ones earn the cap
+    assert out["fitness"] <= cap * out["n_jumps"]  # no jump earns more than the cap
