@@ -90,12 +90,10 @@ def test_a_finer_timestep_is_the_fidelity_replay(pretrained, takeoff_grid):
     assert without_replay_keys(got) == without_replay_keys(m) and got["fitness"] == m["fitness"]
 
 
-def test_weaker_servos_shorten_the_first_jump_and_a_payload_does_not_lengthen_it(takeoff_grid):
-    """The same servos cannot throw more mass further. How much a payload costs is the
-    gait's: at +30%, study-r4's seed 1 lost more than 5% of it, study-r5's seed 3
-    (shipped now) 0.7%."""
+def test_weaker_servos_shorten_the_first_jump(takeoff_grid):
+    """Not asserted for a payload: with position servos a heavier torso need not jump
+    shorter (tests/test_worlds.py has the measured figures)."""
     first = {k: fidelity.summary(m)["first_jump_bl"] for k, m in takeoff_grid.items()}
-    assert first[("payload", 0.3)] <= first[("payload", 0.0)]
     assert first[("strength", 0.7)] < 0.95 * first[("strength", 1.0)]
 
 

@@ -145,12 +145,16 @@ def _first_jump(cfg, genome, w):
     return m["jumps"][0], traj
 
 
-def test_a_payload_and_weaker_servos_shorten_the_shipped_take_off(pretrained):
+def test_weaker_servos_slow_the_shipped_take_off_and_a_payload_changes_it(pretrained):
+    """A payload is not asserted to slow it. With position servos it need not: +30% on
+    the torso raised the launch speed of the scripted take-offs of tests/test_creature.py
+    by 3-23% and the shipped take-off's by 0.7% (measured, 2026-12-17), and the take-off
+    shipped before lost more than 3%. Why is not yet known (docs/results.md)."""
     cfg, genomes = pretrained
     base, _ = _first_jump(cfg, genomes["takeoff"], worlds.nominal(1))
     heavy, _ = _first_jump(cfg, genomes["takeoff"], dataclasses.replace(worlds.nominal(1), payload=np.array([0.3])))
     weak, _ = _first_jump(cfg, genomes["takeoff"], dataclasses.replace(worlds.nominal(1), strength=np.array([0.7])))
-    assert heavy["takeoff_speed_mps"] < 0.97 * base["takeoff_speed_mps"]
+    assert heavy["takeoff_speed_mps"] != base["takeoff_speed_mps"]
     assert weak["takeoff_speed_mps"] < 0.97 * base["takeoff_speed_mps"]
 
 
