@@ -16,11 +16,11 @@ from locustjump import evaluate, runs
 
 
 def study_best_run(study: Path) -> Path:
-    summ = json.loads((study / "study.json").read_text())["summary"]
-    if summ.get("best_seed") is None:
+    data = json.loads((study / "study.json").read_text())
+    best = data["summary"].get("best_seed")
+    if best is None:
         raise runs.RunError(f"{study}: no seed of the study passes the bar (or study.json predates best_seed)")
-    rows = json.loads((study / "study.json").read_text())["rows"]
-    return Path(next(r["run"] for r in rows if r["seed"] == summ["best_seed"]))
+    return Path(next(r["run"] for r in data["rows"] if r["seed"] == best))
 
 
 def main(path: Path) -> None:

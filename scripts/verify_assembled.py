@@ -19,7 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
-STAGE_INPUTS = {"takeoff": [], "landing": ["--takeoff"], "compose": ["--takeoff", "--landing"]}
+from locustjump import experiments
+from locustjump.config import STAGES
 
 
 def rows(path: Path) -> list[str]:
@@ -29,7 +30,7 @@ def rows(path: Path) -> list[str]:
 def train_prefix(stage: str, seed_dir: Path, args, out: Path) -> list[str]:
     """The header and first K rows of `stage`'s metrics.csv, trained afresh into `out`."""
     cmd = ["locustjump", "train", stage, "--preset", args.preset, "--seed", str(args.seed), "--out", str(out)]
-    cmd += [a for flag in STAGE_INPUTS[stage] for a in (flag, str(seed_dir))]
+    cmd += [a for need in experiments.needs(stage) for a in (f"--{need}", str(seed_dir))]  # its frozen skills
     cmd += [a for kv in args.set for a in ("--set", kv)] + ["--quiet"]
     metrics = out / stage / "metrics.csv"
     with subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as p:
@@ -55,7 +56,7 @@ def main(argv: list[str]) -> None:
     args = p.parse_args(argv)
     same = True
     with tempfile.TemporaryDirectory() as tmp:
-        for stage in STAGE_INPUTS:
+        for stage in STAGES:
             want = rows(args.seed_dir / stage / "metrics.csv")[: 1 + args.generations]
             got = train_prefix(stage, args.seed_dir, args, Path(tmp) / stage)
             ok = got == want

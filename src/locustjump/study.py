@@ -143,7 +143,7 @@ def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> 
     compose_rows = fidelity.replays(cfg, "compose", genomes)
     take, comp = takeoff_rows[1], compose_rows[1]
     rob = robustness.run(cfg, "compose", genomes, source) if robust else None
-    below = rob["below_bar"] if robust else None
+    below = rob["below_bar"] if rob else None
     gate = fidelity.failures("takeoff", takeoff_rows)
     compose_gate = fidelity.failures("compose", compose_rows)
     failures = bar_failures(take, comp, below, gate, compose_gate)
@@ -155,8 +155,8 @@ def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> 
         "compose_gate_failures": compose_gate,
         "robustness_checked": robust,
         # the robustness summary: grid points kept (robustness.kept_points) of all replayed
-        "robustness_kept": robustness.kept_points(rob["rows"]) if robust else None,
-        "robustness_points": len(rob["rows"]) if robust else None,
+        "robustness_kept": robustness.kept_points(rob["rows"]) if rob else None,
+        "robustness_points": len(rob["rows"]) if rob else None,
         "failures": failures,
         "passes": not failures,
     }
