@@ -1,7 +1,7 @@
 """Copy a finished run's three genomes into the package's pretrained file. Given a
 study folder (one holding study.json), the run is the study's best seed
-(locustjump.study.best_seed: it passes the bar, keeps jumping at the most robustness
-grid points, then makes the longest compose).
+(locustjump.study.best_seed: it passes the bar, its compose keeps jumping in the most
+sampled worlds, then at the most robustness grid points, then goes furthest).
 
 usage: python3 scripts/ship_pretrained.py RUN|STUDY
 """

@@ -9,7 +9,7 @@ import dataclasses
 
 import pytest
 
-from locustjump import config, evaluate, fidelity, study
+from locustjump import config, evaluate, fidelity, robustness, study
 
 
 @pytest.fixture(scope="module")
@@ -104,8 +104,19 @@ def test_the_shipped_pipeline_passes_the_studys_bar(shipped):
     """The bar a study's seed must clear (study.bar_failures: take-off, compose, both
     gates, the robustness replay), judged as the study judges its seeds."""
     cfg, genomes, _ = shipped
-    verdict = study.judge(cfg, genomes, "pretrained")
+    verdict = study.judge(cfg, genomes, "pretrained", sampled=0)  # the sampled worlds are not the bar's
     assert verdict["failures"] == [] and verdict["passes"], verdict["failures"]
+
+
+def test_the_shipped_takeoff_stays_upright_in_most_worlds_of_its_training_ranges(shipped):
+    """In 100 worlds drawn over its [randomize] ranges, every parameter at once
+    (robustness.sample), it stays upright throughout in 99 (measured). A take-off
+    that tips in a few per cent of them passes every one-at-a-time grid point: study-r5's
+    seed 4 tipped in 30% of 200 such worlds and its compose overturned at friction x0.8."""
+    cfg, genomes, _ = shipped
+    drawn = robustness.sample(cfg, "takeoff", genomes)
+    assert drawn["worlds"] == 100 and drawn["ranges"] == "the run's [randomize]"
+    assert drawn["upright"] >= 0.95 and drawn["overturned"] == 0.0
 
 
 def test_the_jumps_fitness_of_the_shipped_compose_pays_each_jump_at_most_the_cap(shipped):

@@ -193,6 +193,8 @@ def test_render_writes_every_file(reported_run):
     table = page[page.index("id='robustness-table'") : page.index("</table>", page.index("id='robustness-table'"))]
     assert table.count("<tr") == 1 + len(rob["rows"]) == 1 + sum(len(v) for v in rob["grid"].values())
     assert page.index("id='robustness-table'") < page.index("id='robustness-compose'")
+    sampled = page[page.index("id='robustness-sampled'") : page.index("</pre>", page.index("id='robustness-sampled'"))]
+    assert f"in {rob['sampled']['worlds']} worlds drawn over the randomized preset" in sampled  # tiny: no [randomize]
     import imageio.v3 as iio
 
     frames = iio.imread(out / "takeoff.mp4", index=None)

@@ -179,3 +179,91 @@ def test_bad_input_is_one_line(tmp_path, pretrained):
     res = cli("robustness", run, "--stage", "takeoff")
     assert res.returncode == 0, res.stderr
     assert (run / "robustness" / "robustness.json").exists()
+
+
+def test_the_sampled_worlds_lie_in_the_training_ranges_and_are_drawn_by_no_one_else(pretrained):
+    cfg, _ = pretrained
+    r, whose = robustness.sampled_ranges(cfg)
+    assert r == cfg.randomize and whose == "the run's [randomize]"
+    drawn = dataclasses.replace(r, draws=100, sampling="stratified")
+    w = worlds.draw(drawn, cfg.seed, "takeoff", 0, stream=worlds.SAMPLED_STREAM)
+    assert r.friction[0] <= w.friction.min() and w.friction.max() <= r.friction[1]
+    assert r.payload[0] <= w.payload.min() and w.payload.max() <= r.payload[1]
+    assert (
+        np.abs(np.rad2deg(w.slope)).max() <= r.slope_deg
+        and np.abs(np.rad2deg(w.start_pitch)).max() <= r.start_pitch_deg
+    )
+    # stratified: each tenth of a range holds a tenth of the worlds
+    assert (np.histogram(w.friction, bins=10, range=r.friction)[0] == 10).all()
+    # not the worlds training drew (generation 0) nor those of the final choice
+    for stream in (worlds.TRAINING_STREAM, worlds.SELECTION_STREAM):
+        other = worlds.draw(drawn, cfg.seed, "takeoff", 0, stream=stream)
+        assert not np.isin(w.friction, other.friction).any()
+    # a run trained without [randomize] is sampled over the randomized preset's ranges
+    plain = dataclasses.replace(cfg, randomize=config.RandomizeConfig())
+    r2, whose2 = robustness.sampled_ranges(plain)
+    assert whose2 == "the randomized preset's [randomize]"
+    assert list(r2.friction) == config.PRESETS["randomized"]["randomize"]["friction"] and r2.slope_deg > 0
+
+
+def _trial(min_up, n_jumps=1, overturned=False, failed=False, first=0.8):
+    jumps = [{"takeoff_speed_mps": 1.0, "distance_bl": first, "apex_bl": 0.3}] if n_jumps else []
+    return {
+        "jumps": jumps,
+        "n_jumps": n_jumps,
+        "mean_jump_bl": first,
+        "min_up": min_up,
+        "overturned": overturned,
+        "failed": failed,
+        "last3_over_first3": None,
+        "interval_cv": None,
+        "bounces": 0,
+    }
+
+
+def test_the_sampled_summary_on_hand_made_trials():
+    w = worlds.nominal(5)
+    trials = [
+        _trial(0.9, n_jumps=30),
+        _trial(0.4, n_jumps=12),  # tipped under the bar, still jumping
+        _trial(-0.9, n_jumps=25, overturned=True),
+        _trial(0.8, n_jumps=8),  # upright, too few jumps
+        _trial(0.95, n_jumps=40, failed=True),  # went unstable: counts as lost
+    ]
+    s = robustness.sampled_summary(trials, w, "compose")
+    assert s["upright"] == pytest.approx(2 / 5) and s["overturned"] == pytest.approx(2 / 5)
+    assert s["kept_jumping"] == pytest.approx(2 / 5)
+    assert [x["min_up"] for x in s["worst"]] == [-0.9, 0.4, 0.8, 0.9, 0.95]
+    assert s["worst"][0]["n_jumps"] == 25 and s["worst"][0]["world"].startswith("friction x1.00, payload +0%")
+    assert s["n_jumps"]["median"] == 25
+    assert robustness.sampled_summary(trials, w, "takeoff")["kept_jumping"] is None  # one jump a trial: not asked
+
+
+def test_the_sampled_part_of_the_shipped_takeoff_is_its_worlds_replayed_one_by_one(pretrained):
+    cfg, genomes = pretrained
+    s = robustness.sample(cfg, "takeoff", genomes, n=6)
+    r = dataclasses.replace(cfg.randomize, draws=6, sampling="stratified")
+    w = worlds.draw(r, cfg.seed, "takeoff", 0, stream=worlds.SAMPLED_STREAM)
+    one = [robustness.measure_worlds(cfg, "takeoff", genomes, w.take([i]))[0] for i in range(6)]
+    assert s == robustness.sample(cfg, "takeoff", genomes, n=6)  # deterministic
+    assert s["min_up"]["median"] == pytest.approx(float(np.median([m["min_up"] for m in one])), abs=0)
+    assert s["upright"] == np.mean([m["min_up"] >= 0.5 for m in one])
+    with pytest.raises(ValueError, match="at least 1"):
+        robustness.sample(cfg, "takeoff", genomes, n=0)
+
+
+def test_the_command_prints_the_sampled_worlds_and_skips_them_on_request(tmp_path):
+    res = cli("robustness", "--pretrained", "takeoff", "--sample", "4", "--json", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    drawn = json.loads(res.stdout)["sampled"]
+    assert drawn["worlds"] == 4 and 0 <= drawn["upright"] <= 1 and len(drawn["worst"]) == 4
+    res = cli("robustness", "--pretrained", "takeoff", "--sample", "3", "--force", cwd=tmp_path)
+    assert res.returncode == 0 and "in 3 worlds drawn over the run's [randomize] ranges" in res.stdout
+    assert "3 sampled worlds replayed" in res.stderr
+    res = cli("robustness", "--pretrained", "takeoff", "--sample", "0", "--force", "--json", cwd=tmp_path)
+    assert res.returncode == 0 and json.loads(res.stdout)["sampled"] is None
+    before = (tmp_path / "robustness-pretrained-takeoff" / "robustness.json").read_bytes()
+    assert_clean_error(
+        cli("robustness", "--pretrained", "takeoff", "--sample", "-2", "--force", cwd=tmp_path), "--sample"
+    )
+    assert (tmp_path / "robustness-pretrained-takeoff" / "robustness.json").read_bytes() == before

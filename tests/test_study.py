@@ -57,25 +57,30 @@ def test_the_robustness_summary_counts_the_grid_points_a_gait_keeps_jumping_upri
     assert robustness.kept_points(rows) == 2
 
 
-def seed(n, passes=True, kept=20, jumps=30, mean_bl=0.5):
+def seed(n, passes=True, kept=20, jumps=30, mean_bl=0.5, sampled_kept=0.9):
     return {
         "seed": n,
         "passes": passes,
         "robustness_kept": kept,
+        "compose_sampled_kept": sampled_kept,
         "compose": {"n_jumps": jumps, "mean_jump_bl": mean_bl},
     }
 
 
-def test_the_best_seed_passes_then_keeps_most_robustness_points_then_goes_furthest():
+def test_the_best_seed_passes_then_keeps_jumping_in_most_sampled_worlds_then_grid_points_then_goes_furthest():
     rows = [
         seed(1, kept=20, jumps=20, mean_bl=1.0),  # 20 BL
         seed(2, kept=20, jumps=75, mean_bl=0.4),  # 30 BL: the longest of the most robust
         seed(3, kept=19, jumps=50, mean_bl=1.3),  # further, but kept fewer points
-        seed(4, passes=False, kept=26, jumps=90, mean_bl=1.5),  # fails the bar
+        seed(4, passes=False, kept=26, jumps=90, mean_bl=1.5, sampled_kept=1.0),  # fails the bar
     ]
     assert study.best_seed(rows)["seed"] == 2
     assert study.best_seed(rows[2:])["seed"] == 3
     assert study.best_seed(rows[3:]) is None
+    rows[2]["compose_sampled_kept"] = 0.95  # the most sampled worlds kept comes first
+    assert study.best_seed(rows)["seed"] == 3
+    old = [dict(r, compose_sampled_kept=None) for r in rows]  # a table from before the sampled worlds
+    assert study.best_seed(old)["seed"] == 2
 
 
 def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
@@ -98,7 +103,9 @@ def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
     assert "best seed: none passes" in res.stdout and data["summary"]["best_seed"] is None
     for r in data["rows"]:  # the robustness summary: the grid points kept, of all replayed
         assert 0 <= r["robustness_kept"] < r["robustness_points"] == sum(map(len, robustness.GRID.values()))
-        assert f"| below, {r['robustness_kept']}/{r['robustness_points']} |" in res.stdout
+        cell = f"{100 * r['takeoff_sampled_upright']:.0f}% / {100 * r['compose_sampled_kept']:.0f}%"
+        assert f"| below, {r['robustness_kept']}/{r['robustness_points']} | {cell} |" in res.stdout
+        assert r["sampled_worlds"] == robustness.SAMPLED_WORLDS and 0 <= r["compose_sampled_kept"] <= 1
     assert data["requested"] == [1, 2] and "partial" not in (root / "study.md").read_text()
     assert "seed 1: fails: " in res.stderr and "seed 2: fails: " in res.stderr  # each seed's verdict as it ends
     # the table written while seeds remain says which

@@ -141,7 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
         "robustness",
         help="replay a controller in changed worlds (friction, payload, strength, slope, start posture, timestep)",
         description="One world parameter changed at a time; prints a table and where the compose stage misses the "
-        "robustness bar, and writes robustness.json and robustness.png. Exit status 0 whatever the figures.",
+        "robustness bar; then worlds drawn over the training ranges, every parameter at once, and how often the "
+        "controller stays upright in them. Writes robustness.json and robustness.png. Exit status 0 whatever the "
+        "figures.",
     )
     p.add_argument("run", metavar="RUN", nargs="?")
     p.add_argument("--stage", metavar="STAGE", help="takeoff, landing or compose (default: compose)")
@@ -152,6 +154,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help="output folder (default: RUN/robustness, or robustness-pretrained-STAGE)"
     )
     p.add_argument("--force", action="store_true", help="replace robustness.json and robustness.png where they exist")
+    p.add_argument(
+        "--sample",
+        type=int,
+        metavar="N",
+        help="also replay in N worlds drawn over the training ranges, every parameter at once (default: 100; 0: none)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
 
     p = sub.add_parser("bench", help="measure evaluation speed against the physics limit and the naive loop")
@@ -504,15 +512,22 @@ def cmd_robustness(args, argv) -> int:
         source, out = str(args.run), Path(args.out) if args.out else Path(args.run) / "robustness"
     if stage not in genomes:
         raise evaluate.runs.RunError(f"{source}: has no {stage} genome (have: {', '.join(genomes) or 'none'})")
+    sampled = robustness.SAMPLED_WORLDS if args.sample is None else args.sample
+    if sampled < 0:
+        raise ConfigError(f"--sample: need 0 or more worlds, got {sampled}")
     robustness.check_out(out, args.force)  # before the replays, which take a while
-    result = robustness.run(cfg, stage, genomes, source=source)
+    result = robustness.run(cfg, stage, genomes, source=source, sampled=sampled)
     files = robustness.write(result, out, force=args.force)
     if args.json:
         print(json.dumps(result))
     else:
         print(robustness.table(result))
-        print("\n".join(robustness.bar_lines(result)))
-    _say(f"{len(result['rows'])} grid points replayed in {result['wall_s']:.1f} s; wrote {', '.join(map(str, files))}")
+        print("\n".join(robustness.bar_lines(result) + robustness.sampled_lines(result["sampled"])))
+    drawn = f" and {sampled} sampled worlds" if sampled else ""
+    _say(
+        f"{len(result['rows'])} grid points{drawn} replayed in {result['wall_s']:.1f} s; "
+        f"wrote {', '.join(map(str, files))}"
+    )
     return 0
 
 

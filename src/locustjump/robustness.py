@@ -11,6 +11,11 @@ gravity) and the stage's fitness.
 The robustness bar (BAR_*, one definition, used by the command, the report and
 the tests) asks the compose controller for at least BAR_MIN_JUMPS jumps, never
 overturned, at each of BAR_POINTS.
+
+The sampled part (sample) changes every parameter at once: worlds drawn stratified
+over the training ranges ([randomize], from a stream neither training nor the final
+choice draws), and how often the controller stays upright in them. A gait can pass
+every one-at-a-time point and still tip in a few per cent of such worlds.
 """
 
 from __future__ import annotations
@@ -26,7 +31,8 @@ import numpy as np
 from locustjump import creature as creature_mod
 from locustjump import experiments, fidelity, rollout, runs, worlds
 from locustjump.backends.batch import BatchBackend
-from locustjump.config import Config
+from locustjump.config import PRESETS, Config, RandomizeConfig
+from locustjump.fitness import TAKEOFF_UPRIGHT
 from locustjump.metrics import jump_metrics
 from locustjump.report import plots
 
@@ -218,19 +224,118 @@ def kept_points(rows: list[dict]) -> int:
     return sum(r["n_jumps"] >= BAR_MIN_JUMPS and not r["overturned"] and not r["failed"] for r in rows)
 
 
+SAMPLED_WORLDS = 100  # the sampled part's worlds, by default
+SAMPLED_WORST = 5  # the sampled worlds listed, lowest min S_y first
+SAMPLED_RANGES_PRESET = "randomized"  # whose ranges a run trained without [randomize] is sampled over
+
+
+def sampled_ranges(cfg: Config) -> tuple[RandomizeConfig, str]:
+    """The ranges the sampled worlds are drawn over, and whose they are: the run's own
+    [randomize], or for a run trained without one the randomized preset's."""
+    if cfg.randomize.draws:
+        return cfg.randomize, "the run's [randomize]"
+    own = {k: tuple(v) if isinstance(v, list) else v for k, v in PRESETS[SAMPLED_RANGES_PRESET]["randomize"].items()}
+    return dataclasses.replace(RandomizeConfig(), **own), f"the {SAMPLED_RANGES_PRESET} preset's [randomize]"
+
+
+def world_label(w: worlds.Worlds, i: int) -> str:
+    """One world's parameters, as the sampled part lists them."""
+    return (
+        f"friction x{w.friction[i]:.2f}, payload +{100 * w.payload[i]:.0f}%, strength x{w.strength[i]:.2f}, "
+        f"start posture {w.start_posture[i]:.4f} rad, pitch {np.rad2deg(w.start_pitch[i]):+.2f} deg, "
+        f"slope {np.rad2deg(w.slope[i]):+.2f} deg"
+    )
+
+
+def sampled_summary(trials: list[dict], w: worlds.Worlds, stage: str) -> dict:
+    """What the sampled worlds show: the shares upright throughout (min S_y >=
+    TAKEOFF_UPRIGHT, stable), overturned, and for the bar's stage kept jumping (the
+    bar's BAR_MIN_JUMPS jumps, never overturned, stable); the spread of the jump
+    figures; the worst worlds."""
+    stable = np.array([not t["failed"] for t in trials])
+    min_up = np.array([t["min_up"] for t in trials])
+    over = np.array([t["overturned"] for t in trials])
+    jumps = np.array([t["n_jumps"] for t in trials])
+    first = np.array([fidelity.summary(t)["first_jump_bl"] for t in trials])
+
+    def spread(v):
+        return {"median": float(np.median(v)), "p10": float(np.percentile(v, 10)), "p90": float(np.percentile(v, 90))}
+
+    worst = np.argsort(min_up, kind="stable")[:SAMPLED_WORST]
+    return {
+        "upright": float(np.mean(stable & (min_up >= TAKEOFF_UPRIGHT))),
+        "overturned": float(np.mean(over | ~stable)),
+        "kept_jumping": float(np.mean(stable & ~over & (jumps >= BAR_MIN_JUMPS))) if stage == BAR_STAGE else None,
+        "first_jump_bl": spread(first),
+        "n_jumps": spread(jumps),
+        "min_up": spread(min_up),
+        "worst": [
+            {"world": world_label(w, int(i)), "min_up": float(min_up[i]), "n_jumps": int(jumps[i])} for i in worst
+        ],
+    }
+
+
+def sample(cfg: Config, stage: str, genomes: dict, n: int = SAMPLED_WORLDS, steps=None, nthread: int = 0) -> dict:
+    """One trial of `stage` in each of n worlds drawn stratified over the training
+    ranges (sampled_ranges), all parameters at once, from worlds.SAMPLED_STREAM of the
+    run's seed; sampled_summary of them, with the ranges and the count."""
+    if n < 1:
+        raise ValueError(f"sampled worlds: need at least 1, got {n}")
+    ranges, whose = sampled_ranges(cfg)
+    r = dataclasses.replace(ranges, draws=n, sampling="stratified")
+    w = worlds.draw(r, cfg.seed, stage, 0, stream=worlds.SAMPLED_STREAM)
+    trials = measure_worlds(cfg, stage, genomes, w, steps, nthread)
+    ranges_shown = {f: list(getattr(r, f)) for f in ("friction", "payload", "strength")}  # JSON's form
+    ranges_shown["start_posture"] = r.start_posture
+    ranges_shown |= {"start_pitch_deg": r.start_pitch_deg, "slope_deg": r.slope_deg}
+    return {"worlds": n, "ranges": whose, "range_values": ranges_shown, **sampled_summary(trials, w, stage)}
+
+
+def sampled_lines(s: dict | None) -> list[str]:
+    """What the command prints of the sampled part."""
+    if s is None:
+        return []
+    kept = ""
+    if s["kept_jumping"] is not None:
+        kept = f", kept jumping ({BAR_MIN_JUMPS} jumps, never overturned) in {100 * s['kept_jumping']:.0f}%"
+    out = [
+        f"in {s['worlds']} worlds drawn over {s['ranges']} ranges, every parameter at once: "
+        f"upright throughout (min S_y >= {TAKEOFF_UPRIGHT}) in {100 * s['upright']:.0f}%, "
+        f"overturned in {100 * s['overturned']:.0f}%{kept}",
+        "  median [10th, 90th percentile]: "
+        + "; ".join(
+            f"{name} {s[key]['median']:.3g} [{s[key]['p10']:.3g}, {s[key]['p90']:.3g}]"
+            for key, name in (("first_jump_bl", "first jump (BL)"), ("n_jumps", "jumps"), ("min_up", "min S_y"))
+        ),
+    ]
+    out += [f"  lowest min S_y {x['min_up']:+.2f} ({x['n_jumps']} jumps): {x['world']}" for x in s["worst"]]
+    return out
+
+
 def bar_text() -> str:
     points = ", ".join(point_name(p, v) for p, v in BAR_POINTS)
     return f"at least {BAR_MIN_JUMPS} jumps, never overturned, at {points}"
 
 
-def run(cfg: Config, stage: str, genomes: dict, source: str = "", grid: dict = GRID, steps=None, nthread: int = 0):
+def run(
+    cfg: Config,
+    stage: str,
+    genomes: dict,
+    source: str = "",
+    grid: dict = GRID,
+    steps=None,
+    nthread: int = 0,
+    sampled: int = SAMPLED_WORLDS,
+):
     """The robustness replay of one controller, as one JSON-ready dict: the grid, a
-    row per point, and (for the compose stage) where it misses the bar."""
+    row per point, (for the compose stage) where it misses the bar, and the sampled
+    worlds' summary (sampled: how many; 0, none)."""
     if stage not in genomes:
         raise runs.RunError(f"{source or 'controllers'}: no {stage} genome (have: {', '.join(genomes) or 'none'})")
     t0 = time.perf_counter()
     measured = measure(cfg, stage, genomes, grid, steps, nthread)
     rows = [row(p, v, m) for p, v, m in measured]
+    drawn = sample(cfg, stage, genomes, sampled, steps, nthread) if sampled else None
     return {
         "source": source,
         "stage": stage,
@@ -241,6 +346,7 @@ def run(cfg: Config, stage: str, genomes: dict, source: str = "", grid: dict = G
         "rows": rows,
         "bar": {"stage": BAR_STAGE, "min_jumps": BAR_MIN_JUMPS, "points": [list(p) for p in BAR_POINTS]},
         "below_bar": bar_shortfalls(rows) if stage == BAR_STAGE else None,
+        "sampled": drawn,
         "wall_s": round(time.perf_counter() - t0, 2),
     }
 

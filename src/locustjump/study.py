@@ -135,14 +135,19 @@ def bar_failures(
     return out
 
 
-def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> dict:
+def judge(
+    cfg: Config, genomes: dict, source: str = "", robust: bool = True, sampled: int = robustness.SAMPLED_WORLDS
+) -> dict:
     """A pipeline's controllers against the bar: the take-off and compose metrics at
     the training timestep, the fidelity gates, the robustness replay, and the failures.
-    The study's rows and the pretrained acceptance tests both judge this way."""
+    The study's rows and the pretrained acceptance tests both judge this way. With the
+    robustness replay, both stages in `sampled` worlds drawn over the training ranges
+    too (robustness.sample): not part of the bar, but what picks the seed to ship."""
     takeoff_rows = fidelity.replays(cfg, "takeoff", genomes)  # the training timestep, and finer for the gate
     compose_rows = fidelity.replays(cfg, "compose", genomes)
     take, comp = takeoff_rows[1], compose_rows[1]
-    rob = robustness.run(cfg, "compose", genomes, source) if robust else None
+    rob = robustness.run(cfg, "compose", genomes, source, sampled=sampled) if robust else None
+    take_drawn = robustness.sample(cfg, "takeoff", genomes, sampled) if robust and sampled else None
     below = rob["below_bar"] if rob else None
     gate = fidelity.failures("takeoff", takeoff_rows)
     compose_gate = fidelity.failures("compose", compose_rows)
@@ -157,6 +162,10 @@ def judge(cfg: Config, genomes: dict, source: str = "", robust: bool = True) -> 
         # the robustness summary: grid points kept (robustness.kept_points) of all replayed
         "robustness_kept": robustness.kept_points(rob["rows"]) if rob else None,
         "robustness_points": len(rob["rows"]) if rob else None,
+        # of the sampled worlds: the take-off upright throughout, the compose still jumping
+        "takeoff_sampled_upright": take_drawn["upright"] if take_drawn else None,
+        "compose_sampled_kept": rob["sampled"]["kept_jumping"] if rob and rob["sampled"] else None,
+        "sampled_worlds": sampled if take_drawn else 0,
         "failures": failures,
         "passes": not failures,
     }
@@ -174,10 +183,16 @@ def compose_distance_bl(row: dict) -> float:
 
 
 def best_seed(rows: list[dict]) -> dict | None:
-    """The seed to ship: of those that pass the bar, the one that keeps jumping at the
-    most robustness grid points, and of those the longest compose; None if none passes."""
+    """The seed to ship: of those that pass the bar, the one whose compose keeps jumping
+    in the most sampled worlds, then at the most robustness grid points, then the
+    longest compose; None if none passes."""
     passing = [r for r in rows if r["passes"]]
-    return max(passing, key=lambda r: (r["robustness_kept"], compose_distance_bl(r)), default=None)
+
+    def key(r):
+        kept = r.get("compose_sampled_kept")  # rows of a table written before the sampled worlds: none
+        return (-1.0 if kept is None else kept, r["robustness_kept"], compose_distance_bl(r))
+
+    return max(passing, key=key, default=None)
 
 
 def summary(rows: list[dict]) -> dict:
@@ -206,8 +221,9 @@ def table(rows: list[dict], summ: dict, requested: list[int] | None = None) -> s
     while seeds remain to run says so."""
     lines = [
         "| seed | take-off first jump (BL) | at (m/s) | min S_y | compose jumps | mean jump (BL) | overturned "
-        "| last3/first3 | interval CV | bounces | robustness (points kept) | wall (h) | passes |",
-        "|---" * 13 + "|",
+        "| last3/first3 | interval CV | bounces | robustness (points kept) | sampled worlds: take-off upright "
+        "/ compose kept | wall (h) | passes |",
+        "|---" * 14 + "|",
     ]
     for r in rows:
         t, c = r["takeoff"], r["compose"]
@@ -217,10 +233,13 @@ def table(rows: list[dict], summ: dict, requested: list[int] | None = None) -> s
         if r["robustness_checked"]:
             verdict = "ok" if not r["below_robustness_bar"] else "below"
             rob = f"{verdict}, {r['robustness_kept']}/{r['robustness_points']}"  # grid points kept
+        drawn = "not run"
+        if r.get("sampled_worlds"):
+            drawn = f"{100 * r['takeoff_sampled_upright']:.0f}% / {100 * r['compose_sampled_kept']:.0f}%"
         lines.append(
             f"| {r['seed']} | {t['first_jump_bl']:.3f} | {t['takeoff_speed_mps']:.3f} | {t['min_up']:.3f} "
             f"| {c['n_jumps']} | {c['mean_jump_bl']:.3f} | {'yes' if c['overturned'] else 'no'} | {fade} | {cv} "
-            f"| {c['bounces']} | {rob} "
+            f"| {c['bounces']} | {rob} | {drawn} "
             f"| {r['wall_s'] / 3600:.2f} | {'yes' if r['passes'] else 'no'} |"
         )
     s = summ
@@ -229,7 +248,8 @@ def table(rows: list[dict], summ: dict, requested: list[int] | None = None) -> s
         f"passed: {s['passed']} of {len(rows)} seeds ({100 * s['pass_rate']:.0f}%)",
         "best seed: "
         + (
-            f"{s['best_seed']} (of those that pass, the most robustness grid points kept, then the longest compose)"
+            f"{s['best_seed']} (of those that pass, the compose kept jumping in the most sampled worlds, then at "
+            "the most robustness grid points, then the longest compose)"
             if s["best_seed"] is not None
             else "none passes"
         ),

@@ -66,6 +66,7 @@ def stratified(rng: np.random.Generator, k: int) -> np.ndarray:
 
 TRAINING_STREAM = 7  # the generations' draws
 SELECTION_STREAM = 11  # the final choice's worlds (ComposeConfig.select_worlds): never drawn in training
+SAMPLED_STREAM = 13  # robustness's sampled worlds: drawn neither in training nor by the final choice
 
 
 def draw(r: RandomizeConfig, seed: int, stage: str, generation: int, stream: int = TRAINING_STREAM) -> Worlds:

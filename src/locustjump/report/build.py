@@ -262,6 +262,9 @@ def robustness_html(result: dict, out: Path) -> list[str]:
     parts.append(
         "<ul id='robustness-bar'>" + "".join(f"<li>{e(line)}</li>" for line in robustness.bar_lines(result)) + "</ul>"
     )
+    parts.append(
+        "<pre id='robustness-sampled'>" + e("\n".join(robustness.sampled_lines(result.get("sampled")))) + "</pre>"
+    )
     parts.append(_image(result["stage"], "robustness", "robustness plot", out / robustness.FILES[1]))
     return parts
 
