@@ -388,9 +388,22 @@ def test_worlds_must_stay_near_the_crouch():
         (["compose.select_worlds=8"], "compose.select_worlds scores in randomised worlds: set randomize.draws"),
         (["randomize.draws=2", "compose.select_worlds=-1"], "compose.select_worlds must be >= 0"),
         (["randomize.draws=2", "compose.select_worlds=8", "compose.select_candidates=0"], "select_candidates >= 1"),
+        (["takeoff.select_worlds=8"], "takeoff.select_worlds scores in randomised worlds: set randomize.draws"),
+        (["randomize.draws=2", "takeoff.select_worlds=-2"], "takeoff.select_worlds must be >= 0"),
+        (
+            [
+                "randomize.draws=2",
+                "takeoff.select_worlds=8",
+                "controller.steering=split",
+                "takeoff.fitness=robust",
+                "takeoff.turn_commands=[-1.0, 1.0]",
+            ],
+            "takeoff.select_worlds replays one jump a world: it does not take takeoff.turn_commands",
+        ),
     ],
 )
 def test_a_final_selection_out_of_place_is_named(overrides, message):
     with pytest.raises(config.ConfigError, match=message):
         config.load("tiny", overrides=overrides)
     assert config.load("tiny", overrides=["randomize.draws=2", "compose.select_worlds=8"]).compose.select_worlds == 8
+    assert config.load("tiny", overrides=["randomize.draws=2", "takeoff.select_worlds=8"]).takeoff.select_worlds == 8

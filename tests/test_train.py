@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from train_helpers import Interrupting
 
-from locustjump import backends, config, creature, experiments, rollout, runs, train
+from locustjump import backends, config, creature, experiments, robustness, rollout, runs, train
 
 
 def _train(cfg, tmp, stage="takeoff", frozen=None, backend=None):
@@ -284,6 +284,34 @@ def test_compose_ends_with_the_best_of_its_bests_so_far_in_held_out_worlds(tmp_p
     # the held-out worlds: three, none of them one of the four generations'
     assert len(rec.frictions) == 4 and len(exp.draws) == 3
     assert not set(exp.draws.friction) & {f for fs in rec.frictions for f in fs}
+
+
+def test_a_takeoff_can_end_with_the_most_upright_of_its_bests_so_far_in_held_out_worlds(tmp_path):
+    cfg = config.load("tiny", overrides=[o.replace("compose.", "takeoff.") for o in _SELECT] + ["ga.generations=6"])
+    be = backends.make(cfg.eval, creature.build(cfg.physics))
+    best = train.train_stage(cfg, "takeoff", tmp_path, {}, be)
+    folder = tmp_path / "takeoff"
+    rows = np.load(folder / train.CHAMPIONS)
+    assert len(rows) >= 1 and np.array_equal(rows[-1, 1:], runs.load_checkpoint(folder / "checkpoint.ckpt").best_genome)
+    table = [line.split(",") for line in (folder / train.SELECTION).read_text().splitlines()[1:]]
+    candidates = rows[-3:, 1:]
+    assert len(table) == len(candidates)
+    # each candidate's survivals, counted again trial by trial: upright throughout in a held-out world
+    held_out = experiments.for_selection(experiments.make(cfg, "takeoff", {}), cfg, 3).draws
+    survives = []
+    for genome in candidates:
+        trials = robustness.measure_worlds(cfg, "takeoff", {"takeoff": genome}, held_out)
+        survives.append(sum(not t["failed"] and t["min_up"] >= 0.5 for t in trials))
+    assert survives == [int(t[1]) for t in table]
+    scores = [float(t[2]) for t in table]
+    assert np.array_equal(best, candidates[train.choose(survives, scores)])
+    assert json.loads((folder / "result.json").read_text())["selected"]["candidates"] == len(candidates)
+    # the survival rule on hand-made trials: upright throughout, and a stable simulation
+    assert robustness.survives("takeoff", {"failed": False, "min_up": 0.5, "n_jumps": 0, "overturned": False})
+    assert not robustness.survives("takeoff", {"failed": False, "min_up": 0.49, "n_jumps": 1, "overturned": False})
+    assert not robustness.survives("takeoff", {"failed": True, "min_up": 0.9, "n_jumps": 1, "overturned": False})
+    assert robustness.survives("compose", {"failed": False, "min_up": 0.2, "n_jumps": 10, "overturned": False})
+    assert not robustness.survives("compose", {"failed": False, "min_up": 0.9, "n_jumps": 9, "overturned": False})
 
 
 class _InterruptAfter:

@@ -18,6 +18,7 @@ FITNESS_KINDS = ("paper", "robust")
 BACKENDS = ("batch", "reference", "ray")
 OPTIMIZERS = ("rcga", "cmaes")
 CMA_RESTARTS = ("none", "restart", "ipop")  # optimizer.restarts
+SELECTING_STAGES = ("takeoff", "compose")  # the stages with a final choice in held-out worlds (select_worlds)
 STEERING = ("none", "split")  # controller.steering
 MIRROR_TURNS = ("none", "flip", "average")  # controller.mirror_turns
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
@@ -168,6 +169,12 @@ class TakeoffConfig:
     """The aim of command 1, degrees to the left."""
     turn_tolerance_deg: float = 60.0
     """The heading credit falls linearly from 1 on the aim to 0 this far from it."""
+    select_worlds: int = 0
+    """Randomised worlds: as compose.select_worlds, a final choice among the latest
+    `select_candidates` bests so far in this many held-out worlds; a take-off survives
+    a world where it stays upright throughout (min S_y >= 0.5). 0: off."""
+    select_candidates: int = 8
+    """select_worlds: how many of the latest bests so far are replayed."""
 
 
 @dataclass(frozen=True)
@@ -593,14 +600,17 @@ def validate_randomize(cfg: Config) -> None:
             own = getattr(getattr(cfg, stage), key)
             if own and own not in known:
                 raise ConfigError(f"{stage}.{key} must be one of {', '.join(known)} (or empty), got '{own}'")
-    c = cfg.compose
-    if c.select_worlds < 0 or c.select_candidates < 1:
-        raise ConfigError(
-            f"compose.select_worlds must be >= 0 and compose.select_candidates >= 1, got "
-            f"{c.select_worlds} and {c.select_candidates}"
-        )
-    if c.select_worlds and not r.draws:
-        raise ConfigError("compose.select_worlds scores in randomised worlds: set randomize.draws >= 1 with it")
+    for stage in SELECTING_STAGES:
+        c = getattr(cfg, stage)
+        if c.select_worlds < 0 or c.select_candidates < 1:
+            raise ConfigError(
+                f"{stage}.select_worlds must be >= 0 and {stage}.select_candidates >= 1, got "
+                f"{c.select_worlds} and {c.select_candidates}"
+            )
+        if c.select_worlds and not r.draws:
+            raise ConfigError(f"{stage}.select_worlds scores in randomised worlds: set randomize.draws >= 1 with it")
+    if cfg.takeoff.select_worlds and cfg.takeoff.turn_commands:
+        raise ConfigError("takeoff.select_worlds replays one jump a world: it does not take takeoff.turn_commands")
     for name, floor in (("friction", 0.0), ("payload", -1.0), ("strength", 0.0)):
         lo, hi = getattr(r, name)
         if not floor < lo <= hi:

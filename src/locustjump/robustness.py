@@ -199,6 +199,15 @@ def row(param: str, value, m: dict) -> dict:
     }
 
 
+def survives(stage: str, trial: dict) -> bool:
+    """Does one trial (measure_worlds's) survive its world, as a final choice counts
+    (train.select_final)? A compose makes the bar's BAR_MIN_JUMPS jumps without
+    overturning; a take-off stays upright throughout (min S_y >= TAKEOFF_UPRIGHT)."""
+    if stage == "takeoff":
+        return not trial["failed"] and trial["min_up"] >= TAKEOFF_UPRIGHT
+    return trial["n_jumps"] >= BAR_MIN_JUMPS and not trial["overturned"]
+
+
 def bar_shortfalls(rows: list[dict]) -> list[str]:
     """Where the rows miss the robustness bar, one line each; empty when they meet it."""
     out = []

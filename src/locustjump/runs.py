@@ -7,8 +7,8 @@ RUN/<stage>/metrics.csv    per generation: best, mean, worst, diversity, failure
 RUN/<stage>/timing.csv     per generation: evaluation and wall seconds (kept
                            apart so that metrics.csv is reproducible byte for byte)
 RUN/<stage>/checkpoint.ckpt  GA state after the last complete generation
-RUN/<stage>/champions.npy  compose.select_worlds: each generation's best so far
-RUN/<stage>/selection.csv  compose.select_worlds: their scores in held-out worlds
+RUN/<stage>/champions.npy  select_worlds (take-off, compose): each generation's best so far
+RUN/<stage>/selection.csv  select_worlds: their scores in held-out worlds
 RUN/<stage>/best_genome.npy  best genome of the stage (or the one selected), once it has finished
 RUN/<stage>/result.json    summary, written last: its presence means "done"
 """

@@ -22,7 +22,7 @@ import numpy as np
 from locustjump import __version__, creature, experiments, optim, runs
 from locustjump import backends as backends_mod
 from locustjump import worlds as worlds_mod
-from locustjump.config import ALL_STAGES, TASK_STAGES, Config, ConfigError
+from locustjump.config import ALL_STAGES, SELECTING_STAGES, TASK_STAGES, Config, ConfigError
 from locustjump.optim.cmaes import CMAES
 from locustjump.optim.rcga import RCGA, GAParams
 
@@ -76,12 +76,12 @@ def _row(m: dict) -> str:
 
 
 CHAMPIONS = "champions.npy"  # (rows, 1 + G): a generation, then the genome that was best so far after it
-SELECTION = "selection.csv"  # the final choice's scores (ComposeConfig.select_worlds)
+SELECTION = "selection.csv"  # the final choice's scores (select_worlds)
 
 
 def selects(cfg: Config, stage: str) -> bool:
-    """Does the stage end with a choice among its bests so far (ComposeConfig.select_worlds)?"""
-    return stage == "compose" and cfg.compose.select_worlds > 0
+    """Does the stage end with a choice among its bests so far (select_worlds)?"""
+    return stage in SELECTING_STAGES and getattr(cfg, stage).select_worlds > 0
 
 
 def load_champions(path: Path, size: int) -> np.ndarray:
@@ -114,11 +114,12 @@ def choose(survives, score) -> int:
 def select_final(cfg: Config, exp: experiments.Experiment, folder: Path, frozen: dict) -> tuple[np.ndarray, dict]:
     """The stage's result: of its latest bests so far, the one that survives the most
     worlds training never drew (a held-out set, so that a best of lucky draws does not
-    win): the robustness bar's 10 jumps without overturning; the score (the stage's
-    aggregate there) breaks a tie. Writes selection.csv."""
+    win; robustness.survives: a compose makes the robustness bar's 10 jumps without
+    overturning, a take-off stays upright); the score (the stage's aggregate there)
+    breaks a tie. Writes selection.csv."""
     from locustjump import robustness
 
-    c = cfg.compose
+    c = getattr(cfg, exp.stage)
     rows = load_champions(folder / CHAMPIONS, exp.layout.size)[-c.select_candidates :]
     held_out = experiments.for_selection(exp, cfg, c.select_worlds)
     survives, score = [], []
@@ -126,7 +127,7 @@ def select_final(cfg: Config, exp: experiments.Experiment, folder: Path, frozen:
         trials = robustness.measure_worlds(
             cfg, exp.stage, dict(frozen, **{exp.stage: genome}), held_out.draws, nthread=cfg.eval.nthread
         )
-        survives.append(sum(t["n_jumps"] >= robustness.BAR_MIN_JUMPS and not t["overturned"] for t in trials))
+        survives.append(sum(robustness.survives(exp.stage, t) for t in trials))
         score.append(float(worlds_mod.aggregate(np.array([[t["fitness"]] for t in trials]), held_out.aggregate)[0]))
     i = choose(survives, score)
     lines = [

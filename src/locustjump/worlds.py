@@ -65,7 +65,7 @@ def stratified(rng: np.random.Generator, k: int) -> np.ndarray:
 
 
 TRAINING_STREAM = 7  # the generations' draws
-SELECTION_STREAM = 11  # the final choice's worlds (ComposeConfig.select_worlds): never drawn in training
+SELECTION_STREAM = 11  # the final choice's worlds (select_worlds): never drawn in training
 SAMPLED_STREAM = 13  # robustness's sampled worlds: drawn neither in training nor by the final choice
 
 
