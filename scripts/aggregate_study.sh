@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Issue 14's randomisation comparison: how a genome's fitness sums up its randomised
 # worlds. Three arms of the randomized preset's take-off (CMA-ES with IPOP, the best
-# rescored) at the 100 generations it had when the comparison began (150 now), seeds 1-5:
+# rescored) as it was when the comparison began: 100 generations and no final choice
+# (150 and takeoff.select_worlds = 24 now), seeds 1-5:
 #   mean4  the preset: 4 worlds drawn afresh each generation, their mean (the take-off
-#          that `locustjump study --preset randomized --set ga.generations=100` trains
-#          for each seed, study-r5: the same config, so its take-off may stand in);
+#          that `locustjump study --preset randomized --set ga.generations=100 --set
+#          takeoff.select_worlds=0` trains for each seed, study-r5: the same config, so
+#          its take-off may stand in);
 #   min4   the worst of the same 4 draws (randomize.aggregate = min);
 #   draw1  one fresh draw a generation (randomize.draws = 1): a quarter of the physics,
 #          the best so far scored again in each generation's world.
@@ -25,7 +27,8 @@ for seed in 1 2 3 4 5; do
   for name in mean4 min4 draw1; do
     run="$out/$name-takeoff-s$seed"
     # shellcheck disable=SC2086  # the arm's overrides are words on purpose
-    takeoff_run "$run" --preset randomized --set ga.generations=100 ${arm[$name]} --seed "$seed"
+    takeoff_run "$run" --preset randomized --set ga.generations=100 --set takeoff.select_worlds=0 ${arm[$name]} \
+      --seed "$seed"
     [ -f "$run/robustness/robustness.json" ] || locustjump robustness "$run" --stage takeoff >/dev/null
   done
 done

@@ -66,6 +66,7 @@ def test_randomized_preset_draws_fresh_worlds_with_restarts():
     assert [r.optimizer_kind(s) for s in config.STAGES] == ["cmaes", "cmaes", "cmaes"]
     assert r.optimizer.rescore_best
     assert (r.compose.select_worlds, r.compose.select_candidates) == (24, 8)  # the compose's final choice
+    assert (r.takeoff.select_worlds, r.takeoff.select_candidates) == (24, 8)  # and the take-off's
     # the ranges cover the robustness bar's worlds (friction x0.8 and x1.25, payload +10%)
     assert r.randomize.friction == (0.8, 1.25) and r.randomize.payload == (0.0, 0.1)
 

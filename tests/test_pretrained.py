@@ -27,13 +27,14 @@ def replays(shipped):
 def test_the_shipped_controllers_are_a_seed_of_the_randomized_preset_in_the_default_physics(shipped):
     """They are the best seed of the randomized preset's study (issue 14), so their
     config is that preset's, but for the seed and how it was evaluated; and, until a seed
-    of the preset's present study (study-r6) replaces them, for the take-off's 150
-    generations, which came after them (study-r5's had 100)."""
+    of the preset's present study (study-r7) replaces them, for the take-off's 150
+    generations and its final choice, which came after them (study-r5's had 100, and
+    none)."""
     cfg, _, provenance = shipped
     assert cfg.physics == config.PhysicsConfig(), provenance
     overrides = [f"seed={cfg.seed}"]
     if provenance.get("run") == "randomized-s3" and cfg.seed == 3:  # study-r5's best seed (docs/results.md)
-        overrides.append("ga.generations=100")
+        overrides += ["ga.generations=100", "takeoff.select_worlds=0"]
     preset = config.load("randomized", overrides=overrides)
     assert dataclasses.replace(cfg, eval=preset.eval) == preset, provenance
     assert provenance["command"][:2] == ["locustjump", "study"], provenance

@@ -376,11 +376,14 @@ PRESETS: dict[str, dict] = {
     # every generation (mean), the best so far scored again in each; CMA-ES with IPOP
     # restarts; 150 / 30 / 15 generations: the take-off's 100 of the converged-physics
     # study left seed 5 short of the bar after an IPOP restart, and 150 did not
-    # (docs/results.md, study-r5).
+    # (docs/results.md, study-r5). The take-off ends with the one of its last 8 bests so
+    # far that stays upright in the most of 24 held-out worlds: study-r5's seed 4's last
+    # best tipped in 31% of sampled worlds and its compose failed the bar; its generation
+    # 93 best, the choice, tips in none.
     "randomized": {
         "ga": {"generations": 150, "restart_stagnation": 20},
         "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
-        "takeoff": {"fitness": "robust"},
+        "takeoff": {"fitness": "robust", "select_worlds": 24},
         "landing": {"fitness": "robust", "generations": 30},
         # CMA-ES composes for jumps, scored on (mean + worst) / 2 of stratified worlds: the
         # mean alone overturned, the worst alone lost what it found (seed 1, docs/results.md)
