@@ -322,7 +322,9 @@ def write_report(run: Path, progress=None) -> Path:
         rob = robustness.run(cfg, "compose", genomes, source=run.name)
         robustness.write(rob, out, force=True)  # the render folder is the report's own, rewritten each time
         if progress:
-            progress(f"[report] robustness: {len(rob['rows'])} grid points in {rob['wall_s']:.1f} s")
+            drawn = rob["sampled"]["worlds"] if rob["sampled"] else 0
+            points = f"{len(rob['rows'])} grid points and {drawn} sampled worlds"
+            progress(f"[report] robustness: {points} in {rob['wall_s']:.1f} s")
         parts += robustness_html(rob, out)
     if (out / "fitness.png").exists():
         parts.append(
