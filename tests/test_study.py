@@ -83,6 +83,40 @@ def test_the_best_seed_passes_then_keeps_jumping_in_most_sampled_worlds_then_gri
     assert study.best_seed(old)["seed"] == 2
 
 
+def test_a_seeds_final_choices_are_read_from_its_run_folder(tmp_path):
+    run = tmp_path / "run"
+    for stage, table in (
+        ("takeoff", "91,24,0.0066,0\n93,24,0.0069,1\n99,16,0.0035,0\n"),
+        ("compose", "5,22,0.5,0\n7,23,0.6,1\n"),
+    ):
+        (run / stage).mkdir(parents=True)
+        (run / stage / "result.json").write_text(
+            json.dumps({"generations": 9, "wall_s": 1.0, "selected": {"worlds": 24}})
+        )
+        (run / stage / "selection.csv").write_text("generation,survives,score,chosen\n" + table)
+    (run / "landing").mkdir()  # no choice: not listed
+    (run / "landing" / "result.json").write_text(json.dumps({"generations": 9, "wall_s": 1.0}))
+    got = study.choices(run)
+    assert got == {
+        "takeoff": {
+            "generation": 93,
+            "survives": 24,
+            "last_best_generation": 99,
+            "last_best_survives": 16,
+            "worlds": 24,
+        },
+        "compose": {"generation": 7, "survives": 23, "last_best_generation": 7, "last_best_survives": 23, "worlds": 24},
+    }
+    assert study.choice_lines({"seed": 4, "choices": got})[0] == (
+        "seed 4: takeoff chose generation 93's best: it survives 24 of 24 held-out worlds, "
+        "the last best so far (generation 99) 16"
+    )
+    (run / "compose" / "selection.csv").write_text("generation,survives,score,chosen\n5,22,0.5,0\n")
+    with pytest.raises(runs.RunError, match="no candidate is marked chosen"):
+        study.choices(run)
+    assert study.choices(tmp_path / "nothing") == {}
+
+
 def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
     root = tmp_path / "st"
     res = cli("study", "--preset", "tiny", "--seeds", "1-2", "--out", root, "--quiet")
@@ -107,6 +141,7 @@ def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
         assert f"| below, {r['robustness_kept']}/{r['robustness_points']} | {cell} |" in res.stdout
         assert r["sampled_worlds"] == robustness.SAMPLED_WORLDS and 0 <= r["compose_sampled_kept"] <= 1
     assert data["requested"] == [1, 2] and "partial" not in (root / "study.md").read_text()
+    assert all(r["choices"] == {} for r in data["rows"])  # the tiny preset makes no final choice
     assert "seed 1: fails: " in res.stderr and "seed 2: fails: " in res.stderr  # each seed's verdict as it ends
     # the table written while seeds remain says which
     partial = root / "partial"

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from locustjump import evaluate, fidelity, robustness, runs, train
-from locustjump.config import STAGES, Config
+from locustjump.config import SELECTING_STAGES, STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
 
 # The bar a seed must clear (issue 14), defined once: judged at the training timestep
@@ -171,10 +171,44 @@ def judge(
     }
 
 
+def choices(run: Path) -> dict:
+    """Each stage's final choice among its bests so far (select_worlds), where it made
+    one: the generation chosen and the held-out worlds it survives, beside those of the
+    last best so far (what the stage would have kept without the choice)."""
+    out = {}
+    for stage in SELECTING_STAGES:
+        path = Path(run) / stage / train.SELECTION
+        if not (runs.stage_done(run, stage) and path.exists()):
+            continue
+        rows = runs.read_metrics(path)
+        chosen = next((r for r in rows if r["chosen"] == 1), None)
+        if chosen is None:
+            raise runs.RunError(f"{path}: no candidate is marked chosen")
+        out[stage] = {
+            "generation": int(chosen["generation"]),
+            "survives": int(chosen["survives"]),
+            "last_best_generation": int(rows[-1]["generation"]),
+            "last_best_survives": int(rows[-1]["survives"]),
+            "worlds": int(runs.read_result(run, stage)["selected"]["worlds"]),
+        }
+    return out
+
+
+def choice_lines(row: dict) -> list[str]:
+    """What the table says under it of a seed's final choices."""
+    return [
+        f"seed {row['seed']}: {stage} chose generation {c['generation']}'s best: it survives {c['survives']} of "
+        f"{c['worlds']} held-out worlds, the last best so far (generation {c['last_best_generation']}) "
+        f"{c['last_best_survives']}"
+        for stage, c in row.get("choices", {}).items()
+    ]
+
+
 def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
     cfg, genomes = evaluate.load_run(run)
     wall = sum(runs.read_result(run, s)["wall_s"] for s in STAGES)
-    return {"seed": seed, "run": str(run), **judge(cfg, genomes, str(run), robust), "wall_s": wall}
+    row = {"seed": seed, "run": str(run), **judge(cfg, genomes, str(run), robust), "wall_s": wall}
+    return row | {"choices": choices(run)}
 
 
 def compose_distance_bl(row: dict) -> float:
@@ -265,6 +299,8 @@ def table(rows: list[dict], summ: dict, requested: list[int] | None = None) -> s
     ]
     for r in rows:
         lines += [f"seed {r['seed']}: {f}" for f in r["failures"]]
+    for r in rows:
+        lines += choice_lines(r)
     left = [seed for seed in requested or () if seed not in summ["seeds"]]
     if left:
         lines.append(f"partial: {len(rows)} of {len(requested)} seeds so far; still to run: {left}")
