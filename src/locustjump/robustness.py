@@ -31,7 +31,7 @@ import numpy as np
 from locustjump import creature as creature_mod
 from locustjump import experiments, fidelity, rollout, runs, worlds
 from locustjump.backends.batch import BatchBackend
-from locustjump.config import PRESETS, Config, RandomizeConfig
+from locustjump.config import Config, RandomizeConfig, load
 from locustjump.fitness import TAKEOFF_UPRIGHT
 from locustjump.metrics import jump_metrics
 from locustjump.report import plots
@@ -226,11 +226,17 @@ def bar_shortfalls(rows: list[dict]) -> list[str]:
     return out
 
 
+def keeps_jumping(r: dict) -> bool:
+    """A trial (or grid row) that makes the bar's BAR_MIN_JUMPS jumps, never overturned,
+    the simulation stable."""
+    return r["n_jumps"] >= BAR_MIN_JUMPS and not r["overturned"] and not r["failed"]
+
+
 def kept_points(rows: list[dict]) -> int:
     """How many grid points the controller keeps jumping upright at: at least
     BAR_MIN_JUMPS jumps, never overturned, the simulation stable. The bar asks this
     of BAR_POINTS; the whole grid's count says how far past them it goes."""
-    return sum(r["n_jumps"] >= BAR_MIN_JUMPS and not r["overturned"] and not r["failed"] for r in rows)
+    return sum(keeps_jumping(r) for r in rows)
 
 
 SAMPLED_WORLDS = 100  # the sampled part's worlds, by default
@@ -243,8 +249,7 @@ def sampled_ranges(cfg: Config) -> tuple[RandomizeConfig, str]:
     [randomize], or for a run trained without one the randomized preset's."""
     if cfg.randomize.draws:
         return cfg.randomize, "the run's [randomize]"
-    own = {k: tuple(v) if isinstance(v, list) else v for k, v in PRESETS[SAMPLED_RANGES_PRESET]["randomize"].items()}
-    return dataclasses.replace(RandomizeConfig(), **own), f"the {SAMPLED_RANGES_PRESET} preset's [randomize]"
+    return load(SAMPLED_RANGES_PRESET).randomize, f"the {SAMPLED_RANGES_PRESET} preset's [randomize]"
 
 
 def world_label(w: worlds.Worlds, i: int) -> str:
@@ -265,6 +270,7 @@ def sampled_summary(trials: list[dict], w: worlds.Worlds, stage: str) -> dict:
     min_up = np.array([t["min_up"] for t in trials])
     over = np.array([t["overturned"] for t in trials])
     jumps = np.array([t["n_jumps"] for t in trials])
+    upright = [survives("takeoff", t) for t in trials]  # the take-off's rule: upright throughout, stable
     first = np.array([fidelity.summary(t)["first_jump_bl"] for t in trials])
 
     def spread(v):
@@ -272,9 +278,9 @@ def sampled_summary(trials: list[dict], w: worlds.Worlds, stage: str) -> dict:
 
     worst = np.argsort(min_up, kind="stable")[:SAMPLED_WORST]
     return {
-        "upright": float(np.mean(stable & (min_up >= TAKEOFF_UPRIGHT))),
+        "upright": float(np.mean(upright)),
         "overturned": float(np.mean(over | ~stable)),
-        "kept_jumping": float(np.mean(stable & ~over & (jumps >= BAR_MIN_JUMPS))) if stage == BAR_STAGE else None,
+        "kept_jumping": float(np.mean([keeps_jumping(t) for t in trials])) if stage == BAR_STAGE else None,
         "first_jump_bl": spread(first),
         "n_jumps": spread(jumps),
         "min_up": spread(min_up),
@@ -294,9 +300,11 @@ def sample(cfg: Config, stage: str, genomes: dict, n: int = SAMPLED_WORLDS, step
     r = dataclasses.replace(ranges, draws=n, sampling="stratified")
     w = worlds.draw(r, cfg.seed, stage, 0, stream=worlds.SAMPLED_STREAM)
     trials = measure_worlds(cfg, stage, genomes, w, steps, nthread)
-    ranges_shown = {f: list(getattr(r, f)) for f in ("friction", "payload", "strength")}  # JSON's form
-    ranges_shown["start_posture"] = r.start_posture
-    ranges_shown |= {"start_pitch_deg": r.start_pitch_deg, "slope_deg": r.slope_deg}
+    ranges_shown = {  # JSON's form: lists, not tuples
+        k: list(v) if isinstance(v, tuple) else v
+        for k, v in dataclasses.asdict(r).items()
+        if k not in ("draws", "aggregate", "sampling")
+    }
     return {"worlds": n, "ranges": whose, "range_values": ranges_shown, **sampled_summary(trials, w, stage)}
 
 
