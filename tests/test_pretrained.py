@@ -62,8 +62,8 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the shipped take-off jumps 0.86 BL at dt and 0.88 at dt/4, short of 1 BL: no symmetric evolved "
-    "ANN has reached 1 BL in converged physics yet (docs/results.md)",
+    reason="the shipped take-off jumps 0.86 BL at dt and 0.88 at dt/4, short of 1 BL; the longest symmetric "
+    "evolved one so far (study-r7 seed 1, not shipped) jumps 1.016 at dt and 0.988 at dt/4 (docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
     assert fidelity.shipped_shortfalls("takeoff", replays["takeoff"]) == []
