@@ -117,7 +117,7 @@ def test_a_seeds_final_choices_are_read_from_its_run_folder(tmp_path):
     assert study.choices(tmp_path / "nothing") == {}
 
 
-def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
+def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path, monkeypatch):
     root = tmp_path / "st"
     res = cli("study", "--preset", "tiny", "--seeds", "1-2", "--out", root, "--quiet")
     assert res.returncode == 0, res.stderr
@@ -153,6 +153,34 @@ def test_a_study_runs_each_seed_as_an_ordinary_run_and_resumes(tmp_path):
     again = cli("study", "--preset", "tiny", "--seeds", "1-2", "--out", root, "--quiet")
     assert again.returncode == 0 and again.stdout == res.stdout
     assert (root / "tiny-s1" / "compose" / "metrics.csv").read_bytes() == before
+    # each seed's judgement is kept in its run folder, and read back, not replayed, while
+    # nothing it was judged from has changed
+    run = root / "tiny-s1"
+    kept = json.loads((run / study.JUDGED).read_text())
+    assert {k: data["rows"][0][k] for k in kept["judgement"]} == kept["judgement"]
+    judged = []
+    real_judge = study.judge
+    monkeypatch.setattr(study, "judge", lambda *a, **k: judged.append(k) or real_judge(*a, **k))
+    assert study.seed_row(run, 1) == data["rows"][0] and judged == []
+    # judged from anything else, it is judged again: another controller, config, or way of judging
+    cfg, genomes = study.evaluate.load_run(run)
+    key = study.judgement_key(cfg, genomes, True, robustness.SAMPLED_WORLDS)
+    assert kept["key"] == key
+    changed = {**genomes, "takeoff": genomes["takeoff"] + 1e-12}
+    others = [
+        study.judgement_key(cfg, changed, True, robustness.SAMPLED_WORLDS),
+        study.judgement_key(study.dataclasses.replace(cfg, seed=9), genomes, True, robustness.SAMPLED_WORLDS),
+        study.judgement_key(cfg, genomes, False, robustness.SAMPLED_WORLDS),
+        study.judgement_key(cfg, genomes, True, 7),
+    ]
+    assert len({key, *others}) == 5
+    # how it is evaluated ([eval]: backend and threads) gives the same judgement
+    threads = study.dataclasses.replace(cfg, eval=study.dataclasses.replace(cfg.eval, nthread=cfg.eval.nthread + 1))
+    assert study.judgement_key(threads, genomes, True, robustness.SAMPLED_WORLDS) == key
+    assert study.cached_judgement(run / study.JUDGED, others[0]) is None
+    (run / study.JUDGED).write_text('{"key": ')  # cut short: judged again, and written whole
+    assert study.seed_row(run, 1, robust=False)["robustness_checked"] is False and len(judged) == 1
+    assert study.cached_judgement(run / study.JUDGED, others[2])["robustness_checked"] is False
 
 
 def test_a_study_never_mixes_two_configs_in_one_folder(tmp_path):

@@ -7,8 +7,11 @@ and best-so-far against evaluations for every seed.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
+import platform
 import re
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +28,9 @@ SEED_COMPOSE_MIN_JUMPS = 20
 SEED_COMPOSE_MIN_FADE = 0.5
 
 FILES = ("study.json", "study.md", "study.png")
+# In each seed's run folder: its judgement, and what it was judged from (judgement_key),
+# so that a resumed study does not replay its finished seeds again (minutes each).
+JUDGED = "judged.json"
 
 
 MAX_SEEDS = 1000  # a study of more is a typo, not hours well spent
@@ -204,10 +210,56 @@ def choice_lines(row: dict) -> list[str]:
     ]
 
 
+@cache
+def code_digest() -> str:
+    """A digest of this package's files: any change to the code or the model may change
+    a judgement, so each one judges again."""
+    h = hashlib.sha256()
+    root = Path(__file__).parent
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and "__pycache__" not in p.parts):
+        h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def judgement_key(cfg: Config, genomes: dict, robust: bool, sampled: int) -> str:
+    """What a seed's judgement depends on: its config and controllers, how it is judged,
+    the code and the libraries that replay it, and the machine's kind."""
+    import mujoco
+
+    h = hashlib.sha256()
+    h.update(json.dumps(dataclasses.asdict(dataclasses.replace(cfg, eval=Config().eval)), sort_keys=True).encode())
+    for stage in sorted(genomes):
+        h.update(stage.encode() + np.ascontiguousarray(genomes[stage], dtype=np.float64).tobytes())
+    libs = (mujoco.__version__, np.__version__, platform.python_version(), platform.machine())
+    h.update(json.dumps([robust, sampled, code_digest(), *libs]).encode())
+    return h.hexdigest()
+
+
+def cached_judgement(path: Path, key: str) -> dict | None:
+    """The judgement written at `path` for `key`; None if there is none, or it was
+    judged from anything else, or it cannot be read (it is then judged again)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("key") != key or not isinstance(data.get("judgement"), dict):
+        return None
+    return data["judgement"]
+
+
 def seed_row(run: Path, seed: int, robust: bool = True) -> dict:
+    """A finished seed's row: its judgement (kept in its run folder, and judged again
+    only when anything it depends on changed), wall time and final choices."""
+    run = Path(run)
     cfg, genomes = evaluate.load_run(run)
+    key = judgement_key(cfg, genomes, robust, robustness.SAMPLED_WORLDS)
+    verdict = cached_judgement(run / JUDGED, key)
+    if verdict is None:
+        # as read back, so that a judged and a cached row are the same
+        verdict = json.loads(json.dumps(judge(cfg, genomes, str(run), robust)))
+        runs.atomic_write(run / JUDGED, (json.dumps({"key": key, "judgement": verdict}, indent=2) + "\n").encode())
     wall = sum(runs.read_result(run, s)["wall_s"] for s in STAGES)
-    row = {"seed": seed, "run": str(run), **judge(cfg, genomes, str(run), robust), "wall_s": wall}
+    row = {"seed": seed, "run": str(run), **verdict, "wall_s": wall}
     return row | {"choices": choices(run)}
 
 
