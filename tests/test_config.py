@@ -71,6 +71,13 @@ def test_randomized_preset_draws_fresh_worlds_with_restarts():
     assert r.randomize.friction == (0.8, 1.25) and r.randomize.payload == (0.0, 0.1)
 
 
+def test_randomized_strides_preset_is_randomized_with_a_compose_floor():
+    r, s = config.load("randomized"), config.load("randomized-strides")
+    assert r.compose.jump_floor_m == 0.0 and s.compose.jump_floor_m == 0.038
+    # take-off and landing are the same config, so a study's take-offs match randomized's
+    assert dataclasses.replace(s, compose=r.compose) == r
+
+
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_toml_round_trip(name):
     cfg = config.load(name)
@@ -228,6 +235,8 @@ def test_wrong_type_through_an_override():
         ({"compose": {"segments": 0}}, "compose.segments"),
         ({"compose": {"jump_cap_m": 0.0}}, "compose.jump_cap_m"),
         ({"compose": {"jump_cap_m": float("nan")}}, "compose.jump_cap_m"),
+        ({"compose": {"jump_floor_m": -0.01}}, "compose.jump_floor_m"),
+        ({"compose": {"jump_floor_m": 0.2}}, "compose.jump_floor_m"),
         ({"takeoff": {"fitness": "jumps"}}, "takeoff.fitness"),  # the compose's only
         ({"takeoff": {"generations": 0}}, "takeoff.generations"),
         ({"eval": {"backend": "gpu"}}, "eval.backend"),

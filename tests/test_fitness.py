@@ -469,6 +469,24 @@ def test_compose_jumps_pays_each_jump_up_to_the_cap_so_only_more_jumps_pay_more(
     assert fitness.compose_jumps(backwards, segments=1, jump_cap_m=cap)[0] == 0.0
 
 
+def test_compose_jumps_floor_pays_nothing_for_a_bounce():
+    floor = 0.038  # a quarter of the packaged locust's 0.152 m
+    bounces, strides = hops(1, 240, 40, 0.03), hops(1, 240, 40, 0.05)
+    assert fitness.compose_jumps(bounces, segments=1, jump_cap_m=0.15)[0] == pytest.approx(5 * 0.03, **EXACT)
+    assert fitness.compose_jumps(bounces, segments=1, jump_cap_m=0.15, jump_floor_m=floor)[0] == 0.0
+    assert fitness.compose_jumps(strides, segments=1, jump_cap_m=0.15, jump_floor_m=floor)[0] == pytest.approx(
+        5 * 0.05, **EXACT
+    )
+    # twice as many hops, every other one a bounce: only the strides earn
+    mixed = hops(1, 240, 20, 0.05)
+    for start in range(20, 240 - 8, 40):  # hops at 20, 60, ...: shorten each to 0.03 m
+        x0 = mixed.pos[0, start - 1, 0]
+        mixed.pos[0, start:, 0] -= 0.02
+        mixed.pos[0, start : start + 8, 0] = x0 + np.linspace(0, 0.03, 10)[1:-1]
+    e = fitness.compose_jumps(mixed, segments=1, jump_cap_m=0.15, jump_floor_m=floor)[0]
+    assert e == pytest.approx(5 * 0.05, **EXACT)
+
+
 def test_compose_jumps_pays_nothing_from_the_first_overturn_and_counts_the_worst_segment():
     tr = hops(3, 240, 40, 0.15)  # jumps at samples 40, 80, 120, 160, 200 (flights end at +8)
     somersault(tr, 1, 120, 130)  # overturns in the third flight; upright again after it

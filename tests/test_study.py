@@ -8,7 +8,7 @@ import json
 import pytest
 from cli_helpers import cli
 
-from locustjump import robustness, runs, study
+from locustjump import config, robustness, runs, study
 
 
 @pytest.mark.parametrize("text, seeds", [("1-5", [1, 2, 3, 4, 5]), ("2", [2]), ("1,3,2-4", [1, 3, 2, 4])])
@@ -203,4 +203,49 @@ def test_a_study_never_mixes_two_configs_in_one_folder(tmp_path):
 def test_bad_study_input_is_a_one_line_error(tmp_path):
     res = cli("study", "--preset", "tiny", "--seeds", "3-1", "--out", tmp_path / "x")
     assert res.returncode == 2 and res.stderr.strip() == "locustjump: error: --seeds: 3-1 runs backwards"
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_stages_a_config_trains_as_another_did_are_its_leading_equal_ones():
+    r = config.load("randomized")
+    assert study.reusable_stages(r, config.load("randomized-strides")) == ["takeoff", "landing"]
+    assert study.reusable_stages(r, config.load("randomized", overrides=["eval.nthread=1"])) == list(config.STAGES)
+    assert study.reusable_stages(r, config.load("randomized", overrides=["landing.generations=3"])) == ["takeoff"]
+    assert study.reusable_stages(r, config.load("randomized", overrides=["ga.population=10"])) == []
+    assert study.reusable_stages(r, config.load("randomized", overrides=["seed=2"])) == []
+    # a goal-directed stage's section is never the pipeline's concern
+    assert study.reusable_stages(r, config.load("randomized", overrides=["goal.steps=600"])) == list(config.STAGES)
+
+
+def test_a_study_reuses_the_stages_another_study_trained_as_it_would(tmp_path):
+    a, b, c, d = (tmp_path / n for n in "abcd")
+    base = ("study", "--preset", "tiny", "--seeds", "1", "--quiet", "--no-robustness")
+    assert cli(*base, "--out", a).returncode == 0
+    compose_only = ("--set", "compose.switch_every=5")
+    res = cli(*base, *compose_only, "--out", b, "--reuse", a)
+    assert res.returncode == 0, res.stderr
+    assert "[takeoff] reused from" in res.stderr and "[landing] reused from" in res.stderr
+    assert "[compose] reused" not in res.stderr
+    was, now = a / "tiny-s1", b / "tiny-s1"
+    for stage in ("takeoff", "landing"):
+        for f in ("best_genome.npy", "metrics.csv", "result.json"):
+            assert (now / stage / f).read_bytes() == (was / stage / f).read_bytes()
+    assert sorted(json.loads((now / study.REUSED).read_text())) == ["landing", "takeoff"]
+    # what it trained itself is what the same study without --reuse trains
+    assert cli(*base, *compose_only, "--out", c).returncode == 0
+    assert (now / "compose" / "best_genome.npy").read_bytes() == (
+        c / "tiny-s1" / "compose" / "best_genome.npy"
+    ).read_bytes()
+    assert (now / "compose" / "best_genome.npy").read_bytes() != (was / "compose" / "best_genome.npy").read_bytes()
+    # a changed landing: only the take-off is copied
+    res = cli(*base, "--set", "landing.generations=3", "--out", d, "--reuse", a)
+    assert res.returncode == 0 and "[takeoff] reused" in res.stderr and "[landing] reused" not in res.stderr
+    assert sorted(json.loads((d / "tiny-s1" / study.REUSED).read_text())) == ["takeoff"]
+
+
+def test_a_bad_reuse_folder_is_a_one_line_error(tmp_path):
+    res = cli("study", "--preset", "tiny", "--seeds", "1", "--out", tmp_path / "x", "--reuse", tmp_path / "nowhere")
+    assert res.returncode == 2 and res.stderr.strip().endswith("nowhere: is not a folder")
+    res = cli("study", "--preset", "tiny", "--seeds", "1", "--out", tmp_path / "x", "--reuse", tmp_path / "x")
+    assert res.returncode == 2 and "is the study's own --out folder" in res.stderr
     assert not (tmp_path / "x").exists()

@@ -82,6 +82,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", metavar="DIR", help="study folder: a run folder per seed, and the tables (default: runs/study-PRESET)"
     )
     p.add_argument("--no-robustness", action="store_true", help="skip the robustness replay of each seed")
+    p.add_argument(
+        "--reuse",
+        metavar="STUDY",
+        help="another study's folder: copy each seed's finished stages that this config trains the same "
+        "(every section equal but [eval] and the later stages'), and train the rest",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no per-generation progress")
 
@@ -373,11 +379,20 @@ def cmd_study(args, argv) -> int:
     name = args.preset or "paper"
     root = Path(args.out) if args.out else Path("runs") / f"study-{name}"
     study.check_root(root, name)
+    reuse = None
+    if args.reuse is not None:
+        reuse = Path(args.reuse)
+        if reuse.resolve() == root.resolve():
+            raise ConfigError(f"--reuse {reuse}: is the study's own --out folder")
+        if not reuse.is_dir():
+            raise ConfigError(f"--reuse {reuse}: is not a folder")
     plan = []
     for seed in seeds:  # every seed's folder checked before any seed's hours are spent
         cfg = _load_config(argparse.Namespace(**{**vars(args), "seed": seed}))
         run = study.seed_run(root, name, seed)
         study.check_same_config(cfg, run)
+        if reuse is not None:
+            study.donor_run(reuse, seed)  # several candidates is an error now, not hours later
         plan.append((seed, cfg, run))
     if not all(study.finished(run) for _, _, run in plan):  # Ray is needed only to train
         from locustjump import backends
@@ -390,7 +405,14 @@ def cmd_study(args, argv) -> int:
             # a Ctrl-C goes on with the study, not with this one seed
             again = shlex.join(["locustjump", *argv])
             _interrupt_hint[:] = [f"the last complete generation is checkpointed. Continue with: {again}"]
-            study.run_seed(cfg, run, ["locustjump"] + argv, _training_progress(args))
+            study.run_seed(
+                cfg,
+                run,
+                ["locustjump"] + argv,
+                _training_progress(args),
+                reuse=reuse,
+                on_reuse=lambda stage, src: print(f"[{stage}] reused from {src}", file=sys.stderr),
+            )
         rows.append(study.seed_row(run, seed, robust=not args.no_robustness))
         verdict = "passes" if rows[-1]["passes"] else "fails: " + "; ".join(rows[-1]["failures"])
         print(f"seed {seed}: {verdict}", file=sys.stderr)

@@ -204,6 +204,9 @@ class ComposeConfig:
     """Robust and jumps fitness: the trial is cut into this many segments; the worst counts."""
     jump_cap_m: float = 0.15
     """Jumps fitness: m, the most one jump earns (about a body length, 0.152 m)."""
+    jump_floor_m: float = 0.0
+    """Jumps fitness: m, a flight shorter than this earns nothing (0.038 m is a quarter
+    of the body length, a bounce in metrics.BOUNCE_BL); 0: every flight earns."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -361,6 +364,41 @@ class Config:
         return dataclasses.replace(self.randomize, **own)
 
 
+# Issue 14's candidate for every seed: the robust fitness in four worlds drawn afresh
+# every generation (mean), the best so far scored again in each; CMA-ES with IPOP
+# restarts; 150 / 30 / 15 generations: the take-off's 100 of the converged-physics
+# study left seed 5 short of the bar after an IPOP restart, and 150 did not
+# (docs/results.md, study-r5). The take-off ends with the one of its last 8 bests so
+# far that stays upright in the most of 24 held-out worlds: study-r5's seed 4's last
+# best tipped in 31% of sampled worlds and its compose failed the bar; its generation
+# 93 best, the choice, tips in none.
+_RANDOMIZED: dict = {
+    "ga": {"generations": 150, "restart_stagnation": 20},
+    "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
+    "takeoff": {"fitness": "robust", "select_worlds": 24},
+    "landing": {"fitness": "robust", "generations": 30},
+    # CMA-ES composes for jumps, scored on (mean + worst) / 2 of stratified worlds: the
+    # mean alone overturned, the worst alone lost what it found (seed 1, docs/results.md)
+    # and the one of its last 8 bests so far that survives the most of 24 held-out worlds
+    "compose": {
+        "fitness": "jumps",
+        "aggregate": "mean_worst",
+        "sampling": "stratified",
+        "generations": 15,
+        "select_worlds": 24,
+    },
+    "randomize": {
+        "draws": 4,
+        "friction": [0.8, 1.25],
+        "payload": [0.0, 0.1],
+        "strength": [0.9, 1.1],
+        "start_posture": 0.01,
+        "start_pitch_deg": 1.0,
+        "slope_deg": 2.0,
+    },
+}
+
+
 PRESETS: dict[str, dict] = {
     # The paper's protocol and formulas, as written.
     "paper": {},
@@ -372,38 +410,14 @@ PRESETS: dict[str, dict] = {
         "compose": {"fitness": "robust"},
         "worlds": {"count": 2},
     },
-    # Issue 14's candidate for every seed: the robust fitness in four worlds drawn afresh
-    # every generation (mean), the best so far scored again in each; CMA-ES with IPOP
-    # restarts; 150 / 30 / 15 generations: the take-off's 100 of the converged-physics
-    # study left seed 5 short of the bar after an IPOP restart, and 150 did not
-    # (docs/results.md, study-r5). The take-off ends with the one of its last 8 bests so
-    # far that stays upright in the most of 24 held-out worlds: study-r5's seed 4's last
-    # best tipped in 31% of sampled worlds and its compose failed the bar; its generation
-    # 93 best, the choice, tips in none.
-    "randomized": {
-        "ga": {"generations": 150, "restart_stagnation": 20},
-        "optimizer": {"kind": "cmaes", "restarts": "ipop", "rescore_best": True},
-        "takeoff": {"fitness": "robust", "select_worlds": 24},
-        "landing": {"fitness": "robust", "generations": 30},
-        # CMA-ES composes for jumps, scored on (mean + worst) / 2 of stratified worlds: the
-        # mean alone overturned, the worst alone lost what it found (seed 1, docs/results.md)
-        # and the one of its last 8 bests so far that survives the most of 24 held-out worlds
-        "compose": {
-            "fitness": "jumps",
-            "aggregate": "mean_worst",
-            "sampling": "stratified",
-            "generations": 15,
-            "select_worlds": 24,
-        },
-        "randomize": {
-            "draws": 4,
-            "friction": [0.8, 1.25],
-            "payload": [0.0, 0.1],
-            "strength": [0.9, 1.1],
-            "start_posture": 0.01,
-            "start_pitch_deg": 1.0,
-            "slope_deg": 2.0,
-        },
+    "randomized": _RANDOMIZED,
+    # randomized, but a compose flight shorter than a quarter body length earns nothing:
+    # 2 of study-r7's 4 first seeds failed the compose's fidelity gate, one of them with a
+    # gait of bounces whose jump count, and whether it overturns, changed with the
+    # timestep (docs/results.md, study-r7).
+    "randomized-strides": {
+        **_RANDOMIZED,
+        "compose": {**_RANDOMIZED["compose"], "jump_floor_m": 0.038},
     },
     # A few minutes on 2 cores; the README's default main job.
     "quick": {
@@ -773,6 +787,11 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"compose.segments must lie in [1, compose.steps], got {cfg.compose.segments}")
     if not (math.isfinite(cfg.compose.jump_cap_m) and cfg.compose.jump_cap_m > 0):
         raise ConfigError(f"compose.jump_cap_m must be a positive number of metres, got {cfg.compose.jump_cap_m}")
+    if not (0.0 <= cfg.compose.jump_floor_m < cfg.compose.jump_cap_m):
+        raise ConfigError(
+            f"compose.jump_floor_m must be at least 0 and under compose.jump_cap_m "
+            f"({cfg.compose.jump_cap_m} m), got {cfg.compose.jump_floor_m}"
+        )
     if cfg.worlds.count < 1:
         raise ConfigError(f"worlds.count must be at least 1, got {cfg.worlds.count}")
     if not cfg.worlds.hind_start_offset > 0:

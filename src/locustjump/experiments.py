@@ -92,7 +92,10 @@ REGISTRY: dict[str, Stage] = {
             "paper": lambda cfg: fit.compose_paper,
             "robust": lambda cfg: functools.partial(fit.compose_robust, segments=cfg.compose.segments),
             "jumps": lambda cfg: functools.partial(
-                fit.compose_jumps, segments=cfg.compose.segments, jump_cap_m=cfg.compose.jump_cap_m
+                fit.compose_jumps,
+                segments=cfg.compose.segments,
+                jump_cap_m=cfg.compose.jump_cap_m,
+                jump_floor_m=cfg.compose.jump_floor_m,
             ),
         },
         steps=lambda cfg: cfg.compose.steps,

@@ -179,7 +179,7 @@ def compose_robust(traj: Trajectory, segments: int) -> np.ndarray:
     return _finish(0.5 * r.mean(axis=1) + 0.5 * worst, traj)
 
 
-def compose_jumps(traj: Trajectory, segments: int, jump_cap_m: float) -> np.ndarray:
+def compose_jumps(traj: Trajectory, segments: int, jump_cap_m: float, jump_floor_m: float = 0.0) -> np.ndarray:
     """Many jumps, each paid up to a cap: sustained jumping, not a few long leaps.
 
     Every flight (metrics.flights: airborne from a contact to a touchdown, at least
@@ -188,7 +188,8 @@ def compose_jumps(traj: Trajectory, segments: int, jump_cap_m: float) -> np.ndar
     robust compose pays per step |v_x| |v_z|, which grows as the cube of the launch
     speed, so it favours a few long jumps with long waits between them over many
     shorter ones (docs/results.md). Under the cap a jump longer than it earns no
-    more, and only jumping more often pays. The trial is cut into `segments` equal
+    more, and only jumping more often pays. A flight shorter than jump_floor_m earns
+    nothing: a gait of bounces is fragile (docs/results.md). The trial is cut into `segments` equal
     parts by when each flight began; E is the mean of the parts' credits and the
     worst part's, in metres, so fading late costs as much as failing early.
     """
@@ -203,7 +204,8 @@ def compose_jumps(traj: Trajectory, segments: int, jump_cap_m: float) -> np.ndar
                 break  # this flight and every later one: after the overturn
             forward = traj.pos[i, end, 0] - traj.pos[i, start - 1, 0]
             part = min(int(np.searchsorted(bounds, start, side="right")) - 1, segments - 1)
-            credit[part] += np.clip(forward, 0.0, jump_cap_m)
+            if forward >= jump_floor_m:
+                credit[part] += np.clip(forward, 0.0, jump_cap_m)
         e[i] = 0.5 * credit.mean() + 0.5 * credit.min()
     return _finish(e, traj)
 

@@ -11,13 +11,14 @@ import hashlib
 import json
 import platform
 import re
+import shutil
 from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from locustjump import evaluate, fidelity, robustness, runs, train
-from locustjump.config import SELECTING_STAGES, STAGES, Config
+from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
 
 # The bar a seed must clear (issue 14), defined once: judged at the training timestep
@@ -31,6 +32,8 @@ FILES = ("study.json", "study.md", "study.png")
 # In each seed's run folder: its judgement, and what it was judged from (judgement_key),
 # so that a resumed study does not replay its finished seeds again (minutes each).
 JUDGED = "judged.json"
+# In a seed's run folder: the stages copied from another study's seed (--reuse), and from where.
+REUSED = "reused.json"
 
 
 MAX_SEEDS = 1000  # a study of more is a typo, not hours well spent
@@ -105,13 +108,63 @@ def check_same_config(cfg: Config, run: Path) -> None:
         raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")
 
 
-def run_seed(cfg: Config, run: Path, command: list[str], progress=None) -> dict:
-    """Run the seed's pipeline in `run`, or resume it there."""
+def reusable_stages(donor: Config, cfg: Config) -> list[str]:
+    """The leading pipeline stages that a run of config `donor` trained exactly as a run
+    of `cfg` would: every section the same but [eval] and the later stages' own (a
+    stage reads no later stage's section, and its generator is its own: train.stage_rng)."""
+    out = []
+    for i, stage in enumerate(STAGES):
+        later = {s: getattr(cfg, s) for s in ALL_STAGES if s not in STAGES[: i + 1]}
+        if dataclasses.replace(donor, eval=cfg.eval, **later) != cfg:
+            break
+        out.append(stage)
+    return out
+
+
+def donor_run(root: Path, seed: int) -> Path | None:
+    """Seed `seed`'s run folder in another study's folder, or None; RunError if several."""
+    found = [p for p in sorted(Path(root).glob(f"*-s{seed}")) if (p / "config.toml").is_file()]
+    if len(found) > 1:
+        raise runs.RunError(f"{root}: holds several runs of seed {seed} ({found[0].name}, {found[1].name})")
+    return found[0] if found else None
+
+
+def reuse_stages(cfg: Config, run: Path, donor: Path) -> list[str]:
+    """Copy into `run` each leading stage that `donor` finished and trained as `run` would
+    (reusable_stages), where `run` has not begun it; the stages copied, kept in REUSED."""
+    run, donor = Path(run), Path(donor)
+    path = run / REUSED
+    kept = json.loads(runs.read_text(path)) if path.exists() else {}
+    for stage in reusable_stages(runs.read_config(donor), cfg):
+        if runs.stage_done(run, stage):
+            continue
+        if (run / stage).exists() or not runs.stage_done(donor, stage):
+            break  # begun here, or not finished there: trained here from now on
+        part = run / f".{stage}.reusing"
+        shutil.rmtree(part, ignore_errors=True)
+        shutil.copytree(donor / stage, part)
+        kept[stage] = str(donor.resolve())
+        runs.atomic_write(path, (json.dumps(kept, indent=2, sort_keys=True) + "\n").encode())
+        part.rename(run / stage)  # the stage appears whole, or not at all
+    return [s for s in STAGES if s in kept]
+
+
+def run_seed(
+    cfg: Config, run: Path, command: list[str], progress=None, reuse: Path | None = None, on_reuse=None
+) -> dict:
+    """Run the seed's pipeline in `run`, or resume it there; with `reuse` (another
+    study's folder), its stages that this config would train the same are copied first
+    (on_reuse(stage, source) for each)."""
     run = Path(run)
     check_same_config(cfg, run)
     if not (run / "config.toml").exists():
         runs.prepare_run_dir(run, force=False)
         runs.write_run(run, cfg, train.run_info(command, {"stages": list(STAGES), "study": True}))
+    donor = donor_run(reuse, cfg.seed) if reuse is not None else None
+    if donor is not None:
+        for stage in reuse_stages(cfg, run, donor):
+            if on_reuse:
+                on_reuse(stage, donor)
     return train.run_stages(cfg, run, list(STAGES), progress)
 
 
