@@ -215,6 +215,45 @@ def test_the_stages_a_config_trains_as_another_did_are_its_leading_equal_ones():
     assert study.reusable_stages(r, config.load("randomized", overrides=["seed=2"])) == []
     # a goal-directed stage's section is never the pipeline's concern
     assert study.reusable_stages(r, config.load("randomized", overrides=["goal.steps=600"])) == list(config.STAGES)
+    # a compose that differs in its final choice alone: its training is reused, its choice made again
+    gated = config.load("randomized-gated")
+    assert study.reusable_stages(r, gated) == list(config.STAGES) and study.chooses_again(r, gated, "compose")
+    assert not study.chooses_again(r, r, "compose") and not study.chooses_again(r, gated, "takeoff")
+    assert study.reusable_stages(r, config.load("randomized", overrides=["takeoff.select_gate=true"])) == ["takeoff"]
+    # a donor that made no choice kept no bests so far to choose among
+    plain = config.load("randomized", overrides=["compose.select_worlds=0"])
+    assert study.reusable_stages(plain, gated) == ["takeoff", "landing"]
+    assert study.reusable_stages(r, config.load("randomized-gated", overrides=["compose.generations=3"])) == [
+        "takeoff",
+        "landing",
+    ]
+
+
+def test_a_reused_stage_chooses_again_as_a_fresh_run_of_its_config_would(tmp_path):
+    a, b, c = (tmp_path / n for n in "abc")
+    select = ["randomize.draws=2", "compose.select_worlds=3", "compose.select_candidates=3", "ga.generations=3"]
+    base = ["study", "--preset", "tiny", "--seeds", "1", "--quiet", "--no-robustness"]
+    for o in select:
+        base += ["--set", o]
+    assert cli(*base, "--out", a).returncode == 0
+    gated = ("--set", "compose.select_gate=true", "--set", "compose.select_bar=seed")
+    res = cli(*base, *gated, "--out", b, "--reuse", a)
+    assert res.returncode == 0, res.stderr
+    assert "[compose] reused from" in res.stderr and "its final choice made again here" in res.stderr
+    landing = [line for line in res.stderr.splitlines() if line.startswith("[landing] reused from")]
+    assert landing and "made again" not in landing[0]  # copied as it was
+    was, now = a / "tiny-s1" / "compose", b / "tiny-s1" / "compose"
+    for f in ("metrics.csv", "timing.csv", "champions.npy"):  # its training, as it was
+        assert (now / f).read_bytes() == (was / f).read_bytes()
+    assert (now / "selection.csv").read_text().splitlines()[0].endswith(",gate")
+    result = json.loads((now / "result.json").read_text())
+    assert result["chosen_again"] and result["wall_s"] >= runs.read_metrics(now / "timing.csv")[-1]["wall_s"]
+    assert sorted(json.loads((b / "tiny-s1" / study.REUSED).read_text())) == ["compose", "landing", "takeoff"]
+    # the same study without --reuse trains and chooses exactly so
+    assert cli(*base, *gated, "--out", c).returncode == 0
+    fresh = c / "tiny-s1" / "compose"
+    for f in ("best_genome.npy", "selection.csv", "champions.npy"):
+        assert (now / f).read_bytes() == (fresh / f).read_bytes()
 
 
 def test_a_study_reuses_the_stages_another_study_trained_as_it_would(tmp_path):

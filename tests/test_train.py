@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from train_helpers import Interrupting
 
-from locustjump import backends, config, creature, experiments, robustness, rollout, runs, train
+from locustjump import backends, config, creature, experiments, fidelity, robustness, rollout, runs, train
 
 
 def _train(cfg, tmp, stage="takeoff", frozen=None, backend=None):
@@ -237,6 +237,55 @@ def test_choose_takes_the_most_survived_worlds_then_the_highest_finite_score_the
     assert train.choose([2, 2, 2], [0.7, 0.2, 0.7]) == 2
     assert train.choose([0, 0, 0], [np.nan, 0.1, np.nan]) == 1
     assert train.choose([0, 0], [np.nan, np.nan]) == 1  # nothing to tell them apart: the last best so far
+    # select_gate: one that fails the fidelity gate ranks below every one that passes, whatever it survives
+    assert train.choose([5, 3, 4], [0.9, 0.1, 0.8], gate=[False, True, True]) == 2
+    assert train.choose([5, 3, 4], [0.9, 0.1, 0.8], gate=[False, False, False]) == 0  # none passes: as without
+    assert train.choose([5, 3, 4], [0.9, 0.1, 0.8], gate=[True, True, True]) == 0
+
+
+def test_the_seed_bar_of_a_held_out_world_is_the_studys_own():
+    good = {"failed": False, "n_jumps": 20, "overturned": False, "last3_over_first3": 0.5, "min_up": 0.3, "jumps": []}
+    assert robustness.meets_seed_bar("compose", good)
+    assert not robustness.meets_seed_bar("compose", good | {"n_jumps": 19})  # the robustness bar's 10 are not enough
+    assert robustness.survives("compose", good | {"n_jumps": 19})
+    assert not robustness.meets_seed_bar("compose", good | {"overturned": True})
+    assert not robustness.meets_seed_bar("compose", good | {"last3_over_first3": 0.49})  # fading
+    assert not robustness.meets_seed_bar("compose", good | {"last3_over_first3": None})
+    assert not robustness.meets_seed_bar("compose", good | {"failed": True})
+    jump = {"failed": False, "min_up": 0.5, "jumps": [{"distance_bl": 0.8}], "n_jumps": 1, "overturned": False}
+    assert robustness.meets_seed_bar("takeoff", jump)
+    assert not robustness.meets_seed_bar("takeoff", jump | {"jumps": [{"distance_bl": 0.79}]})
+    assert not robustness.meets_seed_bar("takeoff", jump | {"jumps": []})
+    assert not robustness.meets_seed_bar("takeoff", jump | {"min_up": 0.49})
+    assert set(robustness.SELECT_BARS) == set(config.SELECT_BARS)
+    with pytest.raises(config.ConfigError, match="compose.select_bar must be one of robustness, seed, got 'best'"):
+        config.load("randomized", overrides=["compose.select_bar=best"])
+
+
+def test_a_gated_choice_replays_each_candidate_through_the_fidelity_gate(tmp_path):
+    cfg = config.load("tiny", overrides=[*_SELECT, "compose.select_gate=true", "compose.select_bar=seed"])
+    best, frozen = _compose(cfg, tmp_path)
+    folder = tmp_path / "compose"
+    lines = (folder / train.SELECTION).read_text().splitlines()
+    assert lines[0] == "generation,survives,score,chosen,gate"
+    table = [line.split(",") for line in lines[1:]]
+    candidates = np.load(folder / train.CHAMPIONS)[-3:, 1:]
+    gate = [
+        not fidelity.failures("compose", fidelity.replays(cfg, "compose", dict(frozen, compose=g))) for g in candidates
+    ]
+    assert [bool(int(t[4])) for t in table] == gate
+    held_out = experiments.for_selection(experiments.make(cfg, "compose", frozen), cfg, 3).draws
+    survives = [
+        sum(
+            robustness.meets_seed_bar("compose", t)
+            for t in robustness.measure_worlds(cfg, "compose", dict(frozen, compose=g), held_out)
+        )
+        for g in candidates
+    ]
+    assert survives == [int(t[1]) for t in table]
+    assert np.array_equal(best, candidates[train.choose(survives, [float(t[2]) for t in table], gate)])
+    selected = json.loads((folder / "result.json").read_text())["selected"]
+    assert selected["gate_passed"] == sum(gate) and selected["gate"] == gate[int(np.argmax([int(t[3]) for t in table]))]
 
 
 _SELECT = [

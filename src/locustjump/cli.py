@@ -411,7 +411,10 @@ def cmd_study(args, argv) -> int:
                 ["locustjump"] + argv,
                 _training_progress(args),
                 reuse=reuse,
-                on_reuse=lambda stage, src: print(f"[{stage}] reused from {src}", file=sys.stderr),
+                on_reuse=lambda stage, src, again: print(
+                    f"[{stage}] reused from {src}" + ("; its final choice made again here" if again else ""),
+                    file=sys.stderr,
+                ),
             )
         rows.append(study.seed_row(run, seed, robust=not args.no_robustness))
         verdict = "passes" if rows[-1]["passes"] else "fails: " + "; ".join(rows[-1]["failures"])

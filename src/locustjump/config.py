@@ -19,6 +19,7 @@ BACKENDS = ("batch", "reference", "ray")
 OPTIMIZERS = ("rcga", "cmaes")
 CMA_RESTARTS = ("none", "restart", "ipop")  # optimizer.restarts
 SELECTING_STAGES = ("takeoff", "compose")  # the stages with a final choice in held-out worlds (select_worlds)
+SELECT_BARS = ("robustness", "seed")  # what a held-out world asks of a candidate (select_bar)
 STEERING = ("none", "split")  # controller.steering
 MIRROR_TURNS = ("none", "flip", "average")  # controller.mirror_turns
 INTEGRATORS = ("implicitfast", "RK4", "implicit", "Euler")
@@ -175,6 +176,11 @@ class TakeoffConfig:
     a world where it stays upright throughout (min S_y >= 0.5). 0: off."""
     select_candidates: int = 8
     """select_worlds: how many of the latest bests so far are replayed."""
+    select_gate: bool = False
+    """select_worlds: as compose.select_gate."""
+    select_bar: str = "robustness"
+    """select_worlds: what a held-out world asks (as compose.select_bar); seed: the
+    seed bar's take-off, a first jump of 0.8 BL, upright throughout."""
 
 
 @dataclass(frozen=True)
@@ -224,6 +230,15 @@ class ComposeConfig:
     is the stage's result. 0: off, the last best so far."""
     select_candidates: int = 8
     """select_worlds: how many of the latest bests so far are replayed."""
+    select_gate: bool = False
+    """select_worlds: each candidate is also replayed in the nominal world at the
+    training timestep and at half and a quarter of it, and one that fails the fidelity
+    gate (locustjump.fidelity) ranks below every one that passes: a gait true only at
+    the training step is not chosen while another holds."""
+    select_bar: str = "robustness"
+    """select_worlds: what a held-out world asks of a candidate for it to count.
+    robustness: the robustness bar's 10 jumps, never overturned. seed: the study's seed
+    bar (locustjump.study): 20 jumps, never overturned, last three / first three >= 0.5."""
 
 
 @dataclass(frozen=True)
@@ -418,6 +433,15 @@ PRESETS: dict[str, dict] = {
     "randomized-strides": {
         **_RANDOMIZED,
         "compose": {**_RANDOMIZED["compose"], "jump_floor_m": 0.038},
+    },
+    # randomized, but the compose's final choice passes over a candidate that fails the
+    # fidelity gate, and counts a held-out world only where it meets the seed bar (20
+    # jumps, upright, last three / first three >= 0.5) rather than 10 upright jumps: of
+    # study-r7's failing seeds, 4 chose a gait of bounces the gate fails while a later
+    # best passes it and the whole bar (docs/results.md, study-r9).
+    "randomized-gated": {
+        **_RANDOMIZED,
+        "compose": {**_RANDOMIZED["compose"], "select_gate": True, "select_bar": "seed"},
     },
     # A few minutes on 2 cores; the README's default main job.
     "quick": {
@@ -624,6 +648,8 @@ def validate_randomize(cfg: Config) -> None:
                 f"{stage}.select_worlds must be >= 0 and {stage}.select_candidates >= 1, got "
                 f"{c.select_worlds} and {c.select_candidates}"
             )
+        if c.select_bar not in SELECT_BARS:
+            raise ConfigError(f"{stage}.select_bar must be one of {', '.join(SELECT_BARS)}, got '{c.select_bar}'")
         if c.select_worlds and not r.draws:
             raise ConfigError(f"{stage}.select_worlds scores in randomised worlds: set randomize.draws >= 1 with it")
     if cfg.takeoff.select_worlds and cfg.takeoff.turn_commands:

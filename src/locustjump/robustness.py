@@ -71,6 +71,11 @@ TITLES = {
 BAR_STAGE = "compose"
 BAR_MIN_JUMPS = 10
 BAR_POINTS = (("friction", 0.8), ("friction", 1.25), ("payload", 0.1), ("strength", 0.9), ("timestep_divisor", 2))
+# The bar a seed of a study must clear in the nominal world (issue 14; locustjump.study
+# judges it, and a final choice may ask it of each held-out world: select_bar = "seed").
+SEED_TAKEOFF_MIN_BL = 0.8  # first jump, body lengths, upright throughout
+SEED_COMPOSE_MIN_JUMPS = 20  # in the 3000-step trial, never overturned
+SEED_COMPOSE_MIN_FADE = 0.5  # last three jumps / first three
 
 COLUMNS = (
     "param",
@@ -206,6 +211,28 @@ def survives(stage: str, trial: dict) -> bool:
     if stage == "takeoff":
         return not trial["failed"] and trial["min_up"] >= TAKEOFF_UPRIGHT
     return trial["n_jumps"] >= BAR_MIN_JUMPS and not trial["overturned"]
+
+
+def meets_seed_bar(stage: str, trial: dict) -> bool:
+    """Does one trial (measure_worlds's) meet the seed bar's own figures in its world?
+    A compose makes SEED_COMPOSE_MIN_JUMPS jumps, never overturned, its last three /
+    first three at least SEED_COMPOSE_MIN_FADE; a take-off jumps SEED_TAKEOFF_MIN_BL
+    first, upright throughout."""
+    if trial["failed"]:
+        return False
+    if stage == "takeoff":
+        first = trial["jumps"][0]["distance_bl"] if trial["jumps"] else 0.0
+        return trial["min_up"] >= TAKEOFF_UPRIGHT and first >= SEED_TAKEOFF_MIN_BL
+    fade = trial["last3_over_first3"]
+    return (
+        trial["n_jumps"] >= SEED_COMPOSE_MIN_JUMPS
+        and not trial["overturned"]
+        and fade is not None
+        and fade >= SEED_COMPOSE_MIN_FADE
+    )
+
+
+SELECT_BARS = {"robustness": survives, "seed": meets_seed_bar}  # config.SELECT_BARS: select_bar's
 
 
 def bar_shortfalls(rows: list[dict]) -> list[str]:

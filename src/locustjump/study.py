@@ -20,13 +20,11 @@ import numpy as np
 from locustjump import evaluate, fidelity, robustness, runs, train
 from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config
 from locustjump.fitness import TAKEOFF_UPRIGHT
+from locustjump.robustness import SEED_COMPOSE_MIN_FADE, SEED_COMPOSE_MIN_JUMPS, SEED_TAKEOFF_MIN_BL
 
-# The bar a seed must clear (issue 14), defined once: judged at the training timestep
-# in the nominal world, the take-off through the fidelity gate too, and the compose
-# over the robustness replay (robustness.bar_shortfalls).
-SEED_TAKEOFF_MIN_BL = 0.8
-SEED_COMPOSE_MIN_JUMPS = 20
-SEED_COMPOSE_MIN_FADE = 0.5
+# The bar a seed must clear (issue 14), defined once (robustness.SEED_*): judged at the
+# training timestep in the nominal world, both stages through the fidelity gate too, and
+# the compose over the robustness replay (robustness.bar_shortfalls).
 
 FILES = ("study.json", "study.md", "study.png")
 # In each seed's run folder: its judgement, and what it was judged from (judgement_key),
@@ -108,16 +106,45 @@ def check_same_config(cfg: Config, run: Path) -> None:
         raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")
 
 
+# A stage's keys that only its final choice among its bests so far reads (train.select_final)
+CHOICE_KEYS = ("select_worlds", "select_candidates", "select_gate", "select_bar")
+
+
+def _choice_of(cfg: Config, stage: str) -> dict:
+    return {k: getattr(getattr(cfg, stage), k) for k in CHOICE_KEYS}
+
+
+def chooses_again(donor: Config, cfg: Config, stage: str) -> bool:
+    """Did a run of `donor` train `stage` as one of `cfg` would, but choose its result
+    among its bests so far under other select_* keys? Then its training can be kept and
+    only the choice made again: both made a choice (select_worlds > 0), so both kept
+    their bests so far, and nothing else reads those keys."""
+    d, c = getattr(donor, stage), getattr(cfg, stage)
+    return (
+        stage in SELECTING_STAGES
+        and d.select_worlds > 0
+        and c.select_worlds > 0
+        and d != c
+        and dataclasses.replace(d, **_choice_of(cfg, stage)) == c
+    )
+
+
 def reusable_stages(donor: Config, cfg: Config) -> list[str]:
     """The leading pipeline stages that a run of config `donor` trained exactly as a run
     of `cfg` would: every section the same but [eval] and the later stages' own (a
-    stage reads no later stage's section, and its generator is its own: train.stage_rng)."""
+    stage reads no later stage's section, and its generator is its own: train.stage_rng).
+    The last may differ in its final choice alone (chooses_again): its training is
+    reused, its choice made again, and what follows it is trained anew."""
     out = []
     for i, stage in enumerate(STAGES):
         later = {s: getattr(cfg, s) for s in ALL_STAGES if s not in STAGES[: i + 1]}
-        if dataclasses.replace(donor, eval=cfg.eval, **later) != cfg:
-            break
-        out.append(stage)
+        same = dataclasses.replace(donor, eval=cfg.eval, **later)
+        if same == cfg:
+            out.append(stage)
+            continue
+        if chooses_again(same, cfg, stage) and dataclasses.replace(same, **{stage: getattr(cfg, stage)}) == cfg:
+            out.append(stage)
+        break
     return out
 
 
@@ -131,11 +158,13 @@ def donor_run(root: Path, seed: int) -> Path | None:
 
 def reuse_stages(cfg: Config, run: Path, donor: Path) -> list[str]:
     """Copy into `run` each leading stage that `donor` finished and trained as `run` would
-    (reusable_stages), where `run` has not begun it; the stages copied, kept in REUSED."""
+    (reusable_stages), where `run` has not begun it, making its final choice again where
+    only that differs (train.choose_again); the stages copied, kept in REUSED."""
     run, donor = Path(run), Path(donor)
     path = run / REUSED
     kept = json.loads(runs.read_text(path)) if path.exists() else {}
-    for stage in reusable_stages(runs.read_config(donor), cfg):
+    donor_cfg = runs.read_config(donor)
+    for stage in reusable_stages(donor_cfg, cfg):
         if runs.stage_done(run, stage):
             continue
         if (run / stage).exists() or not runs.stage_done(donor, stage):
@@ -143,6 +172,8 @@ def reuse_stages(cfg: Config, run: Path, donor: Path) -> list[str]:
         part = run / f".{stage}.reusing"
         shutil.rmtree(part, ignore_errors=True)
         shutil.copytree(donor / stage, part)
+        if chooses_again(donor_cfg, cfg, stage):
+            train.choose_again(cfg, run, stage, part)
         kept[stage] = str(donor.resolve())
         runs.atomic_write(path, (json.dumps(kept, indent=2, sort_keys=True) + "\n").encode())
         part.rename(run / stage)  # the stage appears whole, or not at all
@@ -154,7 +185,8 @@ def run_seed(
 ) -> dict:
     """Run the seed's pipeline in `run`, or resume it there; with `reuse` (another
     study's folder), its stages that this config would train the same are copied first
-    (on_reuse(stage, source) for each)."""
+    (on_reuse(stage, source, chosen_again) for each: chosen_again, whether its final
+    choice was made again here)."""
     run = Path(run)
     check_same_config(cfg, run)
     if not (run / "config.toml").exists():
@@ -164,7 +196,7 @@ def run_seed(
     if donor is not None:
         for stage in reuse_stages(cfg, run, donor):
             if on_reuse:
-                on_reuse(stage, donor)
+                on_reuse(stage, donor, bool(runs.read_result(run, stage).get("chosen_again")))
     return train.run_stages(cfg, run, list(STAGES), progress)
 
 

@@ -103,40 +103,65 @@ def truncate_champions(path: Path, generation: int) -> None:
         runs.save_npy(path, rows[rows[:, 0] < generation])
 
 
-def choose(survives, score) -> int:
+def choose(survives, score, gate=None) -> int:
     """The candidate that survives the most held-out worlds; of those, the one with the
-    highest finite score; on a tie, the latest."""
+    highest finite score; on a tie, the latest. With gate (bool per candidate: passes
+    the fidelity gate), one that fails ranks below every one that passes."""
     score = np.where(np.isfinite(score), score, -np.inf)
-    keys = list(zip(survives, score, strict=True))
+    gate = [True] * len(score) if gate is None else list(gate)
+    keys = list(zip(gate, survives, score, strict=True))
     return max(i for i, key in enumerate(keys) if key == max(keys))
 
 
 def select_final(cfg: Config, exp: experiments.Experiment, folder: Path, frozen: dict) -> tuple[np.ndarray, dict]:
     """The stage's result: of its latest bests so far, the one that survives the most
     worlds training never drew (a held-out set, so that a best of lucky draws does not
-    win; robustness.survives: a compose makes the robustness bar's 10 jumps without
-    overturning, a take-off stays upright); the score (the stage's aggregate there)
-    breaks a tie. Writes selection.csv."""
-    from locustjump import robustness
+    win; select_bar: what a world asks, robustness.SELECT_BARS); the score (the stage's
+    aggregate there) breaks a tie; with select_gate, one that fails the fidelity gate
+    ranks below every one that passes. Writes selection.csv."""
+    from locustjump import fidelity, robustness
 
     c = getattr(cfg, exp.stage)
+    counts = robustness.SELECT_BARS[c.select_bar]
     rows = load_champions(folder / CHAMPIONS, exp.layout.size)[-c.select_candidates :]
     held_out = experiments.for_selection(exp, cfg, c.select_worlds)
-    survives, score = [], []
+    survives, score, gate = [], [], []
     for genome in rows[:, 1:]:
-        trials = robustness.measure_worlds(
-            cfg, exp.stage, dict(frozen, **{exp.stage: genome}), held_out.draws, nthread=cfg.eval.nthread
-        )
-        survives.append(sum(robustness.survives(exp.stage, t) for t in trials))
+        genomes = dict(frozen, **{exp.stage: genome})
+        trials = robustness.measure_worlds(cfg, exp.stage, genomes, held_out.draws, nthread=cfg.eval.nthread)
+        survives.append(sum(counts(exp.stage, t) for t in trials))
         score.append(float(worlds_mod.aggregate(np.array([[t["fitness"]] for t in trials]), held_out.aggregate)[0]))
-    i = choose(survives, score)
+        if c.select_gate:  # the nominal world at the training timestep and finer ones
+            gate.append(not fidelity.failures(exp.stage, fidelity.replays(cfg, exp.stage, genomes)))
+    i = choose(survives, score, gate if c.select_gate else None)
+    header = "generation,survives,score,chosen" + (",gate" if c.select_gate else "")
     lines = [
-        f"{int(g)},{n},{runs.fmt(f)},{int(k == i)}\n"
+        f"{int(g)},{n},{runs.fmt(f)},{int(k == i)}" + (f",{int(gate[k])}" if c.select_gate else "") + "\n"
         for k, (g, n, f) in enumerate(zip(rows[:, 0], survives, score, strict=True))
     ]
-    runs.atomic_write(folder / SELECTION, ("generation,survives,score,chosen\n" + "".join(lines)).encode())
+    runs.atomic_write(folder / SELECTION, (header + "\n" + "".join(lines)).encode())
     info = {"generation": int(rows[i, 0]), "survives": survives[i], "score": score[i], "candidates": len(rows)}
+    if c.select_gate:
+        info |= {"gate": gate[i], "gate_passed": sum(gate)}
     return rows[i, 1:].copy(), dict(info, worlds=c.select_worlds, trials=len(rows) * c.select_worlds)
+
+
+def choose_again(cfg: Config, run: Path, stage: str, folder: Path) -> None:
+    """Make the final choice (select_final) of a stage trained elsewhere, whose folder
+    was copied to `folder`, under cfg's select_* keys: its best genome, selection and
+    result are replaced, its wall time is its training's (timing.csv) and this choice's."""
+    t0 = time.perf_counter()
+    folder = Path(folder)
+    frozen = frozen_for(stage, run, cfg)
+    exp = experiments.make(cfg, stage, frozen)
+    result = json.loads(runs.read_text(folder / "result.json"))
+    trained_s = runs.read_metrics(folder / "timing.csv")[-1]["wall_s"]
+    for name in ("result.json", "best_genome.npy", SELECTION):  # the donor's choice, not this one's
+        (folder / name).unlink(missing_ok=True)
+    best, selected = select_final(cfg, exp, folder, frozen)
+    runs.save_npy(folder / "best_genome.npy", best)
+    result |= {"selected": selected, "wall_s": round(trained_s + time.perf_counter() - t0, 3), "chosen_again": True}
+    runs.atomic_write(folder / "result.json", (json.dumps(result, indent=2) + "\n").encode())
 
 
 def train_stage(
