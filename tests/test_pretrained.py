@@ -24,12 +24,13 @@ def replays(shipped):
     return {stage: fidelity.replays(cfg, stage, genomes) for stage in ("takeoff", "landing", "compose")}
 
 
-def test_the_shipped_controllers_are_a_seed_of_the_randomized_preset_in_the_default_physics(shipped):
-    """They are the best seed of the randomized preset's study (issue 14; study-r7's
-    seed 5), so their config is that preset's, but for the seed and how it was evaluated."""
+def test_the_shipped_controllers_are_a_seed_of_the_recommended_preset_in_the_default_physics(shipped):
+    """They are the best seed of the randomized-gated preset's study (issue 14; study-r9's
+    seed 5, whose training is study-r7's), so their config is that preset's, but for the
+    seed and how it was evaluated."""
     cfg, _, provenance = shipped
     assert cfg.physics == config.PhysicsConfig(), provenance
-    preset = config.load("randomized", overrides=[f"seed={cfg.seed}"])
+    preset = config.load("randomized-gated", overrides=[f"seed={cfg.seed}"])
     assert dataclasses.replace(cfg, eval=preset.eval) == preset, provenance
     assert provenance["command"][:2] == ["locustjump", "study"], provenance
 
