@@ -146,6 +146,10 @@ def select_final(cfg: Config, exp: experiments.Experiment, folder: Path, frozen:
     return rows[i, 1:].copy(), dict(info, worlds=c.select_worlds, trials=len(rows) * c.select_worlds)
 
 
+def write_result(folder: Path, result: dict) -> None:
+    runs.atomic_write(Path(folder) / "result.json", (json.dumps(result, indent=2) + "\n").encode())
+
+
 def choose_again(cfg: Config, run: Path, stage: str, folder: Path) -> None:
     """Make the final choice (select_final) of a stage trained elsewhere, whose folder
     was copied to `folder`, under cfg's select_* keys: its best genome, selection and
@@ -161,7 +165,7 @@ def choose_again(cfg: Config, run: Path, stage: str, folder: Path) -> None:
     best, selected = select_final(cfg, exp, folder, frozen)
     runs.save_npy(folder / "best_genome.npy", best)
     result |= {"selected": selected, "wall_s": round(trained_s + time.perf_counter() - t0, 3), "chosen_again": True}
-    runs.atomic_write(folder / "result.json", (json.dumps(result, indent=2) + "\n").encode())
+    write_result(folder, result)
 
 
 def train_stage(
@@ -229,7 +233,7 @@ def train_stage(
         result["restarts"] = state.restarts
     if selected:
         result["selected"] = selected
-    runs.atomic_write(folder / "result.json", (json.dumps(result, indent=2) + "\n").encode())
+    write_result(folder, result)
     return best
 
 
