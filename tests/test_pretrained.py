@@ -67,7 +67,7 @@ def test_the_shipped_takeoff_jumps_one_body_length(replays):
 def test_the_shipped_takeoffs_only_shortfall_is_its_distance(replays):
     lines = fidelity.shipped_shortfalls("takeoff", replays["takeoff"])
     assert lines and all("first jump" in line for line in lines), lines
-    assert min(r["first_jump_bl"] for r in replays["takeoff"].values()) >= study.SEED_TAKEOFF_MIN_BL
+    assert min(r["first_jump_bl"] for r in replays["takeoff"].values()) >= robustness.SEED_TAKEOFF_MIN_BL
 
 
 def takeoff_start_offsets(shipped, factor):

@@ -213,23 +213,35 @@ def survives(stage: str, trial: dict) -> bool:
     return trial["n_jumps"] >= BAR_MIN_JUMPS and not trial["overturned"]
 
 
+def seed_bar_shortfalls(stage: str, s: dict) -> list[str]:
+    """Where one stage's figures (fidelity.summary's keys) miss the seed bar, one line
+    each; empty when they meet it. A take-off jumps SEED_TAKEOFF_MIN_BL first, upright
+    throughout; a compose makes SEED_COMPOSE_MIN_JUMPS jumps, never overturned, its
+    last three / first three at least SEED_COMPOSE_MIN_FADE."""
+    out = []
+    if stage == "takeoff":
+        if s["first_jump_bl"] < SEED_TAKEOFF_MIN_BL:
+            out.append(f"first jump {s['first_jump_bl']:.3f} BL < {SEED_TAKEOFF_MIN_BL}")
+        if s["min_up"] < TAKEOFF_UPRIGHT:
+            out.append(f"min S_y {s['min_up']:.3f} < {TAKEOFF_UPRIGHT}")
+        return out
+    if s["n_jumps"] < SEED_COMPOSE_MIN_JUMPS:
+        out.append(f"{s['n_jumps']} jumps < {SEED_COMPOSE_MIN_JUMPS}")
+    if s["overturned"]:
+        out.append("overturned")
+    fade = s["last3_over_first3"]
+    if fade is None or fade < SEED_COMPOSE_MIN_FADE:
+        shown = "fewer than 6 jumps" if fade is None else f"{fade:.3f}"
+        out.append(f"last three / first three {shown} < {SEED_COMPOSE_MIN_FADE}")
+    return out
+
+
 def meets_seed_bar(stage: str, trial: dict) -> bool:
-    """Does one trial (measure_worlds's) meet the seed bar's own figures in its world?
-    A compose makes SEED_COMPOSE_MIN_JUMPS jumps, never overturned, its last three /
-    first three at least SEED_COMPOSE_MIN_FADE; a take-off jumps SEED_TAKEOFF_MIN_BL
-    first, upright throughout."""
+    """Does one trial (measure_worlds's) meet the seed bar's own figures in its world?"""
     if trial["failed"]:
         return False
-    if stage == "takeoff":
-        first = trial["jumps"][0]["distance_bl"] if trial["jumps"] else 0.0
-        return trial["min_up"] >= TAKEOFF_UPRIGHT and first >= SEED_TAKEOFF_MIN_BL
-    fade = trial["last3_over_first3"]
-    return (
-        trial["n_jumps"] >= SEED_COMPOSE_MIN_JUMPS
-        and not trial["overturned"]
-        and fade is not None
-        and fade >= SEED_COMPOSE_MIN_FADE
-    )
+    first = trial["jumps"][0]["distance_bl"] if trial["jumps"] else 0.0
+    return not seed_bar_shortfalls(stage, trial | {"first_jump_bl": first})
 
 
 SELECT_BARS = {"robustness": survives, "seed": meets_seed_bar}  # config.SELECT_BARS: select_bar's

@@ -19,10 +19,8 @@ import numpy as np
 
 from locustjump import evaluate, fidelity, robustness, runs, train
 from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config
-from locustjump.fitness import TAKEOFF_UPRIGHT
-from locustjump.robustness import SEED_COMPOSE_MIN_FADE, SEED_COMPOSE_MIN_JUMPS, SEED_TAKEOFF_MIN_BL
 
-# The bar a seed must clear (issue 14), defined once (robustness.SEED_*): judged at the
+# The bar a seed must clear (issue 14), defined once (robustness.SEED_* and seed_bar_shortfalls): judged at the
 # training timestep in the nominal world, both stages through the fidelity gate too, and
 # the compose over the robustness replay (robustness.bar_shortfalls).
 
@@ -207,18 +205,8 @@ def bar_failures(
     compose_gate: the take-off's and the compose's fidelity-gate failures (a gait true
     only at the training timestep); below_robustness None: not replayed, so not passed."""
     out = [f"take-off gate: {line}" for line in gate] + [f"compose gate: {line}" for line in compose_gate]
-    if takeoff["first_jump_bl"] < SEED_TAKEOFF_MIN_BL:
-        out.append(f"take-off: first jump {takeoff['first_jump_bl']:.3f} BL < {SEED_TAKEOFF_MIN_BL}")
-    if takeoff["min_up"] < TAKEOFF_UPRIGHT:
-        out.append(f"take-off: min S_y {takeoff['min_up']:.3f} < {TAKEOFF_UPRIGHT}")
-    if compose["n_jumps"] < SEED_COMPOSE_MIN_JUMPS:
-        out.append(f"compose: {compose['n_jumps']} jumps < {SEED_COMPOSE_MIN_JUMPS}")
-    if compose["overturned"]:
-        out.append("compose: overturned")
-    fade = compose["last3_over_first3"]
-    if fade is None or fade < SEED_COMPOSE_MIN_FADE:
-        shown = "fewer than 6 jumps" if fade is None else f"{fade:.3f}"
-        out.append(f"compose: last three / first three {shown} < {SEED_COMPOSE_MIN_FADE}")
+    out += [f"take-off: {line}" for line in robustness.seed_bar_shortfalls("takeoff", takeoff)]
+    out += [f"compose: {line}" for line in robustness.seed_bar_shortfalls("compose", compose)]
     if below_robustness is None:
         out.append("robustness: not replayed (--no-robustness)")
     else:
