@@ -280,6 +280,8 @@ def test_a_study_reuses_the_stages_another_study_trained_as_it_would(tmp_path):
     res = cli(*base, "--set", "landing.generations=3", "--out", d, "--reuse", a)
     assert res.returncode == 0 and "[takeoff] reused" in res.stderr and "[landing] reused" not in res.stderr
     assert sorted(json.loads((d / "tiny-s1" / study.REUSED).read_text())) == ["takeoff"]
+    # resumed, a seed copies nothing again, and says so: nothing announced twice
+    assert study.reuse_stages(runs.read_config(d / "tiny-s1"), d / "tiny-s1", a / "tiny-s1") == []
 
 
 def test_a_bad_reuse_folder_is_a_one_line_error(tmp_path):

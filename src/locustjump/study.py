@@ -157,11 +157,13 @@ def donor_run(root: Path, seed: int) -> Path | None:
 def reuse_stages(cfg: Config, run: Path, donor: Path) -> list[str]:
     """Copy into `run` each leading stage that `donor` finished and trained as `run` would
     (reusable_stages), where `run` has not begun it, making its final choice again where
-    only that differs (train.choose_again); the stages copied, kept in REUSED."""
+    only that differs (train.choose_again). Returns the stages copied by this call (a
+    resumed seed's earlier copies are not announced again); all are kept in REUSED."""
     run, donor = Path(run), Path(donor)
     path = run / REUSED
     kept = json.loads(runs.read_text(path)) if path.exists() else {}
     donor_cfg = runs.read_config(donor)
+    copied = []
     for stage in reusable_stages(donor_cfg, cfg):
         if runs.stage_done(run, stage):
             continue
@@ -175,7 +177,8 @@ def reuse_stages(cfg: Config, run: Path, donor: Path) -> list[str]:
         kept[stage] = str(donor.resolve())
         runs.atomic_write(path, (json.dumps(kept, indent=2, sort_keys=True) + "\n").encode())
         part.rename(run / stage)  # the stage appears whole, or not at all
-    return [s for s in STAGES if s in kept]
+        copied.append(stage)
+    return copied
 
 
 def run_seed(
