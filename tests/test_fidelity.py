@@ -40,6 +40,16 @@ def test_the_bars_sit_at_the_documented_tolerances():
     assert len(fidelity.failures("compose", {1: row(n=24), 4: row(n=20)})) == 1  # 20%
 
 
+def test_the_engine_axis_holds_warp_to_c_mujoco_under_the_same_bars():
+    assert fidelity.engine_failures("compose", {"mujoco": row(n=20), "warp": row(n=23)}) == []  # 15%
+    assert fidelity.engine_failures("compose", {"mujoco": row(n=20), "warp": row(n=24, overturned=True)}) == [
+        "n_jumps at warp: 24 vs 20 at mujoco (20% > 15%)",
+        "overturned differs: mujoco no, warp yes",
+    ]
+    lines = fidelity.engine_failures("takeoff", {"mujoco": row(1.0, 1.0), "warp": row(1.2, 1.0)})
+    assert lines == ["takeoff_speed_mps at warp: 1.2 vs 1 at mujoco (20% > 10%)"]
+
+
 def test_compose_needs_the_same_overturned_verdict_at_every_timestep():
     rows = {1: row(), 2: row(overturned=True), 4: row()}
     assert fidelity.failures("compose", rows) == ["overturned differs: dt/1 no, dt/2 yes, dt/4 no"]

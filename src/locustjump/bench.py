@@ -7,6 +7,9 @@
 (d) profile: MuJoCo's own timers (MjData.timer) over one shipped compose trial, in
     the default physics and in the old one (implicitfast at 1/480 s), per physics
     step and per control step.
+`locustjump bench --backend warp` (warp_profile) instead: the warp backend's closed
+loop against MuJoCo Warp's own open-loop stepping of the same controls, against the
+number of worlds.
 Each is repeated and the median reported. (a) and (b) alternate, back to back, and
 ratio_to_limit is the median of the per-pair ratios: a shared machine's slow spells
 then hit both sides of a ratio alike.
@@ -44,6 +47,62 @@ class RecordingBatch(BatchPhysics):
     def step(self, ids):
         self.ctrl_log.append(self.ctrl.copy())
         return super().step(ids)
+
+
+WARP_WORLDS = (1024, 4096, 16384, 65536)  # bench --backend warp: sizes that fill a GPU
+
+
+def warp_profile(worlds=WARP_WORLDS, steps: int = 50, repeats: int = 3, device: str = "") -> dict:
+    """Control steps per second of the warp backend's closed loop (host ANN, device
+    physics) over n worlds of random take-off controllers, for each n in worlds,
+    against MuJoCo Warp's open-loop replay of the controls that loop applied (the
+    same captured substeps, no observation, no ANN, no copies back); timed in
+    alternation, medians."""
+    from locustjump.backends.warp_backend import WarpPhysics, device_label
+
+    class Recording(WarpPhysics):  # logs the controls the loop applied, to replay them open loop
+        log = None
+
+        def step(self, ids):
+            if self.log is not None:
+                self.log.append(self.ctrl.astype(np.float32))
+            return super().step(ids)
+
+    cfg = config_mod.load()
+    cr = creature.build(cfg.physics)
+    exp = experiments.make(cfg, "takeoff")
+    rows = []
+    for n in worlds:
+        phys = Recording(cr, n, device)  # one size's device memory at a time
+        policy = exp.policy(_genomes(exp, cfg, np.random.default_rng(n), n))
+
+        def closed(phys=phys, n=n, policy=policy):  # what WarpBackend.rollout runs
+            phys.reset()
+            run_loop(phys, cr, policy, n, steps)
+
+        phys.log = []
+        closed()  # warm-up (the graph captured), and the controls to replay
+        controls, phys.log = phys.log, None
+
+        def open_loop(phys=phys, controls=controls):
+            phys.reset()
+            phys.open_loop(controls)
+
+        t_open, t_closed = [], []
+        for r in range(repeats):
+            pair = (open_loop, closed) if r % 2 == 0 else (closed, open_loop)
+            for fn in pair:
+                (t_open if fn is open_loop else t_closed).append(_timed(fn))
+        ratios = [o / c for o, c in zip(t_open, t_closed, strict=True)]
+        rows.append(
+            {
+                "worlds": n,
+                "closed_loop_steps_per_s": n * steps / statistics.median(t_closed),
+                "open_loop_steps_per_s": n * steps / statistics.median(t_open),
+                "ratio_to_open_loop": statistics.median(ratios),
+            }
+        )
+    return {"device": device_label(device), "steps": steps, "repeats": repeats, "rows": rows}
 
 
 def _compose_experiment(cfg, steps: int, seed: int = 0):

@@ -141,6 +141,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pretrained", action="store_true", help="the shipped controllers")
     p.add_argument("--stage", choices=ALL_STAGES, action="append", help="stage(s) to check (default: all there are)")
     p.add_argument("--factors", type=int, nargs="+", default=None, help="timestep divisors (default: 1 2 4)")
+    p.add_argument(
+        "--engine",
+        choices=["warp"],
+        help="also replay at the training timestep in MuJoCo Warp (on eval.device), held to the same bars",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
     p = sub.add_parser(
@@ -177,6 +182,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--quick", action="store_true", help="short episodes and fewer sizes (a smoke run, not the reported figures)"
     )
+    p.add_argument(
+        "--backend",
+        choices=["warp"],
+        help="instead: the warp backend's closed loop against MuJoCo Warp's open loop, per number of worlds",
+    )
+    p.add_argument(
+        "--worlds", type=int, nargs="+", default=None, help="--backend warp: world counts (default: 1k 4k 16k 64k)"
+    )
+    p.add_argument("--steps", type=int, default=50, help="--backend warp: control steps per trial")
+    p.add_argument("--device", default="", help="--backend warp: the Warp device (default: a GPU where there is one)")
     p.add_argument(
         "--check-generations",
         type=int,
@@ -498,15 +513,17 @@ def cmd_fidelity(args, argv) -> int:
             commands = cfg.takeoff.turn_commands if stage == "takeoff" else ()
             for command in commands or (None,):
                 rows = fidelity.replays(cfg, stage, genomes, factors, command=command)
-                results.append(
-                    {
-                        "name": name if command is None else f"{name} (turn {command:+g})",
-                        "stage": stage,
-                        "rows": rows,
-                        "failures": fidelity.failures(stage, rows),
-                        "below_shipped_bar": fidelity.shipped_shortfalls(stage, rows),  # shown; the gate decides
-                    }
-                )
+                result = {
+                    "name": name if command is None else f"{name} (turn {command:+g})",
+                    "stage": stage,
+                    "rows": rows,
+                    "failures": fidelity.failures(stage, rows),
+                    "below_shipped_bar": fidelity.shipped_shortfalls(stage, rows),  # shown; the gate decides
+                }
+                if args.engine and stage not in TASK_STAGES:
+                    engines = fidelity.engine_replays(cfg, stage, genomes, rows, command=command)
+                    result.update(engines=engines, engine_failures=fidelity.engine_failures(stage, engines))
+                results.append(result)
     if args.json:
         print(json.dumps(results))
     else:
@@ -514,9 +531,11 @@ def cmd_fidelity(args, argv) -> int:
         for r in results:
             for line in r["failures"]:
                 print(f"{r['name']} {r['stage']}: {line}")
+            for line in r.get("engine_failures", ()):
+                print(f"{r['name']} {r['stage']}: engine: {line}")
             for line in r["below_shipped_bar"]:
                 print(f"{r['name']} {r['stage']}: below the shipped bar: {line}")
-    return 1 if any(r["failures"] for r in results) else 0
+    return 1 if any(r["failures"] or r.get("engine_failures") for r in results) else 0
 
 
 def cmd_robustness(args, argv) -> int:
@@ -563,6 +582,23 @@ def cmd_bench(args, argv) -> int:
         raise ConfigError("--repeats must be >= 1 and --check-generations >= 0")
     if args.num_envs is not None and not args.gym:
         raise ConfigError("--num-envs sizes the --gym benchmark; pass --gym with it")
+    if args.backend is None and (args.worlds is not None or args.device):
+        raise ConfigError("--worlds and --device size the --backend warp benchmark; pass --backend warp with them")
+    if args.backend == "warp":
+        worlds = tuple(args.worlds or bench.WARP_WORLDS)
+        if min(worlds) < 1 or args.steps < 1:
+            raise ConfigError(f"--worlds and --steps must be at least 1, got {list(worlds)} and {args.steps}")
+        out = bench.warp_profile(worlds, args.steps, args.repeats, args.device)
+        if args.json:
+            print(json.dumps(out))
+        else:
+            print(f"warp backend on {out['device']}, {out['steps']} control steps, median of {out['repeats']}:")
+            for r in out["rows"]:
+                print(
+                    f"  {r['worlds']:>6} worlds: {r['closed_loop_steps_per_s']:12,.0f} control steps/s closed loop, "
+                    f"{r['open_loop_steps_per_s']:12,.0f} open loop ({r['ratio_to_open_loop']:.2f} x)"
+                )
+        return 0
     if args.gym:
         num_envs = 50 if args.num_envs is None else args.num_envs
         if num_envs < 1:

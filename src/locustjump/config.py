@@ -15,7 +15,8 @@ import typing
 from dataclasses import dataclass, field
 
 FITNESS_KINDS = ("paper", "robust")
-BACKENDS = ("batch", "reference", "ray")
+BACKENDS = ("batch", "reference", "ray", "warp")
+ENGINES = ("mujoco", "warp")  # what a replay can run on: C MuJoCo (any backend but warp) or MuJoCo Warp
 OPTIMIZERS = ("rcga", "cmaes")
 CMA_RESTARTS = ("none", "restart", "ipop")  # optimizer.restarts
 SELECTING_STAGES = ("takeoff", "compose")  # the stages with a final choice in held-out worlds (select_worlds)
@@ -346,6 +347,8 @@ class EvalConfig:
     nthread: int = 0
     """Physics threads for the batch backend; 0 means every core."""
     ray_address: str = ""
+    device: str = ""
+    """The warp backend's Warp device ("cpu", "cuda:0"); empty: a GPU where there is one."""
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
+from locustjump import backends, experiments, rollout, runs
 from locustjump import config as config_mod
 from locustjump import creature as creature_mod
-from locustjump import experiments, rollout, runs
 from locustjump.backends.batch import BatchBackend
 from locustjump.backends.reference import rollout_with_qpos
-from locustjump.config import ALL_STAGES, PRETRAINED_FILE, PRETRAINED_NAMES, STAGES, Config
+from locustjump.config import ALL_STAGES, ENGINES, PRETRAINED_FILE, PRETRAINED_NAMES, STAGES, Config
 from locustjump.metrics import BOUNCE_BL, jump_metrics, target_metrics, target_summary
 
 
@@ -101,11 +101,24 @@ def save_controllers(path: Path, cfg: Config, genomes: dict, provenance: dict) -
     runs.atomic_write(Path(path), buf.getvalue())
 
 
-def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, with_qpos: bool = False, command=None):
+def replay(
+    cfg: Config,
+    stage: str,
+    genomes: dict,
+    steps: int | None = None,
+    with_qpos: bool = False,
+    command=None,
+    engine: str = "mujoco",
+):
     """Run one trial of `stage` with the given genomes; (metrics, trajectory), and
     the full qpos of every control step as a third value if with_qpos. A steering
     take-off trained on turn commands replays its first, or `command` (its fitness
-    then that command's alone)."""
+    then that command's alone). engine: "mujoco" (C MuJoCo) or "warp" (MuJoCo Warp,
+    on eval.device)."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine == "warp" and with_qpos:
+        raise ValueError("with_qpos replays on C MuJoCo only")
     if stage not in genomes:
         raise runs.RunError(f"no {stage} genome to replay (have: {', '.join(genomes) or 'none'})")
     frozen = {s: genomes[s] for s in experiments.needs(stage) if s in genomes}
@@ -127,8 +140,12 @@ def replay(cfg: Config, stage: str, genomes: dict, steps: int | None = None, wit
         fitness = exp.fitness(traj)
         if exp.worlds > 1 or len(exp.commands) > 1 or exp.targets is not None:  # all of them, as in training
             fitness = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])[0]
-    else:  # one trial: a single-threaded batch, whatever the run trained with
-        fitness, traj = BatchBackend(creature, nthread=1).evaluate(exp, genomes[stage][None])
+    else:  # one trial: a single-threaded batch (or one Warp world), whatever the run trained with
+        if engine == "mujoco":
+            backend = BatchBackend(creature, nthread=1)
+        else:
+            backend = backends.make(dataclasses.replace(cfg.eval, backend="warp"), creature)
+        fitness, traj = backend.evaluate(exp, genomes[stage][None])
     out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}
     out.update(jump_metrics(traj, creature.body_length, gravity=creature.model.opt.gravity))
     out["switches_to_takeoff"] = int(((traj.choice[0, 1:] == 0) & (traj.choice[0, :-1] == 1)).sum())

@@ -16,6 +16,8 @@ shown, not judged:
   landing   the same as take-off, for its first jump (the frozen take-off)
   compose   jump count and mean jump distance within COMPOSE_TOL of the finest, and
             the same overturned verdict at every timestep
+The engine axis (`locustjump fidelity --engine warp`) holds a replay in MuJoCo Warp
+(float32) against C MuJoCo's at the training timestep, under the same bars.
 """
 
 from __future__ import annotations
@@ -84,6 +86,20 @@ def replays(cfg: Config, stage: str, genomes: dict, factors=FACTORS, command=Non
     return {f: summary(evaluate.replay(at_factor(cfg, f), stage, genomes, command=command)[0]) for f in factors}
 
 
+def engine_replays(cfg: Config, stage: str, genomes: dict, rows: dict | None = None, command=None) -> dict:
+    """{engine: summary} of one controller at its training timestep, in C MuJoCo and in
+    MuJoCo Warp (float32, on eval.device). rows: replays()'s, whose dt/1 row is C MuJoCo's."""
+    if stage in TASK_STAGES:
+        raise ValueError(f"the engine axis replays take-off, landing and compose controllers, not {stage}")
+    c = rows[1] if rows and 1 in rows else summary(evaluate.replay(cfg, stage, genomes, command=command)[0])
+    return {"mujoco": c, "warp": summary(evaluate.replay(cfg, stage, genomes, command=command, engine="warp")[0])}
+
+
+def engine_failures(stage: str, rows: dict) -> list[str]:
+    """The gate's bars between the engines: Warp's replay held against C MuJoCo's."""
+    return failures(stage, rows, test="warp", ref="mujoco", label=str)
+
+
 def _off_by(value: float, reference: float) -> float:
     """Relative difference; two zeros agree, a zero against a value is 100% off."""
     if reference == value:
@@ -91,24 +107,31 @@ def _off_by(value: float, reference: float) -> float:
     return abs(value - reference) / max(abs(reference), 1e-12)
 
 
-def failures(stage: str, rows: dict[int, dict]) -> list[str]:
-    """What breaks the stage's bars, one line each; empty when the gait holds."""
-    finest = max(rows)
+def failures(stage: str, rows: dict, test=None, ref=None, label=lambda f: f"dt/{f}") -> list[str]:
+    """What breaks the stage's bars, one line each; empty when the gait holds. rows:
+    {factor: summary}, the training timestep's (test; default the smallest key) held
+    against the finest's (ref; default the largest). The engine axis passes
+    {engine: summary} and names both (engine_failures)."""
+    test = min(rows) if test is None else test
+    finest = max(rows) if ref is None else ref
     ref = rows[finest]
     out = []
 
     def within(key: str, tol: float) -> None:  # the training timestep against the finest
-        f = min(rows)
+        f = test
         off = _off_by(rows[f][key], ref[key])
         if off > tol:
             out.append(
-                f"{key} at dt/{f}: {rows[f][key]:.4g} vs {ref[key]:.4g} at dt/{finest} ({100 * off:.0f}% > {tol:.0%})"
+                f"{key} at {label(f)}: {rows[f][key]:.4g} vs {ref[key]:.4g} at {label(finest)} "
+                f"({100 * off:.0f}% > {tol:.0%})"
             )
 
     def same_verdict(name: str, verdict) -> None:
         verdicts = {f: verdict(row) for f, row in rows.items()}
         if len(set(verdicts.values())) > 1:
-            out.append(f"{name} differs: " + ", ".join(f"dt/{f} {'yes' if v else 'no'}" for f, v in verdicts.items()))
+            out.append(
+                f"{name} differs: " + ", ".join(f"{label(f)} {'yes' if v else 'no'}" for f, v in verdicts.items())
+            )
 
     if stage in ("takeoff", "landing"):
         within("takeoff_speed_mps", TAKEOFF_TOL)
@@ -118,11 +141,12 @@ def failures(stage: str, rows: dict[int, dict]) -> list[str]:
         within("n_jumps", COMPOSE_TOL)
         within("mean_jump_bl", COMPOSE_TOL)
     if stage in TASK_STAGES:
-        f = min(rows)
+        f = test
         off = abs(rows[f]["success_rate"] - ref["success_rate"])
         if off > TASK_SUCCESS_TOL + 1e-12:
             out.append(
-                f"success_rate at dt/{f}: {rows[f]['success_rate']:.2f} vs {ref['success_rate']:.2f} at dt/{finest} "
+                f"success_rate at {label(f)}: {rows[f]['success_rate']:.2f} vs {ref['success_rate']:.2f} "
+                f"at {label(finest)} "
                 f"({off:.2f} > {TASK_SUCCESS_TOL})"
             )
         within("mean_distance_bl", COMPOSE_TOL)
@@ -156,6 +180,10 @@ def _table(results: list[dict], columns) -> str:
             cells = [_cell(row[c]) for c in columns]
             verdict = ("pass" if not r["failures"] else "FAIL") if f == max(r["rows"]) else ""
             lines.append(f"| {r['name']} | {r['stage']} | dt/{f} | " + " | ".join(cells) + f" | {verdict} |")
+        if r.get("engines"):  # the engine axis: Warp at the training timestep, against dt/1 above
+            cells = [_cell(r["engines"]["warp"][c]) for c in columns]
+            verdict = "pass" if not r["engine_failures"] else "FAIL"
+            lines.append(f"| {r['name']} | {r['stage']} | dt/1 warp | " + " | ".join(cells) + f" | {verdict} |")
     return "\n".join(lines)
 
 

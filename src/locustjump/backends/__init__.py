@@ -8,6 +8,7 @@ backend only says how MuJoCo is stepped.
   batch      mujoco.batch.Batch, one per core (the default)
   reference  one MjData, one individual at a time (what the others are checked against)
   ray        the population split across Ray actors, each running a batch
+  warp       every simulation a world of one MuJoCo Warp batch, on a GPU (or Warp's CPU)
 """
 
 from __future__ import annotations
@@ -56,4 +57,8 @@ def make(cfg: EvalConfig, creature: Creature) -> Backend:
         from locustjump.backends.ray_backend import RayBackend
 
         return RayBackend(creature, address=cfg.ray_address)
+    if cfg.backend == "warp":
+        from locustjump.backends.warp_backend import WarpBackend
+
+        return WarpBackend(creature, device=cfg.device)
     raise ValueError(f"eval.backend '{cfg.backend}' is not available (known: {', '.join(BACKENDS)})")

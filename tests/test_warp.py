@@ -1,0 +1,178 @@
+"""The warp backend on Warp's CPU device, against the batch backend (C MuJoCo).
+
+Warp computes in float32 and the batch backend in float64, so the two agree within
+tolerances, stated here, and not bit for bit; on one device, Warp gives the same result
+every time. Short trials and small batches: Warp on the CPU is for tests, not speed.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco_warp", reason="the warp extra is not installed: pip install -e '.[warp]'")
+
+from locustjump import config, evaluate, experiments  # noqa: E402
+from locustjump.backends import BackendError, make  # noqa: E402
+from locustjump.backends.batch import BatchBackend, BatchPhysics  # noqa: E402
+from locustjump.backends.warp_backend import WarpBackend, WarpPhysics  # noqa: E402
+from locustjump.creature import build, world_fields  # noqa: E402
+from locustjump.optim import rcga  # noqa: E402
+from locustjump.rollout import run_loop  # noqa: E402
+from locustjump.worlds import Worlds  # noqa: E402
+
+# Over a whole 100-step take-off, the torso's position stays within this of C MuJoCo's
+# (metres; measured about 3e-5), and the fitness within this relative difference.
+POS_TOL_M = 2e-4
+FITNESS_RTOL = 1e-3
+
+
+def _genomes(exp, cfg, n, seed):
+    lo, hi = exp.init_bounds(cfg)
+    return rcga.make_rng(seed).uniform(lo, hi, size=(n, exp.layout.size))
+
+
+@pytest.fixture(scope="module")
+def warp(creature):
+    return WarpBackend(creature, device="cpu")
+
+
+def test_a_takeoff_on_warp_follows_c_mujoco_and_ranks_the_same(cfg, creature, warp):
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 6, 11)
+    fb, tb = BatchBackend(creature, nthread=1).evaluate(exp, g)
+    fw, tw = warp.evaluate(exp, g)
+    assert not tw.failed.any()
+    assert np.abs(tw.pos - tb.pos).max() < POS_TOL_M
+    assert np.abs(tw.pos - tb.pos)[:, :10].max() < 1e-6  # the first steps all but alike
+    np.testing.assert_allclose(fw, fb, rtol=FITNESS_RTOL, atol=1e-7)
+    assert np.array_equal(np.argsort(fw), np.argsort(fb))
+    assert np.mean(tw.contacts == tb.contacts) > 0.99  # a contact at the margin may count on one only
+
+
+def test_warp_gives_the_same_result_every_time(cfg, creature, warp):
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 4, 3)
+    f1, t1 = warp.evaluate(exp, g)
+    f2, t2 = warp.evaluate(exp, g)
+    assert np.array_equal(f1, f2) and np.array_equal(t1.pos, t2.pos)
+    # a fresh backend, its graph captured anew
+    f3, _ = WarpBackend(creature, device="cpu").evaluate(exp, g)
+    assert np.array_equal(f1, f3)
+
+
+def test_randomised_worlds_on_warp_are_c_mujocos():
+    """Per-world friction, payload, strength, start posture and slope
+    (creature.world_fields) and the constants derived from them reach every world, not
+    only the first: the shipped take-off, a real jump, in five worlds."""
+    pcfg, genomes, _ = evaluate.load_pretrained()
+    cr = build(pcfg.physics)
+    exp = experiments.make(pcfg, "takeoff")
+    n = 5
+    policy = exp.policy(np.repeat(genomes["takeoff"][None], n, axis=0))
+    worlds = Worlds(
+        friction=np.array([1.0, 0.6, 1.0, 1.0, 1.0]),
+        payload=np.array([0.0, 0.0, 0.3, 0.0, 0.0]),
+        strength=np.array([1.0, 1.0, 1.0, 0.8, 1.0]),
+        start_posture=np.array([0.0, 0.0, 0.0, 0.0, 0.01]),
+        start_pitch=np.zeros(n),
+        slope=np.deg2rad([0.0, 0.0, 0.0, 0.0, 5.0]),
+    )
+    tb = BatchBackend(cr, nthread=1).rollout(policy, n, exp.steps, None, worlds)
+    tw = WarpBackend(cr, device="cpu").rollout(policy, n, exp.steps, None, worlds)
+    err = np.abs(tw.pos - tb.pos).max(axis=(1, 2))
+    assert err.max() < POS_TOL_M
+    # each changed world lands far from the nominal world 0, on both engines alike
+    apart = np.abs(tw.pos - tw.pos[:1]).max(axis=(1, 2))[1:]
+    assert np.all(apart > 10 * err.max())
+
+
+def test_an_unstable_world_on_warp_is_failed_and_the_others_untouched(cfg, creature):
+    """A world driven unstable (a huge servo gain) is marked failed and parked; every
+    other world runs exactly as in a clean batch."""
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 4, 1)
+    policy = exp.policy(g)
+    fields = world_fields(creature, Worlds(**{f: v for f, v in _nominal(4).items()}))
+
+    clean = WarpPhysics(creature, 4, "cpu")
+    clean.set_worlds(fields)
+    clean.reset()
+    ref = run_loop(clean, creature, policy, 4, exp.steps)
+
+    fields["actuator_gainprm"][2, :, 0] *= 1e7
+    fields["actuator_biasprm"][2, :, 1] *= 1e7
+    fields["actuator_forcerange"][2] *= 1e9
+    bad = WarpPhysics(creature, 4, "cpu")
+    bad.set_worlds(fields)
+    bad.reset()
+    traj = run_loop(bad, creature, policy, 4, exp.steps)
+
+    assert traj.failed.tolist() == [False, False, True, False]
+    keep = [0, 1, 3]
+    assert np.array_equal(traj.pos[keep], ref.pos[keep])
+    fit = exp.fitness(traj)
+    assert np.isnan(fit[2]) and np.all(np.isfinite(fit[keep]))
+    assert np.all(np.isfinite(bad.d.qpos.numpy()))  # parked, not left to spread NaN
+
+    # and the batch backend, in C MuJoCo, fails the same world
+    c = BatchPhysics(creature, 4, 1)
+    c.set_worlds(fields)
+    c.reset()
+    assert run_loop(c, creature, policy, 4, exp.steps).failed.tolist() == [False, False, True, False]
+
+
+def _nominal(n):
+    return {
+        "friction": np.ones(n),
+        "payload": np.zeros(n),
+        "strength": np.ones(n),
+        "start_posture": np.zeros(n),
+        "start_pitch": np.zeros(n),
+        "slope": np.zeros(n),
+    }
+
+
+def test_the_warp_backend_is_chosen_by_the_config(cfg, creature):
+    c = config.load("tiny", overrides=["eval.backend=warp", "eval.device=cpu"])
+    assert isinstance(make(c.eval, creature), WarpBackend)
+    bad = config.load("tiny", overrides=["eval.backend=warp", "eval.device=tpu:7"])
+    with pytest.raises(BackendError, match="eval.device: no Warp device 'tpu:7'"):
+        make(bad.eval, creature)
+
+
+def test_the_engine_axis_replays_the_shipped_takeoff_in_warp_as_in_c_mujoco():
+    res = subprocess.run(
+        [sys.executable, "-m", "locustjump.cli", "fidelity", "--pretrained", "--stage", "takeoff", "--engine", "warp"]
+        + ["--factors", "1", "2", "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    (shipped,) = [r for r in json.loads(res.stdout) if r["name"] == "pretrained"]  # stdout is the JSON alone
+    c, w = shipped["engines"]["mujoco"], shipped["engines"]["warp"]
+    assert shipped["engine_failures"] == []
+    assert c == shipped["rows"]["1"]  # C MuJoCo's row is the gate's own dt/1 replay
+    assert abs(w["first_jump_bl"] - c["first_jump_bl"]) < 1e-3 and w["min_up"] >= 0.5
+
+
+def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
+    res = subprocess.run(
+        [sys.executable, "-m", "locustjump.cli", "bench", "--backend", "warp", "--device", "cpu"]
+        + ["--worlds", "2", "5", "--steps", "3", "--repeats", "1", "--json"],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["device"].startswith("cpu") and [r["worlds"] for r in out["rows"]] == [2, 5]
+    for r in out["rows"]:
+        assert r["closed_loop_steps_per_s"] > 0 and r["open_loop_steps_per_s"] > 0
+        # the closed loop does all the open loop does, and more: never much faster
+        assert 0 < r["ratio_to_open_loop"] < 1.5
+    res = subprocess.run(
+        [sys.executable, "-m", "locustjump.cli", "bench", "--worlds", "4"], capture_output=True, text=True
+    )
+    assert res.returncode == 2 and res.stderr.strip().endswith("pass --backend warp with them")
