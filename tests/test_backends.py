@@ -155,3 +155,71 @@ def test_start_offsets_must_match_the_simulations(cfg, creature):
     g = _genomes(exp, cfg, 3, 1)
     with pytest.raises(ValueError, match=r"start: expected 3 offsets, got shape \(1,\)"):
         BatchBackend(creature, nthread=1).rollout(exp.policy(g), 3, 5, np.array([0.01]))
+
+
+def test_a_pool_runs_its_members_jobs_as_one_rollout_and_each_gets_its_own(cfg, creature, frozen):
+    import threading
+
+    from locustjump.backends.pool import Pool
+
+    class Counting(BatchBackend):
+        def rollout(self, policy, n, steps, start=None, worlds=None):
+            sizes.append(n)
+            return super().rollout(policy, n, steps, start, worlds)
+
+    sizes = []
+    takeoff, compose = experiments.make(cfg, "takeoff"), experiments.make(cfg, "compose", frozen)
+    g = _genomes(takeoff, cfg, 5, 4)
+    gc = _genomes(compose, cfg, 2, 4)
+    alone = BatchBackend(creature, nthread=1)
+    pool = Pool(Counting(creature, nthread=1), 3)
+    members = [pool.member() for _ in range(3)]
+    jobs = [(takeoff, g[:2]), (takeoff, g[2:]), (compose, gc)]
+    out = [None] * 3
+
+    def work(i):
+        out[i] = members[i].evaluate(*jobs[i])
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(sizes) == sorted([5, 2])  # the take-offs in one rollout, the compose in its own
+    for (exp, genomes), (fitness, traj) in zip(jobs, out, strict=True):
+        f, t = alone.evaluate(exp, genomes)
+        assert np.array_equal(fitness, f) and np.array_equal(traj.pos, t.pos)
+    # a member that has left is not waited for
+    members[1].close()
+    members[2].close()
+    sizes.clear()
+    assert np.array_equal(members[0].evaluate(takeoff, g[:2])[0], out[0][0])
+    assert sizes == [2]
+
+
+def test_an_error_in_a_pooled_rollout_reaches_every_member_in_it(cfg, creature):
+    import threading
+
+    from locustjump.backends.pool import Pool
+
+    exp = experiments.make(cfg, "takeoff")
+    pool = Pool(BatchBackend(creature, nthread=1), 2)
+    members = [pool.member(), pool.member()]
+    good, bad = _genomes(exp, cfg, 2, 1), np.zeros((2, 3))  # a genome of the wrong size
+    errors = [None, None]
+
+    def work(i, genomes):
+        try:
+            members[i].evaluate(exp, genomes)
+        except ValueError as err:
+            errors[i] = str(err)
+        finally:
+            members[i].close()
+
+    threads = [threading.Thread(target=work, args=a) for a in ((0, good), (1, bad))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert not any(t.is_alive() for t in threads)  # nobody left waiting
+    assert errors[0] == errors[1] and "takeoff genomes" in errors[0]

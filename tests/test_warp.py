@@ -6,15 +6,14 @@ every time. Short trials and small batches: Warp on the CPU is for tests, not sp
 """
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
+from cli_helpers import cli
 
 pytest.importorskip("mujoco_warp", reason="the warp extra is not installed: pip install -e '.[warp]'")
 
-from locustjump import config, evaluate, experiments  # noqa: E402
+from locustjump import config, evaluate, experiments, runs  # noqa: E402
 from locustjump.backends import BackendError, make  # noqa: E402
 from locustjump.backends.batch import BatchBackend, BatchPhysics  # noqa: E402
 from locustjump.backends.warp_backend import WarpBackend, WarpPhysics  # noqa: E402
@@ -144,12 +143,7 @@ def test_the_warp_backend_is_chosen_by_the_config(cfg, creature):
 
 
 def test_the_engine_axis_replays_the_shipped_takeoff_in_warp_as_in_c_mujoco():
-    res = subprocess.run(
-        [sys.executable, "-m", "locustjump.cli", "fidelity", "--pretrained", "--stage", "takeoff", "--engine", "warp"]
-        + ["--factors", "1", "2", "--json"],
-        capture_output=True,
-        text=True,
-    )
+    res = cli("fidelity", "--pretrained", "--stage", "takeoff", "--engine", "warp", "--factors", "1", "2", "--json")
     assert res.returncode == 0, res.stderr
     (shipped,) = [r for r in json.loads(res.stdout) if r["name"] == "pretrained"]  # stdout is the JSON alone
     c, w = shipped["engines"]["mujoco"], shipped["engines"]["warp"]
@@ -159,12 +153,7 @@ def test_the_engine_axis_replays_the_shipped_takeoff_in_warp_as_in_c_mujoco():
 
 
 def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
-    res = subprocess.run(
-        [sys.executable, "-m", "locustjump.cli", "bench", "--backend", "warp", "--device", "cpu"]
-        + ["--worlds", "2", "5", "--steps", "3", "--repeats", "1", "--json"],
-        capture_output=True,
-        text=True,
-    )
+    res = cli("bench", "--backend", "warp", "--device", "cpu", "--worlds", 2, 5, "--steps", 3, "--repeats", 1, "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["device"].startswith("cpu") and [r["worlds"] for r in out["rows"]] == [2, 5]
@@ -172,7 +161,23 @@ def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
         assert r["closed_loop_steps_per_s"] > 0 and r["open_loop_steps_per_s"] > 0
         # the closed loop does all the open loop does, and more: never much faster
         assert 0 < r["ratio_to_open_loop"] < 1.5
-    res = subprocess.run(
-        [sys.executable, "-m", "locustjump.cli", "bench", "--worlds", "4"], capture_output=True, text=True
-    )
+    res = cli("bench", "--worlds", 4)
     assert res.returncode == 2 and res.stderr.strip().endswith("pass --backend warp with them")
+
+
+def test_a_study_on_warp_trains_its_seeds_in_one_batch_as_each_alone(tmp_path):
+    """Seeds 1 and 2 of a tiny study, in randomised worlds, pooled into one Warp batch
+    per generation: seed 2's stages are byte-identical to its study alone."""
+    base = ["study", "--preset", "tiny", "--backend", "warp", "--set", "eval.device=cpu", "--no-robustness"]
+    base += ["--set", "randomize.draws=2", "--set", "ga.generations=1"]
+    res = cli(*base, "--seeds", "1-2", "--out", tmp_path / "pooled")
+    assert res.returncode == 0, res.stderr
+    assert "seeds 1, 2: trained together, in one batch" in res.stderr
+    # the second seed, alone (the first's evaluations ran in the same rollouts)
+    assert cli(*base, "--seeds", 2, "--quiet", "--out", tmp_path / "alone").returncode == 0
+    for stage in ("takeoff", "landing", "compose"):
+        for f in ("best_genome.npy", "metrics.csv"):
+            pooled = (tmp_path / "pooled" / "tiny-s2" / stage / f).read_bytes()
+            assert pooled == (tmp_path / "alone" / "tiny-s2" / stage / f).read_bytes(), (stage, f)
+    one, two = (runs.read_metrics(tmp_path / "pooled" / f"tiny-s{s}" / "takeoff" / "metrics.csv") for s in (1, 2))
+    assert [r["best"] for r in one] != [r["best"] for r in two]  # two seeds, two searches

@@ -413,24 +413,32 @@ def cmd_study(args, argv) -> int:
         from locustjump import backends
 
         backends.check_reachable(plan[0][1].eval)
+    again = shlex.join(["locustjump", *argv])
+    hint = f"the last complete generation is checkpointed. Continue with: {again}"
+
+    def reused(stage, src, chosen_again):
+        made = "; its final choice made again here" if chosen_again else ""
+        print(f"[{stage}] reused from {src}{made}", file=sys.stderr)
+
+    unfinished = [(seed, cfg, run) for seed, cfg, run in plan if not study.finished(run)]
+    if plan[0][1].eval.backend == "warp" and len(unfinished) > 1:
+        # one batch for every seed's generation: the GPU filled, each seed's result its own
+        print(f"seeds {', '.join(str(s) for s, _, _ in unfinished)}: trained together, in one batch", file=sys.stderr)
+        _interrupt_hint[:] = [hint]
+        line = _training_progress(args)
+        study.run_seeds_pooled(
+            [(seed, cfg, run, ["locustjump"] + argv) for seed, cfg, run in unfinished],
+            None if line is None else (lambda seed, event: _say(f"seed {seed}: {progress_line(event)}")),
+            reuse,
+            lambda seed, *a: reused(*a),
+        )
     rows = []
     for seed, cfg, run in plan:
         print(f"seed {seed}: {run}", file=sys.stderr)
         if not study.finished(run):
             # a Ctrl-C goes on with the study, not with this one seed
-            again = shlex.join(["locustjump", *argv])
-            _interrupt_hint[:] = [f"the last complete generation is checkpointed. Continue with: {again}"]
-            study.run_seed(
-                cfg,
-                run,
-                ["locustjump"] + argv,
-                _training_progress(args),
-                reuse=reuse,
-                on_reuse=lambda stage, src, again: print(
-                    f"[{stage}] reused from {src}" + ("; its final choice made again here" if again else ""),
-                    file=sys.stderr,
-                ),
-            )
+            _interrupt_hint[:] = [hint]
+            study.run_seed(cfg, run, ["locustjump"] + argv, _training_progress(args), reuse=reuse, on_reuse=reused)
         rows.append(study.seed_row(run, seed, robust=not args.no_robustness))
         verdict = "passes" if rows[-1]["passes"] else "fails: " + "; ".join(rows[-1]["failures"])
         print(f"seed {seed}: {verdict}", file=sys.stderr)

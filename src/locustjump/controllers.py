@@ -166,6 +166,11 @@ class MLP:
         kernels.output_preact(hidden, self.w2, self.b2, self.inv_t, out)
         return np.tanh(out, out=out)
 
+    @classmethod
+    def concat(cls, nets: list[MLP]) -> MLP:
+        """The networks of every part, in order."""
+        return cls(*(np.concatenate([getattr(n, f) for n in nets]) for f in ("w1", "w2", "b2", "inv_t")))
+
     def select(self, use_other: np.ndarray, other: MLP) -> MLP:
         """Per individual, this network's parameters, or other's where use_other."""
         m = use_other[:, None, None]
@@ -300,6 +305,40 @@ class Seeking:
         nets = [net.take(idx) for net in (*self.nets, self.upper)]
         targets = None if self.targets is None else self.targets.take(idx)
         return _mirrored(Seeking(*nets, self.switch_every, self.max_delta, targets), self)
+
+
+def concat(policies: list):
+    """One policy over the individuals of several, in order: the same kind, output
+    scaling, switching and mirroring (several runs of one config, pooled into one
+    batch). Goal-seeking policies, whose targets the control loop senses, are not pooled."""
+    first = policies[0]
+    if len(policies) == 1:
+        return first
+    kind = type(first)
+    same = ("switch_every", "handover_step", "mirror")
+    for p in policies[1:]:
+        if type(p) is not kind or not np.array_equal(p.max_delta, first.max_delta):
+            raise ValueError("policies of different kinds or output scalings cannot share a batch")
+        if any(getattr(p, a, None) != getattr(first, a, None) for a in same):
+            raise ValueError(f"{kind.__name__} policies that differ in {', '.join(same)} cannot share a batch")
+    nets = [MLP.concat([p.nets[i] for p in policies]) for i in range(len(first.nets))]
+    commands = [p.command for p in policies]
+    command = (
+        None
+        if all(c is None for c in commands)
+        else np.concatenate(
+            [np.zeros(len(p.nets[0])) if c is None else c for p, c in zip(policies, commands, strict=True)]
+        )
+    )
+    if kind is Single:
+        out = Single(nets[0], first.max_delta, command)
+    elif kind is Sequence:
+        out = Sequence(*nets, first.handover_step, first.max_delta, command)
+    elif kind is Composed:
+        out = Composed(*nets, MLP.concat([p.upper for p in policies]), first.switch_every, first.max_delta)
+    else:
+        raise ValueError(f"{kind.__name__} policies are not pooled into one batch")
+    return _mirrored(out, first)
 
 
 def active_net(policy, choice: np.ndarray) -> MLP:

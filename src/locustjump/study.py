@@ -12,6 +12,7 @@ import json
 import platform
 import re
 import shutil
+import threading
 from functools import cache
 from pathlib import Path
 
@@ -182,12 +183,18 @@ def reuse_stages(cfg: Config, run: Path, donor: Path) -> list[str]:
 
 
 def run_seed(
-    cfg: Config, run: Path, command: list[str], progress=None, reuse: Path | None = None, on_reuse=None
+    cfg: Config,
+    run: Path,
+    command: list[str],
+    progress=None,
+    reuse: Path | None = None,
+    on_reuse=None,
+    backend=None,
 ) -> dict:
     """Run the seed's pipeline in `run`, or resume it there; with `reuse` (another
     study's folder), its stages that this config would train the same are copied first
     (on_reuse(stage, source, chosen_again) for each: chosen_again, whether its final
-    choice was made again here)."""
+    choice was made again here). backend: as train.run_stages's."""
     run = Path(run)
     check_same_config(cfg, run)
     if not (run / "config.toml").exists():
@@ -198,7 +205,50 @@ def run_seed(
         for stage in reuse_stages(cfg, run, donor):
             if on_reuse:
                 on_reuse(stage, donor, bool(runs.read_result(run, stage).get("chosen_again")))
-    return train.run_stages(cfg, run, list(STAGES), progress)
+    return train.run_stages(cfg, run, list(STAGES), progress, backend)
+
+
+def run_seeds_pooled(seeds: list, progress=None, reuse: Path | None = None, on_reuse=None) -> None:
+    """Run several seeds' pipelines at once, each in its own thread, every generation's
+    evaluations of all of them in one batch (backends.pool): seeds is [(seed, cfg, run,
+    command)], of one physics and eval config. Each seed's folder ends as run_seed alone
+    would leave it. progress(seed, event) and on_reuse(seed, stage, source, again)."""
+    from locustjump import backends, creature
+    from locustjump.backends.pool import Pool
+
+    _, cfg0, _, _ = seeds[0]
+    for _, cfg, _, _ in seeds:
+        if cfg.physics != cfg0.physics or cfg.eval != cfg0.eval:
+            raise ValueError("pooled seeds must share their physics and eval configs")
+    pool = Pool(backends.make(cfg0.eval, creature.build(cfg0.physics)), len(seeds))
+    errors: list[BaseException] = []
+
+    def work(seed, cfg, run, command, member) -> None:
+        try:
+            run_seed(
+                cfg,
+                run,
+                command,
+                None if progress is None else (lambda event: progress(seed, event)),
+                reuse,
+                None if on_reuse is None else (lambda *a: on_reuse(seed, *a)),
+                member,
+            )
+        except BaseException as err:  # re-raised in the caller's thread
+            errors.append(err)
+        finally:
+            member.close()  # idempotent: the others no longer wait for this seed
+
+    threads = [threading.Thread(target=work, args=(*s, pool.member()), daemon=True) for s in seeds]
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        pool.close()
+    if errors:
+        raise errors[0]
 
 
 def bar_failures(

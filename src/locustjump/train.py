@@ -241,10 +241,12 @@ def frozen_for(stage: str, run: Path, cfg: Config) -> dict:
     return {s: runs.stage_genome(run, s, experiments.genome_size(cfg, s)) for s in experiments.needs(stage)}
 
 
-def run_stages(cfg: Config, run: Path, stages, progress: Progress | None = None) -> dict:
-    """Train the given stages in order in one run folder, skipping finished ones."""
+def run_stages(cfg: Config, run: Path, stages, progress: Progress | None = None, backend=None) -> dict:
+    """Train the given stages in order in one run folder, skipping finished ones; with
+    `backend` (a pool's member: backends.pool), on it, else on the config's, closed after."""
     say = progress or (lambda event: None)
-    backend = backends_mod.make(cfg.eval, creature.build(cfg.physics))
+    if backend is None:
+        backend = backends_mod.make(cfg.eval, creature.build(cfg.physics))
     with runs.RunLock(run):
         try:
             for stage in stages:
