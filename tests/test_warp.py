@@ -62,6 +62,17 @@ def test_warp_gives_the_same_result_every_time(cfg, creature, warp):
     assert np.array_equal(f1, f3)
 
 
+def test_an_individual_on_warp_does_not_depend_on_its_batch(cfg, warp):
+    """What lets a study pool its seeds into one batch (backends.pool)."""
+    exp = experiments.make(cfg, "takeoff")
+    g = _genomes(exp, cfg, 6, 5)
+    f_all, t_all = warp.evaluate(exp, g)
+    f_part, t_part = warp.evaluate(exp, g[[4, 1]])
+    assert np.array_equal(f_all[[4, 1]], f_part) and np.array_equal(t_all.pos[[4, 1]], t_part.pos)
+    f_twice, _ = warp.evaluate(exp, np.concatenate([g, g[::-1]]))
+    assert np.array_equal(f_twice, np.concatenate([f_all, f_all[::-1]]))
+
+
 def test_randomised_worlds_on_warp_are_c_mujocos():
     """Per-world friction, payload, strength, start posture and slope
     (creature.world_fields) and the constants derived from them reach every world, not
