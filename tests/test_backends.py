@@ -172,7 +172,7 @@ def test_a_pool_runs_its_members_jobs_as_one_rollout_and_each_gets_its_own(cfg, 
     g = _genomes(takeoff, cfg, 5, 4)
     gc = _genomes(compose, cfg, 2, 4)
     alone = BatchBackend(creature, nthread=1)
-    pool = Pool(Counting(creature, nthread=1), 3)
+    pool = Pool(Counting(creature, nthread=1))
     members = [pool.member() for _ in range(3)]
     jobs = [(takeoff, g[:2]), (takeoff, g[2:]), (compose, gc)]
     out = [None] * 3
@@ -203,7 +203,7 @@ def test_an_error_in_a_pooled_rollout_reaches_every_member_in_it(cfg, creature):
     from locustjump.backends.pool import Pool
 
     exp = experiments.make(cfg, "takeoff")
-    pool = Pool(BatchBackend(creature, nthread=1), 2)
+    pool = Pool(BatchBackend(creature, nthread=1))
     members = [pool.member(), pool.member()]
     good, bad = _genomes(exp, cfg, 2, 1), np.zeros((2, 3))  # a genome of the wrong size
     errors = [None, None]

@@ -13,7 +13,7 @@ from cli_helpers import cli
 
 pytest.importorskip("mujoco_warp", reason="the warp extra is not installed: pip install -e '.[warp]'")
 
-from locustjump import config, evaluate, experiments, runs  # noqa: E402
+from locustjump import config, evaluate, experiments, runs, study  # noqa: E402
 from locustjump.backends import BackendError, make  # noqa: E402
 from locustjump.backends.batch import BatchBackend, BatchPhysics  # noqa: E402
 from locustjump.backends.warp_backend import WarpBackend, WarpPhysics  # noqa: E402
@@ -100,8 +100,8 @@ def test_randomised_worlds_on_warp_are_c_mujocos():
 
 
 def test_an_unstable_world_on_warp_is_failed_and_the_others_untouched(cfg, creature):
-    """A world driven unstable (a huge servo gain) is marked failed and parked; every
-    other world runs exactly as in a clean batch."""
+    """A world driven unstable (a huge servo gain) is marked failed and reset after
+    every step; every other world runs exactly as in a clean batch."""
     exp = experiments.make(cfg, "takeoff")
     g = _genomes(exp, cfg, 4, 1)
     policy = exp.policy(g)
@@ -125,7 +125,8 @@ def test_an_unstable_world_on_warp_is_failed_and_the_others_untouched(cfg, creat
     assert np.array_equal(traj.pos[keep], ref.pos[keep])
     fit = exp.fitness(traj)
     assert np.isnan(fit[2]) and np.all(np.isfinite(fit[keep]))
-    assert np.all(np.isfinite(bad.d.qpos.numpy()))  # parked, not left to spread NaN
+    for state in (bad.d.qpos, bad.d.qvel, bad.d.ctrl, bad.d.qacc_warmstart):  # reset, not left to spread NaN
+        assert np.all(np.isfinite(state.numpy()))
 
     # and the batch backend, in C MuJoCo, fails the same world
     c = BatchPhysics(creature, 4, 1)
@@ -173,7 +174,9 @@ def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
         # the closed loop does all the open loop does, and more: never much faster
         assert 0 < r["ratio_to_open_loop"] < 1.5
     res = cli("bench", "--worlds", 4)
-    assert res.returncode == 2 and res.stderr.strip().endswith("pass --backend warp with them")
+    assert res.returncode == 2 and res.stderr.strip().endswith("benchmark; pass --backend warp")
+    res = cli("bench", "--backend", "warp", "--device", "cpu")  # a GPU's sizes would take hours here
+    assert res.returncode == 2 and "on Warp's CPU pass a few, e.g. --worlds 4 16" in res.stderr
 
 
 def test_a_study_on_warp_trains_its_seeds_in_one_batch_as_each_alone(tmp_path):
@@ -192,3 +195,13 @@ def test_a_study_on_warp_trains_its_seeds_in_one_batch_as_each_alone(tmp_path):
             assert pooled == (tmp_path / "alone" / "tiny-s2" / stage / f).read_bytes(), (stage, f)
     one, two = (runs.read_metrics(tmp_path / "pooled" / f"tiny-s{s}" / "takeoff" / "metrics.csv") for s in (1, 2))
     assert [r["best"] for r in one] != [r["best"] for r in two]  # two seeds, two searches
+
+
+def test_a_study_refuses_to_mix_c_mujoco_and_warp(tmp_path):
+    base = ["study", "--preset", "tiny", "--seeds", "1", "--no-robustness", "--quiet", "--out", tmp_path]
+    assert cli(*base, "--set", "ga.generations=1").returncode == 0
+    res = cli(*base, "--set", "ga.generations=1", "--backend", "warp", "--set", "eval.device=cpu")
+    assert res.returncode == 2 and "was trained with mujoco, not warp on cpu" in res.stderr
+    assert config.engine_of(config.load("tiny").eval) == ("mujoco", "")
+    c = config.load("tiny", overrides=["eval.backend=warp", "eval.device=cpu"])
+    assert not study.reusable_stages(config.load("tiny"), c)  # nothing of a C MuJoCo run is Warp's

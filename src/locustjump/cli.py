@@ -190,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--worlds", type=int, nargs="+", default=None, help="--backend warp: world counts (default: 1k 4k 16k 64k)"
     )
-    p.add_argument("--steps", type=int, default=50, help="--backend warp: control steps per trial")
+    p.add_argument("--steps", type=int, default=None, help="--backend warp: control steps per trial (default: 50)")
     p.add_argument("--device", default="", help="--backend warp: the Warp device (default: a GPU where there is one)")
     p.add_argument(
         "--check-generations",
@@ -430,7 +430,7 @@ def cmd_study(args, argv) -> int:
             [(seed, cfg, run, ["locustjump"] + argv) for seed, cfg, run in unfinished],
             None if line is None else (lambda seed, event: _say(f"seed {seed}: {progress_line(event)}")),
             reuse,
-            lambda seed, *a: reused(*a),
+            lambda seed, stage, src, chosen_again: reused(f"seed {seed}: {stage}", src, chosen_again),
         )
     rows = []
     for seed, cfg, run in plan:
@@ -495,6 +495,10 @@ def cmd_fidelity(args, argv) -> int:
     factors = tuple(args.factors or fidelity.FACTORS)
     if len(factors) < 2 or any(f < 1 for f in factors) or 1 not in factors:
         raise ConfigError(f"--factors needs 1 and at least one finer divisor, all >= 1, got {list(factors)}")
+    if args.engine == "warp":  # its package and device, before the first replay
+        from locustjump.backends.warp_backend import device_of
+
+        device_of("")
     sources = [(str(r), *evaluate.load_run(Path(r))) for r in args.runs]
     sources += [(str(c), *evaluate.load_controllers(Path(c))[:2]) for c in args.controllers]
     if args.pretrained:
@@ -590,13 +594,22 @@ def cmd_bench(args, argv) -> int:
         raise ConfigError("--repeats must be >= 1 and --check-generations >= 0")
     if args.num_envs is not None and not args.gym:
         raise ConfigError("--num-envs sizes the --gym benchmark; pass --gym with it")
-    if args.backend is None and (args.worlds is not None or args.device):
-        raise ConfigError("--worlds and --device size the --backend warp benchmark; pass --backend warp with them")
+    if args.backend is None and (args.worlds is not None or args.device or args.steps is not None):
+        raise ConfigError("--worlds, --steps and --device size the --backend warp benchmark; pass --backend warp")
     if args.backend == "warp":
+        if args.gym or args.quick:
+            raise ConfigError("--backend warp is a benchmark of its own: leave out --gym and --quick")
+        from locustjump.backends.warp_backend import device_of
+
+        steps = 50 if args.steps is None else args.steps
         worlds = tuple(args.worlds or bench.WARP_WORLDS)
-        if min(worlds) < 1 or args.steps < 1:
-            raise ConfigError(f"--worlds and --steps must be at least 1, got {list(worlds)} and {args.steps}")
-        out = bench.warp_profile(worlds, args.steps, args.repeats, args.device)
+        if min(worlds) < 1 or steps < 1:
+            raise ConfigError(f"--worlds and --steps must be at least 1, got {list(worlds)} and {steps}")
+        if args.worlds is None and device_of(args.device).is_cpu:
+            raise ConfigError(
+                "the default --worlds (1k-64k) are for a GPU; on Warp's CPU pass a few, e.g. --worlds 4 16"
+            )
+        out = bench.warp_profile(worlds, steps, args.repeats, args.device)
         if args.json:
             print(json.dumps(out))
         else:

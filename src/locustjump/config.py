@@ -351,6 +351,13 @@ class EvalConfig:
     """The warp backend's Warp device ("cpu", "cuda:0"); empty: a GPU where there is one."""
 
 
+def engine_of(ev: EvalConfig) -> tuple[str, str]:
+    """What computes a run's physics: ("mujoco", "") for C MuJoCo in float64, whatever
+    the backend and threads (bit-identical), or ("warp", eval.device) for MuJoCo Warp
+    in float32, whose results are its own."""
+    return ("warp", ev.device) if ev.backend == "warp" else ("mujoco", "")
+
+
 @dataclass(frozen=True)
 class Config:
     seed: int = 0

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, fidelity, robustness, runs, train
-from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config
+from locustjump import evaluate, fidelity, robustness, rollout, runs, train
+from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config, engine_of
 
 # The bar a seed must clear (issue 14), defined once (robustness.SEED_* and seed_bar_shortfalls): judged at the
 # training timestep in the nominal world, both stages through the fidelity gate too, and
@@ -97,10 +97,15 @@ def finished(run: Path) -> bool:
 
 def check_same_config(cfg: Config, run: Path) -> None:
     """An existing seed folder must hold this config, but for how it is evaluated
-    ([eval]: backend and threads give the same result): a study never mixes two protocols."""
+    ([eval]: C MuJoCo's backends and threads give the same result), and on the same
+    engine (config.engine_of: Warp's float32 results are its own): a study never mixes
+    two protocols."""
     if not (Path(run) / "config.toml").exists():
         return
     have = runs.read_config(run)
+    if engine_of(have.eval) != engine_of(cfg.eval):
+        now, then = (" on ".join(filter(None, engine_of(c.eval))) for c in (cfg, have))
+        raise runs.RunError(f"{run}: was trained with {then}, not {now}; move it, or choose another --out")
     if dataclasses.replace(have, eval=cfg.eval) != cfg:
         raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")
 
@@ -130,11 +135,13 @@ def chooses_again(donor: Config, cfg: Config, stage: str) -> bool:
 
 def reusable_stages(donor: Config, cfg: Config) -> list[str]:
     """The leading pipeline stages that a run of config `donor` trained exactly as a run
-    of `cfg` would: every section the same but [eval] and the later stages' own (a
+    of `cfg` would: on the same engine, every section the same but [eval] and the later stages' own (a
     stage reads no later stage's section, and its generator is its own: train.stage_rng).
     The last may differ in its final choice alone (chooses_again): its training is
     reused, its choice made again, and what follows it is trained anew."""
     out = []
+    if engine_of(donor.eval) != engine_of(cfg.eval):  # C MuJoCo's results are not Warp's
+        return out
     for i, stage in enumerate(STAGES):
         later = {s: getattr(cfg, s) for s in ALL_STAGES if s not in STAGES[: i + 1]}
         same = dataclasses.replace(donor, eval=cfg.eval, **later)
@@ -220,7 +227,7 @@ def run_seeds_pooled(seeds: list, progress=None, reuse: Path | None = None, on_r
     for _, cfg, _, _ in seeds:
         if cfg.physics != cfg0.physics or cfg.eval != cfg0.eval:
             raise ValueError("pooled seeds must share their physics and eval configs")
-    pool = Pool(backends.make(cfg0.eval, creature.build(cfg0.physics)), len(seeds))
+    pool = Pool(backends.make(cfg0.eval, creature.build(cfg0.physics)))
     errors: list[BaseException] = []
 
     def work(seed, cfg, run, command, member) -> None:
@@ -239,12 +246,19 @@ def run_seeds_pooled(seeds: list, progress=None, reuse: Path | None = None, on_r
         finally:
             member.close()  # idempotent: the others no longer wait for this seed
 
-    threads = [threading.Thread(target=work, args=(*s, pool.member()), daemon=True) for s in seeds]
+    members = [pool.member() for _ in seeds]  # all joined before the first evaluates
+    threads = [threading.Thread(target=work, args=(*s, m), daemon=True) for s, m in zip(seeds, members, strict=True)]
     try:
         for t in threads:
             t.start()
-        for t in threads:
-            t.join()
+        try:
+            for t in threads:
+                t.join()
+        except BaseException:  # a second Ctrl-C: stop every seed's loop, never exit while one is in Warp
+            rollout.INTERRUPT.set()
+            for t in threads:
+                t.join()
+            raise
     finally:
         pool.close()
     if errors:

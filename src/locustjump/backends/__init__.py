@@ -23,8 +23,14 @@ RAY_CONNECT_TIMEOUT_S = 5.0
 
 
 def check_reachable(cfg: EvalConfig, timeout: float = RAY_CONNECT_TIMEOUT_S) -> None:
-    """BackendError if eval.ray_address names a host:port that does not answer, said
-    before any run folder is written (Ray itself would retry for minutes)."""
+    """BackendError if eval.ray_address names a host:port that does not answer, or the
+    warp backend's package or eval.device is missing, said before any run folder is
+    written (Ray itself would retry for minutes)."""
+    if cfg.backend == "warp":
+        from locustjump.backends.warp_backend import device_of
+
+        device_of(cfg.device)
+        return
     address = cfg.ray_address
     if cfg.backend != "ray" or not address or address in ("auto", "local"):
         return

@@ -55,7 +55,9 @@ class Backend:
         """evaluate() of several (experiment, genomes) jobs of one trial length, all in
         one rollout (several runs pooled into one batch: a study on the warp backend).
         Each job's result is what evaluate() alone gives it on a backend whose
-        simulations do not depend on the batch around them, as every backend here."""
+        simulations do not depend on the batch around them (batch, reference and warp;
+        ray splits its own population, and has no rollout to pool). The jobs' worlds
+        are all randomised or all nominal (those of one stage of one config are)."""
         plans = [Plan.of(experiment, genomes) for experiment, genomes in jobs]
         steps = {p.experiment.steps for p in plans}
         if len(steps) > 1:

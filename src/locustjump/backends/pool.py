@@ -17,17 +17,19 @@ import threading
 
 
 class Pool:
-    def __init__(self, backend, members: int):
+    def __init__(self, backend):
         self.backend = backend
-        self._active = members
+        self._active = 0  # members that have not left
         self._pending: dict[int, tuple] = {}  # member id: (experiment, genomes)
         self._results: dict[int, object] = {}  # member id: (fitness, trajectory), or the exception
         self._cv = threading.Condition()
         self._next_id = 0
 
     def member(self) -> Member:
+        """A new member; every member must join before any evaluates (or it would run alone)."""
         with self._cv:
             self._next_id += 1
+            self._active += 1
             return Member(self, self._next_id)
 
     def _evaluate(self, who: int, experiment, genomes):
@@ -52,15 +54,20 @@ class Pool:
             return
         jobs, self._pending = self._pending, {}
         groups: dict[tuple, list[int]] = {}  # one rollout per stage and trial length
-        for who, (experiment, _) in jobs.items():
+        for who in sorted(jobs):  # in the members' order, not their arrival's
+            experiment = jobs[who][0]
             groups.setdefault((experiment.stage, experiment.steps), []).append(who)
-        for members in groups.values():
-            try:
-                outs = self.backend.evaluate_many([jobs[who] for who in members])
-            except BaseException as err:  # every member waiting on it raises it (Ctrl-C included)
-                outs = [err] * len(members)
-            self._results.update(zip(members, outs, strict=True))
-        self._cv.notify_all()
+        try:
+            for members in groups.values():
+                try:
+                    outs = self.backend.evaluate_many([jobs[who] for who in members])
+                except BaseException as err:  # every member waiting on it raises it (Ctrl-C included)
+                    outs = [err] * len(members)
+                self._results.update(zip(members, outs, strict=True))
+        finally:  # whatever happened, nobody is left waiting
+            for who in jobs:
+                self._results.setdefault(who, RuntimeError("the pooled rollout did not run"))
+            self._cv.notify_all()
 
     def close(self) -> None:
         self.backend.close()

@@ -10,10 +10,10 @@ Python side launches one graph a step whatever the number of worlds.
 Warp computes in float32, and its solver differs from C MuJoCo's in detail, so a
 trajectory agrees with the batch backend's closely over the first steps, not bit for
 bit; tests/test_warp.py states how closely. On one device the same worlds give the same
-result every time. MuJoCo Warp has no per-world step mask and no warnings: a world whose
-state is no longer finite, or whose contacts or constraints overflowed, is failed here,
-and a failed world is parked at the model's reference pose, at rest, so that it cannot
-disturb the others through the contact pool they share.
+result every time (MuJoCo Warp's deterministic mode is on, for GPUs). MuJoCo Warp has
+no per-world step mask and no warnings: a world whose state is no longer sane, or whose
+contacts or constraints overflowed, is failed here, and a failed world is reset after
+every step, so that it cannot disturb the others through the contact pool they share.
 
 Optional: pip install 'locustjump[warp]'.
 """
@@ -33,6 +33,10 @@ from locustjump.rollout import check_start, run_loop, start_state
 # plus the joint limits, about 100 constraint rows. An overflow fails the world.
 NCONMAX = 32
 NJMAX = 128
+
+# C MuJoCo's bound on a sane state (mjMAXVAL: its BADQPOS and BADQVEL warnings); past
+# it, or not finite, a world fails, as it would in C MuJoCo
+MAX_STATE = 1e10
 
 # Model fields that set_const derives from the masses and inertias: each must have a
 # row per world before set_const runs, or every world would get world 0's values.
@@ -77,13 +81,18 @@ class WarpPhysics:
         model = creature.model
         with wp.ScopedDevice(self.device):
             self.m = mjw.put_model(model)
+            # contacts and constraint rows in a fixed order (on a GPU, atomics would order
+            # them by thread timing, and float32 sums with them): the same worlds, the same result
+            self.m.opt.deterministic = int(
+                mjw.DeterminismType.CONTACTS | mjw.DeterminismType.CONSTRAINT | mjw.DeterminismType.ATOMICS
+            )
+            self.m.opt.warn_overflow = 0  # no printing from the kernels: an overflow fails the world (d.overflow)
             self.d = mjw.put_data(model, mujoco.MjData(model), nworld=n, nconmax=NCONMAX, njmax=NJMAX)
         # host mirrors, what run_loop reads and writes
         self.qpos = np.zeros((n, model.nq))
         self.qvel = np.zeros((n, model.nv))
         self.ctrl = np.zeros((n, model.nu))
         self.sensordata = np.zeros((n, model.nsensordata))
-        self._qpos0 = np.asarray(model.qpos0, dtype=np.float32)
         self._failed = np.zeros(n, dtype=bool)
         self._unstable = np.zeros(n, dtype=bool)
         self._overflow = int(mjw.OverflowType.NEFC | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.BROADPHASE)
@@ -159,13 +168,16 @@ class WarpPhysics:
         with wp.ScopedDevice(self.device):
             if self._graph is None:
                 raise RuntimeError("WarpPhysics.step before reset: its graph is captured there")
-            self.d.ctrl.assign(self.ctrl.astype(np.float32))
+            ctrl = self.ctrl.astype(np.float32)
+            if ids is not None:  # a world no longer stepped is driven by nothing (its controls may be NaN)
+                ctrl[np.setdiff1d(np.arange(self.n), ids)] = 0.0
+            self.d.ctrl.assign(ctrl)
             wp.capture_launch(self._graph)
             stepped = np.arange(self.n) if ids is None else np.asarray(ids)
             self._pull(stepped)  # a world no longer stepped keeps its last state, as in Batch
             overflow = (self.d.overflow.numpy() & self._overflow) != 0
-        finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
-        self._unstable[stepped] = (~finite | overflow)[stepped]
+        sane = (np.abs(self.qpos) < MAX_STATE).all(axis=1) & (np.abs(self.qvel) < MAX_STATE).all(axis=1)  # NaN too
+        self._unstable[stepped] = (~sane | overflow)[stepped]
         idle = np.ones(self.n, dtype=bool)
         idle[stepped] = False
         self._park(np.flatnonzero(idle | self._unstable))  # no longer stepped, or not from now on
@@ -181,16 +193,15 @@ class WarpPhysics:
             self.wp.synchronize()
 
     def _park(self, rows) -> None:
-        """Put worlds that are no longer stepped back at the reference pose, at rest,
-        after every step (they are stepped all the same, and what made them fail may
-        make them fail again): finite, whatever state they failed in."""
-        rows = np.asarray(rows, dtype=int)
+        """Reset worlds that are no longer stepped to the crouch, at rest, after every
+        step (they are stepped all the same, and what made them fail may make them
+        fail again): qpos, qvel, controls, warm start and overflow flags all clean,
+        whatever state they failed in. The host keeps their last state."""
         if len(rows) == 0:
             return
-        q, v = self.d.qpos.numpy(), self.d.qvel.numpy()
-        q[rows], v[rows] = self._qpos0, 0.0
-        self.d.qpos.assign(q)
-        self.d.qvel.assign(v)
+        flags = np.zeros(self.n, dtype=bool)
+        flags[rows] = True
+        self.mjw.reset_data(self.m, self.d, reset=self.wp.array(flags, dtype=bool))
 
     def unstable(self) -> np.ndarray:
         return self._unstable
@@ -210,6 +221,9 @@ class WarpBackend(Backend):
         if key not in self._physics:
             self._physics[key] = WarpPhysics(self.creature, n, self.device)
         return self._physics[key]
+
+    def close(self) -> None:
+        self._physics.clear()  # their device memory
 
     def rollout(self, policy, n: int, steps: int, start=None, worlds=None) -> Trajectory:
         start = check_start(start, n)
