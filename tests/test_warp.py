@@ -3,9 +3,11 @@
 Warp computes in float32 and the batch backend in float64, so the two agree within
 tolerances, stated here, and not bit for bit; on one device, Warp gives the same result
 every time. Short trials and small batches: Warp on the CPU is for tests, not speed.
+LOCUSTJUMP_WARP_TEST_DEVICE=cuda:0 runs them on a GPU instead (scripts/gpu_check.sh).
 """
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -22,6 +24,8 @@ from locustjump.optim import rcga  # noqa: E402
 from locustjump.rollout import run_loop  # noqa: E402
 from locustjump.worlds import Worlds  # noqa: E402
 
+DEVICE = os.environ.get("LOCUSTJUMP_WARP_TEST_DEVICE", "cpu")
+
 # Over a whole 100-step take-off, the torso's position stays within this of C MuJoCo's
 # (metres; measured about 3e-5), and the fitness within this relative difference.
 POS_TOL_M = 2e-4
@@ -35,7 +39,7 @@ def _genomes(exp, cfg, n, seed):
 
 @pytest.fixture(scope="module")
 def warp(creature):
-    return WarpBackend(creature, device="cpu")
+    return WarpBackend(creature, device=DEVICE)
 
 
 def test_a_takeoff_on_warp_follows_c_mujoco_and_ranks_the_same(cfg, creature, warp):
@@ -58,7 +62,7 @@ def test_warp_gives_the_same_result_every_time(cfg, creature, warp):
     f2, t2 = warp.evaluate(exp, g)
     assert np.array_equal(f1, f2) and np.array_equal(t1.pos, t2.pos)
     # a fresh backend, its graph captured anew
-    f3, _ = WarpBackend(creature, device="cpu").evaluate(exp, g)
+    f3, _ = WarpBackend(creature, device=DEVICE).evaluate(exp, g)
     assert np.array_equal(f1, f3)
 
 
@@ -91,7 +95,7 @@ def test_randomised_worlds_on_warp_are_c_mujocos():
         slope=np.deg2rad([0.0, 0.0, 0.0, 0.0, 5.0]),
     )
     tb = BatchBackend(cr, nthread=1).rollout(policy, n, exp.steps, None, worlds)
-    tw = WarpBackend(cr, device="cpu").rollout(policy, n, exp.steps, None, worlds)
+    tw = WarpBackend(cr, device=DEVICE).rollout(policy, n, exp.steps, None, worlds)
     err = np.abs(tw.pos - tb.pos).max(axis=(1, 2))
     assert err.max() < POS_TOL_M
     # each changed world lands far from the nominal world 0, on both engines alike
@@ -107,7 +111,7 @@ def test_an_unstable_world_on_warp_is_failed_and_the_others_untouched(cfg, creat
     policy = exp.policy(g)
     fields = world_fields(creature, Worlds(**{f: v for f, v in _nominal(4).items()}))
 
-    clean = WarpPhysics(creature, 4, "cpu")
+    clean = WarpPhysics(creature, 4, DEVICE)
     clean.set_worlds(fields)
     clean.reset()
     ref = run_loop(clean, creature, policy, 4, exp.steps)
@@ -115,7 +119,7 @@ def test_an_unstable_world_on_warp_is_failed_and_the_others_untouched(cfg, creat
     fields["actuator_gainprm"][2, :, 0] *= 1e7
     fields["actuator_biasprm"][2, :, 1] *= 1e7
     fields["actuator_forcerange"][2] *= 1e9
-    bad = WarpPhysics(creature, 4, "cpu")
+    bad = WarpPhysics(creature, 4, DEVICE)
     bad.set_worlds(fields)
     bad.reset()
     traj = run_loop(bad, creature, policy, 4, exp.steps)
@@ -147,7 +151,7 @@ def _nominal(n):
 
 
 def test_the_warp_backend_is_chosen_by_the_config(cfg, creature):
-    c = config.load("tiny", overrides=["eval.backend=warp", "eval.device=cpu"])
+    c = config.load("tiny", overrides=["eval.backend=warp", f"eval.device={DEVICE}"])
     assert isinstance(make(c.eval, creature), WarpBackend)
     bad = config.load("tiny", overrides=["eval.backend=warp", "eval.device=tpu:7"])
     with pytest.raises(BackendError, match="eval.device: no Warp device 'tpu:7'"):
@@ -165,10 +169,10 @@ def test_the_engine_axis_replays_the_shipped_takeoff_in_warp_as_in_c_mujoco():
 
 
 def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
-    res = cli("bench", "--backend", "warp", "--device", "cpu", "--worlds", 2, 5, "--steps", 3, "--repeats", 1, "--json")
+    res = cli("bench", "--backend", "warp", "--device", DEVICE, "--worlds", 2, 5, "--steps", 3, "--repeats", 1, "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    assert out["device"].startswith("cpu") and [r["worlds"] for r in out["rows"]] == [2, 5]
+    assert out["device"].startswith(DEVICE.split(":")[0]) and [r["worlds"] for r in out["rows"]] == [2, 5]
     for r in out["rows"]:
         assert r["closed_loop_steps_per_s"] > 0 and r["open_loop_steps_per_s"] > 0
         # the closed loop does all the open loop does, and more: never much faster
@@ -182,7 +186,7 @@ def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
 def test_a_study_on_warp_trains_its_seeds_in_one_batch_as_each_alone(tmp_path):
     """Seeds 1 and 2 of a tiny study, in randomised worlds, pooled into one Warp batch
     per generation: seed 2's stages are byte-identical to its study alone."""
-    base = ["study", "--preset", "tiny", "--backend", "warp", "--set", "eval.device=cpu", "--no-robustness"]
+    base = ["study", "--preset", "tiny", "--backend", "warp", "--set", f"eval.device={DEVICE}", "--no-robustness"]
     base += ["--set", "randomize.draws=2", "--set", "ga.generations=1"]
     res = cli(*base, "--seeds", "1-2", "--out", tmp_path / "pooled")
     assert res.returncode == 0, res.stderr
