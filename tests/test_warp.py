@@ -169,7 +169,9 @@ def test_the_engine_axis_replays_the_shipped_takeoff_in_warp_as_in_c_mujoco():
 
 
 def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
-    res = cli("bench", "--backend", "warp", "--device", DEVICE, "--worlds", 2, 5, "--steps", 3, "--repeats", 1, "--json")
+    res = cli(
+        "bench", "--backend", "warp", "--device", DEVICE, "--worlds", 2, 5, "--steps", 3, "--repeats", 1, "--json"
+    )
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["device"].startswith(DEVICE.split(":")[0]) and [r["worlds"] for r in out["rows"]] == [2, 5]
