@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from backend_helpers import assert_only_it_failed, drive_unstable
 
 from locustjump import experiments
 from locustjump.backends.batch import BatchBackend, BatchPhysics
@@ -105,21 +106,12 @@ def test_unstable_simulation_is_contained(cfg, creature):
     ref = run_loop(clean, creature, policy, 4, exp.steps)
 
     bad = BatchPhysics(creature, 4, 1)
-    gain = bad.batch.expand("actuator_gainprm")
-    bias = bad.batch.expand("actuator_biasprm")
-    force = bad.batch.expand("actuator_forcerange")
-    gain[2, :, 0] *= 1e7
-    bias[2, :, 1] *= 1e7
-    force[2] *= 1e9
+    drive_unstable(*(bad.batch.expand(f) for f in ("actuator_gainprm", "actuator_biasprm", "actuator_forcerange")))
     bad.reset()
     traj = run_loop(bad, creature, policy, 4, exp.steps)
 
-    assert traj.failed.tolist() == [False, False, True, False]
-    keep = [0, 1, 3]
-    assert np.array_equal(traj.pos[keep], ref.pos[keep])
+    assert_only_it_failed(exp, traj, ref)
     fit = exp.fitness(traj)
-    assert np.isnan(fit[2]) and np.all(np.isfinite(fit[keep]))
-    assert np.array_equal(fit[keep], exp.fitness(ref)[keep])
     assert rcga.rank(rcga.clean_fitness(fit))[-1] == 2  # ranked worst
 
 

@@ -11,6 +11,7 @@ import os
 
 import numpy as np
 import pytest
+from backend_helpers import assert_only_it_failed, drive_unstable
 from cli_helpers import cli
 
 pytest.importorskip("mujoco_warp", reason="the warp extra is not installed: pip install -e '.[warp]'")
@@ -116,19 +117,13 @@ def test_an_unstable_world_on_warp_is_failed_and_the_others_untouched(cfg, creat
     clean.reset()
     ref = run_loop(clean, creature, policy, 4, exp.steps)
 
-    fields["actuator_gainprm"][2, :, 0] *= 1e7
-    fields["actuator_biasprm"][2, :, 1] *= 1e7
-    fields["actuator_forcerange"][2] *= 1e9
+    drive_unstable(fields["actuator_gainprm"], fields["actuator_biasprm"], fields["actuator_forcerange"])
     bad = WarpPhysics(creature, 4, DEVICE)
     bad.set_worlds(fields)
     bad.reset()
     traj = run_loop(bad, creature, policy, 4, exp.steps)
 
-    assert traj.failed.tolist() == [False, False, True, False]
-    keep = [0, 1, 3]
-    assert np.array_equal(traj.pos[keep], ref.pos[keep])
-    fit = exp.fitness(traj)
-    assert np.isnan(fit[2]) and np.all(np.isfinite(fit[keep]))
+    assert_only_it_failed(exp, traj, ref)
     for state in (bad.d.qpos, bad.d.qvel, bad.d.ctrl, bad.d.qacc_warmstart):  # reset, not left to spread NaN
         assert np.all(np.isfinite(state.numpy()))
 
