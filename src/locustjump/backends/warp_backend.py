@@ -201,7 +201,8 @@ class WarpPhysics:
             return
         flags = np.zeros(self.n, dtype=bool)
         flags[rows] = True
-        self.mjw.reset_data(self.m, self.d, reset=self.wp.array(flags, dtype=bool))
+        with self.wp.ScopedDevice(self.device):  # the mask beside the data, whatever the default device
+            self.mjw.reset_data(self.m, self.d, reset=self.wp.array(flags, dtype=bool))
 
     def unstable(self) -> np.ndarray:
         return self._unstable
