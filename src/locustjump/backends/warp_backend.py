@@ -97,6 +97,8 @@ class WarpPhysics:
         self._unstable = np.zeros(n, dtype=bool)
         self._overflow = int(mjw.OverflowType.NEFC | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.BROADPHASE)
         self._graph = None
+        with wp.ScopedDevice(self.device):
+            self._park_mask = wp.zeros(n, dtype=bool)
 
     def set_worlds(self, fields: dict) -> None:
         """Per-world model fields ({name: (n, ...)}, creature.world_fields), and the
@@ -168,19 +170,18 @@ class WarpPhysics:
         with wp.ScopedDevice(self.device):
             if self._graph is None:
                 raise RuntimeError("WarpPhysics.step before reset: its graph is captured there")
+            stepped = np.arange(self.n) if ids is None else np.asarray(ids)
+            idle = np.ones(self.n, dtype=bool)
+            idle[stepped] = False
             ctrl = self.ctrl.astype(np.float32)
-            if ids is not None:  # a world no longer stepped is driven by nothing (its controls may be NaN)
-                ctrl[np.setdiff1d(np.arange(self.n), ids)] = 0.0
+            ctrl[idle] = 0.0  # a world no longer stepped is driven by nothing (its controls may be NaN)
             self.d.ctrl.assign(ctrl)
             wp.capture_launch(self._graph)
-            stepped = np.arange(self.n) if ids is None else np.asarray(ids)
             self._pull(stepped)  # a world no longer stepped keeps its last state, as in Batch
             overflow = (self.d.overflow.numpy() & self._overflow) != 0
         sane = (np.abs(self.qpos) < MAX_STATE).all(axis=1) & (np.abs(self.qvel) < MAX_STATE).all(axis=1)  # NaN too
         self._unstable[stepped] = (~sane | overflow)[stepped]
-        idle = np.ones(self.n, dtype=bool)
-        idle[stepped] = False
-        self._park(np.flatnonzero(idle | self._unstable))  # no longer stepped, or not from now on
+        self._park(idle | self._unstable)  # no longer stepped, or not from now on
         return self._failed
 
     def open_loop(self, controls) -> None:
@@ -192,17 +193,16 @@ class WarpPhysics:
                 self.wp.capture_launch(self._graph)
             self.wp.synchronize()
 
-    def _park(self, rows) -> None:
-        """Reset worlds that are no longer stepped to the crouch, at rest, after every
-        step (they are stepped all the same, and what made them fail may make them
-        fail again): qpos, qvel, controls, warm start and overflow flags all clean,
-        whatever state they failed in. The host keeps their last state."""
-        if len(rows) == 0:
+    def _park(self, worlds: np.ndarray) -> None:
+        """Reset the worlds (an (n,) mask) that are no longer stepped to the crouch, at
+        rest, after every step (they are stepped all the same, and what made them fail
+        may make them fail again): qpos, qvel, controls, warm start and overflow flags
+        all clean, whatever state they failed in. The host keeps their last state."""
+        if not worlds.any():
             return
-        flags = np.zeros(self.n, dtype=bool)
-        flags[rows] = True
-        with self.wp.ScopedDevice(self.device):  # the mask beside the data, whatever the default device
-            self.mjw.reset_data(self.m, self.d, reset=self.wp.array(flags, dtype=bool))
+        with self.wp.ScopedDevice(self.device):
+            self._park_mask.assign(worlds)  # one device mask, reused: no allocation per step
+            self.mjw.reset_data(self.m, self.d, reset=self._park_mask)
 
     def unstable(self) -> np.ndarray:
         return self._unstable
