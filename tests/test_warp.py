@@ -17,7 +17,7 @@ from cli_helpers import cli
 pytest.importorskip("mujoco_warp", reason="the warp extra is not installed: pip install -e '.[warp]'")
 
 from locustjump import config, evaluate, experiments, runs, study  # noqa: E402
-from locustjump.backends import BackendError, make  # noqa: E402
+from locustjump.backends import BackendError, make, warp_loop  # noqa: E402
 from locustjump.backends.batch import BatchBackend, BatchPhysics  # noqa: E402
 from locustjump.backends.warp_backend import WarpBackend, WarpPhysics  # noqa: E402
 from locustjump.creature import build, world_fields  # noqa: E402
@@ -31,6 +31,11 @@ DEVICE = os.environ.get("LOCUSTJUMP_WARP_TEST_DEVICE", "cpu")
 # (metres; measured about 3e-5), and the fitness within this relative difference.
 POS_TOL_M = 2e-4
 FITNESS_RTOL = 1e-3
+# The controller on the device against the same on the host, both on Warp: the shipped
+# skills' torsos stay within this (metres; measured 1.5e-8 over the take-off, 6e-8 over
+# the landing, 5e-6 over 400 steps of the compose, whose contacts amplify float32's
+# rounding in the ANN)
+LOOP_POS_TOL_M = 1e-4
 
 
 def _genomes(exp, cfg, n, seed):
@@ -171,9 +176,10 @@ def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
     out = json.loads(res.stdout)
     assert out["device"].startswith(DEVICE.split(":")[0]) and [r["worlds"] for r in out["rows"]] == [2, 5]
     for r in out["rows"]:
-        assert r["closed_loop_steps_per_s"] > 0 and r["open_loop_steps_per_s"] > 0
-        # the closed loop does all the open loop does, and more: never much faster
-        assert 0 < r["ratio_to_open_loop"] < 1.5
+        assert min(r[f"{k}_loop_steps_per_s"] for k in ("host", "device", "open")) > 0
+        # a closed loop does all the open loop does, and more: never much faster
+        assert 0 < r["host_ratio_to_open_loop"] < 1.5 and 0 < r["device_ratio_to_open_loop"] < 1.5
+        assert r["device_over_host"] > 0
     res = cli("bench", "--worlds", 4)
     assert res.returncode == 2 and res.stderr.strip().endswith("benchmark; pass --backend warp")
     res = cli("bench", "--backend", "warp", "--device", "cpu")  # a GPU's sizes would take hours here
@@ -202,7 +208,84 @@ def test_a_study_refuses_to_mix_c_mujoco_and_warp(tmp_path):
     base = ["study", "--preset", "tiny", "--seeds", "1", "--no-robustness", "--quiet", "--out", tmp_path]
     assert cli(*base, "--set", "ga.generations=1").returncode == 0
     res = cli(*base, "--set", "ga.generations=1", "--backend", "warp", "--set", "eval.device=cpu")
-    assert res.returncode == 2 and "was trained with mujoco, not warp on cpu" in res.stderr
-    assert config.engine_of(config.load("tiny").eval) == ("mujoco", "")
+    assert res.returncode == 2 and "was trained with mujoco, not warp on cpu, control on the device" in res.stderr
+    on_device = config.load("tiny", overrides=["eval.backend=warp", "eval.device=cpu"])
+    (tmp_path / "w").mkdir()
+    runs.write_run(tmp_path / "w", on_device, {})
+    on_host = config.load("tiny", overrides=["eval.backend=warp", "eval.device=cpu", "eval.control=host"])
+    refused = "with warp on cpu, control on the device, not warp on cpu, control on the host"
+    with pytest.raises(runs.RunError, match=refused):
+        study.check_same_config(on_host, tmp_path / "w")  # the device loop's float32 controller is its own too
+    assert config.engine_of(config.load("tiny").eval) == ("mujoco",)
     c = config.load("tiny", overrides=["eval.backend=warp", "eval.device=cpu"])
     assert not study.reusable_stages(config.load("tiny"), c)  # nothing of a C MuJoCo run is Warp's
+
+
+def _shipped(stage, n, steps=None):
+    pcfg, genomes, _ = evaluate.load_pretrained()
+    exp = experiments.make(pcfg, stage, genomes)
+    return build(pcfg.physics), exp.policy(np.repeat(genomes[stage][None], n, axis=0)), steps or exp.steps
+
+
+@pytest.mark.parametrize(("stage", "steps"), [("takeoff", None), ("landing", None), ("compose", 240)])
+def test_the_controller_on_the_device_drives_as_on_the_host(stage, steps):
+    """Each policy the device loop runs (Single, Sequence, Composed): the shipped skill in
+    two worlds, one started off its crouch, against rollout.run_loop on the host."""
+    cr, policy, steps = _shipped(stage, 2, steps)
+    assert warp_loop.supports(policy, cr)
+    start = np.array([0.0, 0.005])
+    host = WarpBackend(cr, device=DEVICE, control="host").rollout(policy, 2, steps, start)
+    device = WarpBackend(cr, device=DEVICE, control="device")
+    traj = device.rollout(policy, 2, steps, start)
+    assert not traj.failed.any()
+    assert np.abs(traj.pos - host.pos).max() < LOOP_POS_TOL_M
+    assert np.abs(traj.pos[0] - traj.pos[1]).max() > 10 * np.abs(traj.pos - host.pos).max()  # its start counted
+    assert np.array_equal(traj.choice, host.choice) and np.mean(traj.contacts == host.contacts) > 0.99
+    assert np.abs(traj.angles - host.angles).max() < 1e-3 and np.abs(traj.up - host.up).max() < 1e-3
+    again = device.rollout(policy, 2, steps, start)  # its graph replayed with fresh buffers
+    assert np.array_equal(again.pos, traj.pos) and np.array_equal(again.choice, traj.choice)
+
+
+def test_the_steerable_locust_runs_its_controller_on_the_host(cfg, creature):
+    """What the device loop does not run falls back to rollout.run_loop, unchanged."""
+    split = config.load("tiny", overrides=['controller.steering="split"'])
+    exp = experiments.make(split, "takeoff")
+    policy = exp.policy(_genomes(exp, split, 2, 4))
+    assert not warp_loop.supports(policy, creature)
+    on_device = WarpBackend(creature, device=DEVICE).rollout(policy, 2, 20)
+    on_host = WarpBackend(creature, device=DEVICE, control="host").rollout(policy, 2, 20)
+    assert np.array_equal(on_device.pos, on_host.pos)
+
+
+def test_an_unstable_world_in_the_device_loop_is_failed_and_the_others_untouched(cfg, creature):
+    exp = experiments.make(cfg, "takeoff")
+    policy = exp.policy(_genomes(exp, cfg, 4, 1))
+    fields = world_fields(creature, Worlds(**_nominal(4)))
+    clean = WarpPhysics(creature, 4, DEVICE)
+    clean.set_worlds(fields)
+    clean.reset()
+    ref = warp_loop.run_device_loop(clean, creature, policy, 4, exp.steps)
+
+    drive_unstable(fields["actuator_gainprm"], fields["actuator_biasprm"], fields["actuator_forcerange"])
+    bad = WarpPhysics(creature, 4, DEVICE)
+    bad.set_worlds(fields)
+    bad.reset()
+    traj = warp_loop.run_device_loop(bad, creature, policy, 4, exp.steps)
+    assert_only_it_failed(exp, traj, ref)
+    k = int(np.argmax(~np.isfinite(traj.pos[2]).all(axis=1) | (np.abs(traj.pos[2]) > 1e3).any(axis=1)))
+    assert np.array_equal(traj.pos[2, k:], np.repeat(traj.pos[2, k : k + 1], exp.steps + 1 - k, axis=0))  # then held
+    for state in (bad.d.qpos, bad.d.qvel, bad.d.ctrl, bad.d.qacc_warmstart):
+        assert np.all(np.isfinite(state.numpy()))
+
+
+def test_a_stop_ends_the_device_loop_at_its_next_wait(cfg, creature):
+    import threading
+
+    exp = experiments.make(cfg, "takeoff")
+    policy = exp.policy(_genomes(exp, cfg, 2, 2))
+    phys = WarpPhysics(creature, 2, DEVICE)
+    phys.reset()
+    stop = threading.Event()
+    stop.set()
+    traj = warp_loop.run_device_loop(phys, creature, policy, 2, exp.steps, stop)
+    assert np.all(traj.pos[:, 0, 2] > 0) and not traj.pos[:, 1:].any()  # the first sample only

@@ -8,8 +8,8 @@
     the default physics and in the old one (implicitfast at 1/480 s), per physics
     step and per control step.
 `locustjump bench --backend warp` (warp_profile) instead: the warp backend's closed
-loop against MuJoCo Warp's own open-loop stepping of the same controls, against the
-number of worlds.
+loops, with the controller on the host and on the device, against MuJoCo Warp's own
+open-loop stepping of the same controls, against the number of worlds.
 Each is repeated and the median reported. (a) and (b) alternate, back to back, and
 ratio_to_limit is the median of the per-pair ratios: a shared machine's slow spells
 then hit both sides of a ratio alike.
@@ -53,11 +53,13 @@ WARP_WORLDS = (1024, 4096, 16384, 65536)  # bench --backend warp: sizes that fil
 
 
 def warp_profile(worlds=WARP_WORLDS, steps: int = 50, repeats: int = 3, device: str = "") -> dict:
-    """Control steps per second of the warp backend's closed loop (host ANN, device
-    physics) over n worlds of random take-off controllers, for each n in worlds,
-    against MuJoCo Warp's open-loop replay of the controls that loop applied (the
-    same captured substeps, no observation, no ANN, no copies back); timed in
-    alternation, medians."""
+    """Control steps per second of the warp backend's two closed loops over n worlds of
+    random take-off controllers, for each n in worlds: the controller on the host
+    (rollout.run_loop over copies of the state) and on the device (warp_loop), against
+    MuJoCo Warp's open-loop replay of the controls the host loop applied (the same
+    captured substeps, no observation, no ANN, no copies back); timed in alternation,
+    medians of the per-round ratios."""
+    from locustjump.backends import warp_loop
     from locustjump.backends.warp_backend import WarpPhysics, device_label
 
     class Recording(WarpPhysics):  # logs the controls the loop applied, to replay them open loop
@@ -76,30 +78,42 @@ def warp_profile(worlds=WARP_WORLDS, steps: int = 50, repeats: int = 3, device: 
         phys = Recording(cr, n, device)  # one size's device memory at a time
         policy = exp.policy(_genomes(exp, cfg, np.random.default_rng(n), n))
 
-        def closed(phys=phys, n=n, policy=policy):  # what WarpBackend.rollout runs
+        def host(phys=phys, n=n, policy=policy):  # WarpBackend.rollout, eval.control = "host"
             phys.reset()
             run_loop(phys, cr, policy, n, steps)
 
+        def on_device(phys=phys, n=n, policy=policy):  # eval.control = "device"
+            phys.reset()
+            warp_loop.run_device_loop(phys, cr, policy, n, steps)
+
         phys.log = []
-        closed()  # warm-up (the graph captured), and the controls to replay
+        host()  # warm-up (the graph captured), and the controls to replay
         controls, phys.log = phys.log, None
+        on_device()  # warm-up: its graph captured
 
         def open_loop(phys=phys, controls=controls):
             phys.reset()
             phys.open_loop(controls)
 
-        t_open, t_closed = [], []
+        loops = (open_loop, host, on_device)
+        times = {fn: [] for fn in loops}
         for r in range(repeats):
-            pair = (open_loop, closed) if r % 2 == 0 else (closed, open_loop)
-            for fn in pair:
-                (t_open if fn is open_loop else t_closed).append(_timed(fn))
-        ratios = [o / c for o, c in zip(t_open, t_closed, strict=True)]
+            for fn in loops[r % 3 :] + loops[: r % 3]:  # each first in turn
+                times[fn].append(_timed(fn))
+        t_open, t_host, t_device = (times[fn] for fn in loops)
+
+        def ratio(a, b):
+            return statistics.median([x / y for x, y in zip(a, b, strict=True)])
+
         rows.append(
             {
                 "worlds": n,
-                "closed_loop_steps_per_s": n * steps / statistics.median(t_closed),
+                "host_loop_steps_per_s": n * steps / statistics.median(t_host),
+                "device_loop_steps_per_s": n * steps / statistics.median(t_device),
                 "open_loop_steps_per_s": n * steps / statistics.median(t_open),
-                "ratio_to_open_loop": statistics.median(ratios),
+                "host_ratio_to_open_loop": ratio(t_open, t_host),
+                "device_ratio_to_open_loop": ratio(t_open, t_device),
+                "device_over_host": ratio(t_host, t_device),
             }
         )
     return {"device": device_label(device), "steps": steps, "repeats": repeats, "rows": rows}

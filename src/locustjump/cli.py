@@ -616,8 +616,11 @@ def cmd_bench(args, argv) -> int:
             print(f"warp backend on {out['device']}, {out['steps']} control steps, median of {out['repeats']}:")
             for r in out["rows"]:
                 print(
-                    f"  {r['worlds']:>6} worlds: {r['closed_loop_steps_per_s']:12,.0f} control steps/s closed loop, "
-                    f"{r['open_loop_steps_per_s']:12,.0f} open loop ({r['ratio_to_open_loop']:.2f} x)"
+                    f"  {r['worlds']:>6} worlds, control steps/s: open loop {r['open_loop_steps_per_s']:12,.0f}; "
+                    f"controller on the host {r['host_loop_steps_per_s']:12,.0f} "
+                    f"({r['host_ratio_to_open_loop']:.2f} x), "
+                    f"on the device {r['device_loop_steps_per_s']:12,.0f} ({r['device_ratio_to_open_loop']:.2f} x); "
+                    f"device / host {r['device_over_host']:.2f}"
                 )
         return 0
     if args.gym:

@@ -349,13 +349,29 @@ class EvalConfig:
     ray_address: str = ""
     device: str = ""
     """The warp backend's Warp device ("cpu", "cuda:0"); empty: a GPU where there is one."""
+    control: str = "device"
+    """Where the warp backend runs the observation, the ANN and the rate limit: "device",
+    in Warp kernels beside the physics (backends/warp_loop.py; the steerable locust's
+    policies run on the host all the same), or "host", rollout.run_loop over copies of
+    the state."""
 
 
-def engine_of(ev: EvalConfig) -> tuple[str, str]:
-    """What computes a run's physics: ("mujoco", "") for C MuJoCo in float64, whatever
-    the backend and threads (bit-identical), or ("warp", eval.device) for MuJoCo Warp
-    in float32, whose results are its own."""
-    return ("warp", ev.device) if ev.backend == "warp" else ("mujoco", "")
+CONTROLS = ("device", "host")
+
+
+def engine_of(ev: EvalConfig) -> tuple[str, ...]:
+    """What computes a run's trials: ("mujoco",) for C MuJoCo in float64, whatever the
+    backend and threads (bit-identical), or ("warp", eval.device, eval.control) for
+    MuJoCo Warp in float32, whose results are its own (and the device loop's arithmetic
+    is float32 too)."""
+    return ("warp", ev.device, ev.control) if ev.backend == "warp" else ("mujoco",)
+
+
+def engine_label(ev: EvalConfig) -> str:
+    """engine_of in words: "mujoco", "warp on cpu, control on the host"."""
+    if ev.backend != "warp":
+        return "mujoco"
+    return f"warp on {ev.device or 'its preferred device'}, control on the {ev.control}"
 
 
 @dataclass(frozen=True)
@@ -834,6 +850,8 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"worlds.hind_start_offset must be > 0 (rad), got {cfg.worlds.hind_start_offset}")
     if cfg.eval.backend not in BACKENDS:
         raise ConfigError(f"eval.backend must be one of {', '.join(BACKENDS)}, got '{cfg.eval.backend}'")
+    if cfg.eval.control not in CONTROLS:
+        raise ConfigError(f"eval.control must be one of {', '.join(CONTROLS)}, got '{cfg.eval.control}'")
     if cfg.eval.nthread < 0:
         raise ConfigError(f"eval.nthread must be >= 0, got {cfg.eval.nthread}")
     if cfg.seed < 0:

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from locustjump import evaluate, fidelity, robustness, rollout, runs, train
-from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config, engine_of
+from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config, engine_label, engine_of
 
 # The bar a seed must clear (issue 14), defined once (robustness.SEED_* and seed_bar_shortfalls): judged at the
 # training timestep in the nominal world, both stages through the fidelity gate too, and
@@ -104,7 +104,7 @@ def check_same_config(cfg: Config, run: Path) -> None:
         return
     have = runs.read_config(run)
     if engine_of(have.eval) != engine_of(cfg.eval):
-        now, then = (" on ".join(filter(None, engine_of(c.eval))) for c in (cfg, have))
+        now, then = engine_label(cfg.eval), engine_label(have.eval)
         raise runs.RunError(f"{run}: was trained with {then}, not {now}; move it, or choose another --out")
     if dataclasses.replace(have, eval=cfg.eval) != cfg:
         raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")

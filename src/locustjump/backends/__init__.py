@@ -66,5 +66,5 @@ def make(cfg: EvalConfig, creature: Creature) -> Backend:
     if cfg.backend == "warp":
         from locustjump.backends.warp_backend import WarpBackend
 
-        return WarpBackend(creature, device=cfg.device)
+        return WarpBackend(creature, device=cfg.device, control=cfg.control)
     raise ValueError(f"eval.backend '{cfg.backend}' is not available (known: {', '.join(BACKENDS)})")

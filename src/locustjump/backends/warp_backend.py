@@ -1,10 +1,13 @@
 """The Warp backend: every simulation of a rollout as one world of a MuJoCo Warp batch.
 
 MuJoCo Warp steps all the worlds of a batch in the same kernels, on a GPU or on Warp's
-CPU device (slow, for tests). The control loop is rollout.run_loop's, unchanged: the
-observation, the ANN and the rate limit run on the host, in the same compiled kernels as
-the batch backend's, over arrays copied from the device once per control step. One
-control step's physics substeps are one captured graph, replayed each step, so the
+CPU device (slow, for tests). Where the controller runs is eval.control's choice:
+"device" (the default) runs the observation, the ANN and the rate limit as Warp kernels
+beside the physics, the whole control step one captured graph (backends/warp_loop.py),
+for the paper's locust's policies; "host", and every policy the device loop does not
+run (the steerable locust's), is rollout.run_loop unchanged, over this module's physics
+adapter: the same compiled kernels as the batch backend's, over arrays copied from the
+device once per control step, the physics substeps one captured graph. Either way the
 Python side launches one graph a step whatever the number of worlds.
 
 Warp computes in float32, and its solver differs from C MuJoCo's in detail, so a
@@ -26,7 +29,7 @@ import numpy as np
 from locustjump.backends.base import Backend, BackendError
 from locustjump.creature import Creature, world_fields
 from locustjump.metrics import Trajectory
-from locustjump.rollout import check_start, run_loop, start_state
+from locustjump.rollout import check_start, move_start, run_loop, start_state
 
 # Per-world buffer sizes. Only the creature's geoms against the floor collide: 5 foot
 # spheres and 12 capsules make at most 29 contacts, and at 3 rows each (elliptic cones)
@@ -95,8 +98,10 @@ class WarpPhysics:
         self.sensordata = np.zeros((n, model.nsensordata))
         self._failed = np.zeros(n, dtype=bool)
         self._unstable = np.zeros(n, dtype=bool)
-        self._overflow = int(mjw.OverflowType.NEFC | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.BROADPHASE)
-        self._graph = None
+        self.overflow_bits = int(mjw.OverflowType.NEFC | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.BROADPHASE)
+        self.max_state = MAX_STATE
+        self.graph = None  # one control step's substeps, captured at the first reset
+        self.loops = {}  # warp_loop's captured control steps, by the kind of trial
         with wp.ScopedDevice(self.device):
             self._park_mask = wp.zeros(n, dtype=bool)
 
@@ -112,7 +117,7 @@ class WarpPhysics:
                 if arr.shape[0] != self.n:  # one row for every world, from the nominal one
                     rows = np.repeat(arr.numpy()[:1], self.n, axis=0)
                     setattr(holder, attr, wp.array(rows, dtype=arr.dtype))
-                    self._graph = None  # it holds the old arrays
+                    self.graph = None  # it holds the old arrays
                     arr = getattr(holder, attr)
                 if name in fields:
                     arr.assign(np.asarray(fields[name], dtype=np.float32).reshape(arr.numpy().shape))
@@ -133,7 +138,7 @@ class WarpPhysics:
 
     def reset(self, ids=None) -> None:
         with self.wp.ScopedDevice(self.device):
-            if self._graph is None:
+            if self.graph is None:
                 self._capture()  # before the reset below, which undoes what compiling it stepped
             mask = None
             if ids is not None:
@@ -159,7 +164,7 @@ class WarpPhysics:
         with self.wp.ScopedCapture() as cap:
             for _ in range(self.substeps):
                 self.mjw.step(self.m, self.d)
-        self._graph = cap.graph
+        self.graph = cap.graph
 
     def step(self, ids) -> np.ndarray:
         self._failed[:] = False
@@ -168,7 +173,7 @@ class WarpPhysics:
             return self._failed
         wp = self.wp
         with wp.ScopedDevice(self.device):
-            if self._graph is None:
+            if self.graph is None:
                 raise RuntimeError("WarpPhysics.step before reset: its graph is captured there")
             stepped = np.arange(self.n) if ids is None else np.asarray(ids)
             idle = np.ones(self.n, dtype=bool)
@@ -176,9 +181,9 @@ class WarpPhysics:
             ctrl = self.ctrl.astype(np.float32)
             ctrl[idle] = 0.0  # a world no longer stepped is driven by nothing (its controls may be NaN)
             self.d.ctrl.assign(ctrl)
-            wp.capture_launch(self._graph)
+            wp.capture_launch(self.graph)
             self._pull(stepped)  # a world no longer stepped keeps its last state, as in Batch
-            overflow = (self.d.overflow.numpy() & self._overflow) != 0
+            overflow = (self.d.overflow.numpy() & self.overflow_bits) != 0
         sane = (np.abs(self.qpos) < MAX_STATE).all(axis=1) & (np.abs(self.qvel) < MAX_STATE).all(axis=1)  # NaN too
         self._unstable[stepped] = (~sane | overflow)[stepped]
         self._park(idle | self._unstable)  # no longer stepped, or not from now on
@@ -190,7 +195,7 @@ class WarpPhysics:
         with self.wp.ScopedDevice(self.device):
             for c in controls:
                 self.d.ctrl.assign(np.asarray(c, dtype=np.float32))
-                self.wp.capture_launch(self._graph)
+                self.wp.capture_launch(self.graph)
             self.wp.synchronize()
 
     def _park(self, worlds: np.ndarray) -> None:
@@ -211,10 +216,11 @@ class WarpPhysics:
 class WarpBackend(Backend):
     """The whole rollout in one Warp batch of n worlds (kept across generations)."""
 
-    def __init__(self, creature: Creature, device: str = ""):
+    def __init__(self, creature: Creature, device: str = "", control: str = "device"):
         super().__init__(creature)
         device_of(device)  # a missing package or device is said now, not mid-run
         self.device = device
+        self.control = control
         self._physics: dict[tuple[int, bool], WarpPhysics] = {}
 
     def physics(self, n: int, randomised: bool = False) -> WarpPhysics:
@@ -233,4 +239,11 @@ class WarpBackend(Backend):
             phys.set_worlds(world_fields(self.creature, worlds))
         phys.reset()
         offsets, pitch = start_state(start, worlds, np.arange(n))
+        if self.control == "device":
+            from locustjump.backends import warp_loop
+
+            if warp_loop.supports(policy, self.creature):
+                if move_start(phys.qpos, self.creature, offsets, pitch):
+                    phys.forward()
+                return warp_loop.run_device_loop(phys, self.creature, policy, n, steps)
         return run_loop(phys, self.creature, policy, n, steps, None, offsets, pitch)
