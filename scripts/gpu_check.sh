@@ -2,8 +2,10 @@
 # Issue 17's GPU figures, on a machine with an NVIDIA GPU (about 10 minutes, most of it
 # compiling Warp's kernels the first time): the card, the warp tests on the GPU
 # (agreement with C MuJoCo, determinism, a world independent of its batch, the pooled
-# study), the benchmark at 1k-64k worlds, and the engine axis of the shipped
-# controllers. Everything lands in OUT; the benchmark's JSON goes in docs/performance.md.
+# study, the controller on the device against the host), the benchmark at 1k-64k worlds
+# (both loops against the open loop: where the controller should run), and the engine
+# axis of the shipped controllers. Everything lands in OUT; the benchmark's JSON goes in
+# docs/performance.md.
 #
 # usage: bash scripts/gpu_check.sh [OUT]   (default: runs/gpu-check)
 set -euo pipefail

@@ -241,6 +241,7 @@ def test_wrong_type_through_an_override():
         ({"takeoff": {"generations": 0}}, "takeoff.generations"),
         ({"eval": {"backend": "gpu"}}, "eval.backend"),
         ({"eval": {"nthread": -1}}, "eval.nthread"),
+        ({"eval": {"control": "gpu"}}, "eval.control must be one of device, host"),
         ({"seed": -1}, "seed"),
     ],
 )

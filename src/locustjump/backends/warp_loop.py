@@ -274,6 +274,8 @@ def run_device_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None) -
     its worlds' start) driven by policy (supports) for `steps` control steps."""
     from locustjump.rollout import INTERRUPT
 
+    if n != phys.n or not supports(policy, cr):
+        raise ValueError(f"the device loop runs the paper's locust's policies over all {phys.n} worlds of its physics")
     with wp.ScopedDevice(phys.device):
         loop = _loop_for(phys, cr, policy, steps)
         loop.load(policy, cr.drive_of(np.asarray(policy.max_delta).size))
