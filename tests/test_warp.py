@@ -31,10 +31,9 @@ DEVICE = os.environ.get("LOCUSTJUMP_WARP_TEST_DEVICE", "cpu")
 # (metres; measured about 3e-5), and the fitness within this relative difference.
 POS_TOL_M = 2e-4
 FITNESS_RTOL = 1e-3
-# The controller on the device against the same on the host, both on Warp: the shipped
-# skills' torsos stay within this (metres; measured 1.5e-8 over the take-off, 6e-8 over
-# the landing, 5e-6 over 400 steps of the compose, whose contacts amplify float32's
-# rounding in the ANN)
+# The controller on the device against the same on the host, both on Warp: bit for bit
+# on Warp's CPU device (measured: the shipped skills, and 40 random take-offs and
+# composes); on a GPU, whose tanh and atan2 round otherwise, the torsos within this (m)
 LOOP_POS_TOL_M = 1e-4
 
 
@@ -216,7 +215,14 @@ def test_a_study_refuses_to_mix_c_mujoco_and_warp(tmp_path):
     refused = "with warp on cpu, control on the device, not warp on cpu, control on the host"
     with pytest.raises(runs.RunError, match=refused):
         study.check_same_config(on_host, tmp_path / "w")  # the device loop's float32 controller is its own too
-    assert config.engine_of(config.load("tiny").eval) == ("mujoco",)
+    assert config.engine_of(config.load("tiny")) == ("mujoco",)
+    split = ['controller.steering="split"', "eval.backend=warp", "eval.device=cpu"]
+    # the steerable locust's controller runs on the host, whatever eval.control says
+    assert config.engine_of(config.load("tiny", overrides=split)) == ("warp", "cpu", "host")
+    assert config.engine_of(config.load("tiny", overrides=[*split, "eval.control=host"])) == ("warp", "cpu", "host")
+    # a Warp run written before eval.control existed ran its controller on the host
+    old = config.dumps_toml(on_device).replace('control = "device"\n', "")
+    assert config.loads_toml(old).eval.control == "host"
     c = config.load("tiny", overrides=["eval.backend=warp", "eval.device=cpu"])
     assert not study.reusable_stages(config.load("tiny"), c)  # nothing of a C MuJoCo run is Warp's
 
@@ -238,10 +244,13 @@ def test_the_controller_on_the_device_drives_as_on_the_host(stage, steps):
     device = WarpBackend(cr, device=DEVICE, control="device")
     traj = device.rollout(policy, 2, steps, start)
     assert not traj.failed.any()
-    assert np.abs(traj.pos - host.pos).max() < LOOP_POS_TOL_M
-    assert np.abs(traj.pos[0] - traj.pos[1]).max() > 10 * np.abs(traj.pos - host.pos).max()  # its start counted
-    assert np.array_equal(traj.choice, host.choice) and np.mean(traj.contacts == host.contacts) > 0.99
-    assert np.abs(traj.angles - host.angles).max() < 1e-3 and np.abs(traj.up - host.up).max() < 1e-3
+    assert np.abs(traj.pos[0] - traj.pos[1]).max() > 1e-3  # its start counted
+    if DEVICE == "cpu":
+        for field in ("pos", "vel", "com_vel", "up", "yaw", "angles", "contacts", "choice"):
+            assert np.array_equal(getattr(traj, field), getattr(host, field)), field
+    else:
+        assert np.abs(traj.pos - host.pos).max() < LOOP_POS_TOL_M
+        assert np.array_equal(traj.choice, host.choice) and np.mean(traj.contacts == host.contacts) > 0.99
     again = device.rollout(policy, 2, steps, start)  # its graph replayed with fresh buffers
     assert np.array_equal(again.pos, traj.pos) and np.array_equal(again.choice, traj.choice)
 
@@ -272,6 +281,13 @@ def test_an_unstable_world_in_the_device_loop_is_failed_and_the_others_untouched
     bad.reset()
     traj = warp_loop.run_device_loop(bad, creature, policy, 4, exp.steps)
     assert_only_it_failed(exp, traj, ref)
+    if DEVICE == "cpu":  # the failed world too, recorded and chosen for as on the host
+        host = WarpPhysics(creature, 4, DEVICE)
+        host.set_worlds(fields)
+        host.reset()
+        on_host = run_loop(host, creature, policy, 4, exp.steps)
+        assert np.array_equal(traj.pos, on_host.pos, equal_nan=True)
+        assert np.array_equal(traj.choice, on_host.choice)
     k = int(np.argmax(~np.isfinite(traj.pos[2]).all(axis=1) | (np.abs(traj.pos[2]) > 1e3).any(axis=1)))
     assert np.array_equal(traj.pos[2, k:], np.repeat(traj.pos[2, k : k + 1], exp.steps + 1 - k, axis=0))  # then held
     for state in (bad.d.qpos, bad.d.qvel, bad.d.ctrl, bad.d.qacc_warmstart):

@@ -359,19 +359,24 @@ class EvalConfig:
 CONTROLS = ("device", "host")
 
 
-def engine_of(ev: EvalConfig) -> tuple[str, ...]:
-    """What computes a run's trials: ("mujoco",) for C MuJoCo in float64, whatever the
-    backend and threads (bit-identical), or ("warp", eval.device, eval.control) for
-    MuJoCo Warp in float32, whose results are its own (and the device loop's arithmetic
-    is float32 too)."""
-    return ("warp", ev.device, ev.control) if ev.backend == "warp" else ("mujoco",)
-
-
-def engine_label(ev: EvalConfig) -> str:
-    """engine_of in words: "mujoco", "warp on cpu, control on the host"."""
+def engine_of(cfg: Config) -> tuple[str, ...]:
+    """What computes a run's trials: ("mujoco",) for C MuJoCo in float64,
+    whatever the backend and threads (bit-identical), or ("warp", eval.device, where
+    the controller runs) for MuJoCo Warp in float32, whose results are its own. The
+    steerable locust's controller runs on the host whatever eval.control says; elsewhere
+    the two loops' controllers differ in their last bits (np.tanh against the C library's)."""
+    ev = cfg.eval
     if ev.backend != "warp":
+        return ("mujoco",)
+    return ("warp", ev.device, "host" if cfg.controller.steering != "none" else ev.control)
+
+
+def engine_label(cfg: Config) -> str:
+    """engine_of in words: "mujoco", "warp on cpu, control on the host"."""
+    engine = engine_of(cfg)
+    if engine[0] != "warp":
         return "mujoco"
-    return f"warp on {ev.device or 'its preferred device'}, control on the {ev.control}"
+    return f"warp on {engine[1] or 'its preferred device'}, control on the {engine[2]}"
 
 
 @dataclass(frozen=True)
@@ -895,7 +900,8 @@ def loads_toml(text: str) -> Config:
     meaning. Before physics.integrator existed, the packaged model integrated with
     implicitfast and a model file with its own <option>; before takeoff.upright_margin,
     the robust take-off's upright bar was a step; controller.mirror_turns was true or
-    false before it had three values: so they replay and resume as trained."""
+    false before it had three values; before eval.control, the warp backend ran the
+    controller on the host: so they replay and resume as trained."""
     data = tomllib.loads(text)
     physics = data.get("physics")
     if isinstance(physics, dict) and "integrator" not in physics:
@@ -906,4 +912,7 @@ def loads_toml(text: str) -> Config:
     controller = data.get("controller")
     if isinstance(controller, dict) and isinstance(controller.get("mirror_turns"), bool):  # before average existed
         controller["mirror_turns"] = "flip" if controller["mirror_turns"] else "none"
+    ev = data.get("eval")
+    if isinstance(ev, dict) and ev.get("backend") == "warp" and "control" not in ev:
+        ev["control"] = "host"
     return from_dict(data)

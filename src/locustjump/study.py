@@ -103,8 +103,8 @@ def check_same_config(cfg: Config, run: Path) -> None:
     if not (Path(run) / "config.toml").exists():
         return
     have = runs.read_config(run)
-    if engine_of(have.eval) != engine_of(cfg.eval):
-        now, then = engine_label(cfg.eval), engine_label(have.eval)
+    if engine_of(have) != engine_of(cfg):
+        now, then = engine_label(cfg), engine_label(have)
         raise runs.RunError(f"{run}: was trained with {then}, not {now}; move it, or choose another --out")
     if dataclasses.replace(have, eval=cfg.eval) != cfg:
         raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")
@@ -140,7 +140,7 @@ def reusable_stages(donor: Config, cfg: Config) -> list[str]:
     The last may differ in its final choice alone (chooses_again): its training is
     reused, its choice made again, and what follows it is trained anew."""
     out = []
-    if engine_of(donor.eval) != engine_of(cfg.eval):  # C MuJoCo's results are not Warp's
+    if engine_of(donor) != engine_of(cfg):  # C MuJoCo's results are not Warp's
         return out
     for i, stage in enumerate(STAGES):
         later = {s: getattr(cfg, s) for s in ALL_STAGES if s not in STAGES[: i + 1]}

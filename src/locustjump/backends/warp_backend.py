@@ -101,7 +101,7 @@ class WarpPhysics:
         self.overflow_bits = int(mjw.OverflowType.NEFC | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.BROADPHASE)
         self.max_state = MAX_STATE
         self.graph = None  # one control step's substeps, captured at the first reset
-        self.loops = {}  # warp_loop's captured control steps, by the kind of trial
+        self.loops = {}  # warp_loop's captured control step, of the last kind of trial
         with wp.ScopedDevice(self.device):
             self._park_mask = wp.zeros(n, dtype=bool)
 

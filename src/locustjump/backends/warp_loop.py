@@ -7,11 +7,12 @@ ANN, the rate limit, the physics substeps, the failure check, the record of the 
 and the reset of failed worlds) is one captured graph, replayed once a step: nothing
 crosses to the host until the trial ends, when the trajectory is copied back once.
 
-The same definitions as run_loop's (rollout.py and kernels.py): the observation, the
-ANN's sums input by input, the sigmoid as 0.5 * (1 + tanh(a / 2)), the rate limit and
-the command's range, a failed world driven by nothing and kept at its last state. The
-arithmetic is float32, as MuJoCo Warp's physics, so a trajectory agrees with the host
-loop's closely, not bit for bit (tests/test_warp.py). It covers the paper's locust's
+The same definitions as run_loop's (rollout.py and kernels.py), in the same float64
+operations in the same order, no fused multiply-adds: the observation, the ANN's sums
+input by input, the sigmoid as 0.5 * (1 + tanh(a / 2)), the rate limit and the
+command's range, a failed world driven by nothing, kept at its last state and observed
+in it. Only tanh (Warp's against numpy's) and atan2 may round differently, so a
+trajectory agrees with the host loop's closely, not bit for bit (tests/test_warp.py). It covers the paper's locust's
 policies (Single, Sequence, Composed); the steerable and goal-seeking ones run on the
 host (supports).
 """
@@ -25,6 +26,9 @@ from locustjump import controllers as ctl
 from locustjump.config import CONTROL_DT
 from locustjump.creature import N_OBS, Creature
 from locustjump.metrics import Trajectory
+
+# No fused multiply-adds (CUDA's default): the sums round as the host loop's do
+wp.set_module_options({"fuse_fp": False})
 
 # choose's modes: what picks each world's lower ANN at step k
 SINGLE, SEQUENCE, COMPOSED = 0, 1, 2
@@ -46,9 +50,19 @@ def supports(policy, creature: Creature) -> bool:
     )
 
 
+# The controller's arithmetic is float64, as the host loop's: float32 would saturate tanh
+# at a tenth of the pre-activation (so that a compose's two outputs tie), and accumulate
+# the command with float32's drift. It costs nothing beside the physics.
+f64 = wp.float64
+ZERO = wp.constant(f64(0.0))
+HALF = wp.constant(f64(0.5))
+ONE = wp.constant(f64(1.0))
+TWO = wp.constant(f64(2.0))
+
+
 @wp.func
-def sigmoid_of_tanh(t: float) -> float:
-    return 0.5 * (1.0 + t)
+def sigmoid_of_tanh(t: f64) -> f64:
+    return HALF * (ONE + t)
 
 
 @wp.kernel
@@ -57,86 +71,91 @@ def observe(
     sens: wp.array2d(dtype=float),
     qpos_joint: wp.array2d(dtype=int),
     touch_adr: wp.array2d(dtype=int),
-    body_len: float,
-    obs: wp.array2d(dtype=float),
+    body_len: f64,
+    alive: wp.array(dtype=bool),
+    obs: wp.array2d(dtype=f64),
 ):
-    """obs (N, 12) <- joint angles, 1/(H/body_len + 1), tilt, foot contacts, bias (kernels.observe)."""
+    """obs (N, 12) <- joint angles, 1/(H/body_len + 1), tilt, foot contacts, bias
+    (kernels.observe), of each world stepped (alive): one no longer stepped keeps the
+    observation of the state it failed in, as the host loop's, whose copy it holds."""
     s = wp.tid()
+    if not alive[s]:
+        return
     n_joints = qpos_joint.shape[0]
     for j in range(n_joints):
-        obs[s, j] = (qpos[s, qpos_joint[j, 0]] + qpos[s, qpos_joint[j, 1]]) * 0.5
-    h = qpos[s, 2]
-    if h < 0.0:
-        h = 0.0
-    obs[s, n_joints] = 1.0 / (h / body_len + 1.0)
-    w, x, y, z = qpos[s, 3], qpos[s, 4], qpos[s, 5], qpos[s, 6]
-    obs[s, n_joints + 1] = 2.0 * (x * z - w * y)
-    obs[s, n_joints + 2] = 2.0 * (y * z + w * x)
-    obs[s, n_joints + 3] = 1.0 - 2.0 * (x * x + y * y)
+        obs[s, j] = (f64(qpos[s, qpos_joint[j, 0]]) + f64(qpos[s, qpos_joint[j, 1]])) * HALF
+    h = f64(qpos[s, 2])
+    if h < ZERO:
+        h = ZERO
+    obs[s, n_joints] = ONE / (h / body_len + ONE)
+    w, x, y, z = f64(qpos[s, 3]), f64(qpos[s, 4]), f64(qpos[s, 5]), f64(qpos[s, 6])
+    obs[s, n_joints + 1] = TWO * (x * z - w * y)
+    obs[s, n_joints + 2] = TWO * (y * z + w * x)
+    obs[s, n_joints + 3] = ONE - TWO * (x * x + y * y)
     for f in range(touch_adr.shape[0]):
-        force = sens[s, touch_adr[f, 0]] + sens[s, touch_adr[f, 1]]
-        contact = float(0.0)  # noqa: UP018 (Warp: a variable changed later, not a constant)
-        if force > 0.0:
-            contact = 1.0
+        force = f64(sens[s, touch_adr[f, 0]]) + f64(sens[s, touch_adr[f, 1]])
+        contact = ZERO
+        if force > ZERO:
+            contact = ONE
         obs[s, n_joints + 4 + f] = contact
-    obs[s, obs.shape[1] - 1] = 1.0
+    obs[s, obs.shape[1] - 1] = ONE
 
 
 @wp.kernel
 def hidden_layer(
     step: wp.array(dtype=int),
     every: int,
-    x: wp.array2d(dtype=float),
+    x: wp.array2d(dtype=f64),
     choice: wp.array(dtype=int),
-    w1_a: wp.array3d(dtype=float),
-    inv_t_a: wp.array(dtype=float),
-    w1_b: wp.array3d(dtype=float),
-    inv_t_b: wp.array(dtype=float),
-    out: wp.array2d(dtype=float),
+    w1_a: wp.array3d(dtype=f64),
+    inv_t_a: wp.array(dtype=f64),
+    w1_b: wp.array3d(dtype=f64),
+    inv_t_b: wp.array(dtype=f64),
+    out: wp.array2d(dtype=f64),
 ):
     """out (N, H) <- tanh(0.5 * ((sum_i x_i w1_ih) * inv_t)), of net a, or b where
     choice is 1; only at steps k with k % every == 0 (every 1: each step)."""
     s, h = wp.tid()
     if step[0] % every != 0:
         return
-    acc = float(0.0)  # noqa: UP018 (Warp: a loop-carried variable)
+    acc = ZERO
     if choice[s] == 1:
         for i in range(x.shape[1]):
             acc += x[s, i] * w1_b[s, i, h]
-        out[s, h] = wp.tanh(0.5 * (acc * inv_t_b[s]))
+        out[s, h] = wp.tanh(HALF * (acc * inv_t_b[s]))
     else:
         for i in range(x.shape[1]):
             acc += x[s, i] * w1_a[s, i, h]
-        out[s, h] = wp.tanh(0.5 * (acc * inv_t_a[s]))
+        out[s, h] = wp.tanh(HALF * (acc * inv_t_a[s]))
 
 
 @wp.kernel
 def output_layer(
     step: wp.array(dtype=int),
     every: int,
-    t_hidden: wp.array2d(dtype=float),
+    t_hidden: wp.array2d(dtype=f64),
     choice: wp.array(dtype=int),
-    w2_a: wp.array3d(dtype=float),
-    b2_a: wp.array2d(dtype=float),
-    inv_t_a: wp.array(dtype=float),
-    w2_b: wp.array3d(dtype=float),
-    b2_b: wp.array2d(dtype=float),
-    inv_t_b: wp.array(dtype=float),
-    out: wp.array2d(dtype=float),
+    w2_a: wp.array3d(dtype=f64),
+    b2_a: wp.array2d(dtype=f64),
+    inv_t_a: wp.array(dtype=f64),
+    w2_b: wp.array3d(dtype=f64),
+    b2_b: wp.array2d(dtype=f64),
+    inv_t_b: wp.array(dtype=f64),
+    out: wp.array2d(dtype=f64),
 ):
     """out (N, O) <- tanh(0.5 * ((sum_h y_h w2_ho + b2_o) * inv_t)), y the hidden sigmoid."""
     s, o = wp.tid()
     if step[0] % every != 0:
         return
-    acc = float(0.0)  # noqa: UP018 (Warp: a loop-carried variable)
+    acc = ZERO
     if choice[s] == 1:
         for h in range(t_hidden.shape[1]):
             acc += sigmoid_of_tanh(t_hidden[s, h]) * w2_b[s, h, o]
-        out[s, o] = wp.tanh(0.5 * ((acc + b2_b[s, o]) * inv_t_b[s]))
+        out[s, o] = wp.tanh(HALF * ((acc + b2_b[s, o]) * inv_t_b[s]))
     else:
         for h in range(t_hidden.shape[1]):
             acc += sigmoid_of_tanh(t_hidden[s, h]) * w2_a[s, h, o]
-        out[s, o] = wp.tanh(0.5 * ((acc + b2_a[s, o]) * inv_t_a[s]))
+        out[s, o] = wp.tanh(HALF * ((acc + b2_a[s, o]) * inv_t_a[s]))
 
 
 @wp.kernel
@@ -145,7 +164,7 @@ def choose(
     mode: int,
     handover_step: int,
     switch_every: int,
-    t_upper: wp.array2d(dtype=float),
+    t_upper: wp.array2d(dtype=f64),
     choice: wp.array(dtype=int),
     choice_rec: wp.array2d(dtype=wp.int8),
 ):
@@ -153,13 +172,13 @@ def choose(
     s = wp.tid()
     k = step[0]
     if mode == SEQUENCE:
-        c = int(0)  # noqa: UP018 (Warp: a variable changed later)
+        c = int(0)  # noqa: UP018 (Warp: a variable, changed below, not a constant)
         if k >= handover_step:
             c = 1
         choice[s] = c
     elif mode == COMPOSED:
         if k % switch_every == 0:
-            c = int(0)  # noqa: UP018 (Warp: a variable changed later); a tie picks take-off
+            c = int(0)  # noqa: UP018 (as above); a tie, or NaN, picks take-off
             if sigmoid_of_tanh(t_upper[s, 1]) > sigmoid_of_tanh(t_upper[s, 0]):
                 c = 1
             choice[s] = c
@@ -168,26 +187,29 @@ def choose(
 
 @wp.kernel
 def act(
-    t_out: wp.array2d(dtype=float),
-    max_delta: wp.array(dtype=float),
-    low: wp.array(dtype=float),
-    high: wp.array(dtype=float),
+    t_out: wp.array2d(dtype=f64),
+    max_delta: wp.array(dtype=f64),
+    low: wp.array(dtype=f64),
+    high: wp.array(dtype=f64),
     ctrl_joint: wp.array2d(dtype=int),
     alive: wp.array(dtype=bool),
-    cmd: wp.array2d(dtype=float),
+    cmd: wp.array2d(dtype=f64),
     ctrl: wp.array2d(dtype=float),
 ):
     """The rate-limited command, held in range, to the channel's actuators (kernels.act);
     a failed world's controls are zero."""
     s = wp.tid()
     for j in range(cmd.shape[1]):
-        c = cmd[s, j] + (sigmoid_of_tanh(t_out[s, j]) * 2.0 - 1.0) * max_delta[j]
-        c = wp.clamp(c, low[j], high[j])
+        c = cmd[s, j] + (sigmoid_of_tanh(t_out[s, j]) * TWO - ONE) * max_delta[j]
+        if c < low[j]:  # kernels.act's comparisons: a NaN passes both
+            c = low[j]
+        if c > high[j]:
+            c = high[j]
         cmd[s, j] = c
         if not alive[s]:
-            c = 0.0
+            c = ZERO
         for side in range(ctrl_joint.shape[1]):
-            ctrl[s, ctrl_joint[j, side]] = c
+            ctrl[s, ctrl_joint[j, side]] = float(c)
 
 
 @wp.kernel
@@ -204,12 +226,13 @@ def record(
     pos: wp.array3d(dtype=float),
     vel: wp.array3d(dtype=float),
     com_vel: wp.array3d(dtype=float),
-    up: wp.array2d(dtype=float),
-    yaw: wp.array2d(dtype=float),
-    angles: wp.array3d(dtype=float),
+    up: wp.array2d(dtype=f64),
+    yaw: wp.array2d(dtype=f64),
+    angles: wp.array3d(dtype=f64),
     contacts: wp.array2d(dtype=int),
 ):
-    """Sample k + ahead <- the state (kernels.record); a world no longer stepped repeats
+    """Sample k + ahead <- the state (kernels.record): its own values in float32, what is
+    derived from them in float64, as the host loop's; a world no longer stepped repeats
     its last sample."""
     s = wp.tid()
     k = step[0] + ahead
@@ -224,15 +247,15 @@ def record(
             angles[s, k, j] = angles[s, k - 1, j]
         contacts[s, k] = contacts[s, k - 1]
         return
-    w, x, y, z = qpos[s, 3], qpos[s, 4], qpos[s, 5], qpos[s, 6]
-    up[s, k] = 1.0 - 2.0 * (x * x + y * y)
-    yaw[s, k] = wp.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+    w, x, y, z = f64(qpos[s, 3]), f64(qpos[s, 4]), f64(qpos[s, 5]), f64(qpos[s, 6])
+    up[s, k] = ONE - TWO * (x * x + y * y)
+    yaw[s, k] = wp.atan2(TWO * (x * y + w * z), ONE - TWO * (y * y + z * z))
     for d in range(3):
         pos[s, k, d] = qpos[s, d]
         vel[s, k, d] = qvel[s, d]
         com_vel[s, k, d] = sens[s, com_adr + d]
     for j in range(qpos_joint.shape[0]):
-        angles[s, k, j] = (qpos[s, qpos_joint[j, 0]] + qpos[s, qpos_joint[j, 1]]) * 0.5
+        angles[s, k, j] = (f64(qpos[s, qpos_joint[j, 0]]) + f64(qpos[s, qpos_joint[j, 1]])) * HALF
     contacts[s, k] = int(sens[s, ground_adr])
 
 
@@ -280,6 +303,7 @@ def run_device_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None) -
         loop = _loop_for(phys, cr, policy, steps)
         loop.load(policy, cr.drive_of(np.asarray(policy.max_delta).size))
         loop.launch_record(0)
+        loop.launch_observe()
         for k in range(steps):
             if k % SYNC_EVERY == 0:
                 wp.synchronize_device()
@@ -304,12 +328,14 @@ def _shape_of(policy, steps: int) -> tuple:
 
 
 def _loop_for(phys, cr: Creature, policy, steps: int) -> _Loop:
-    """The physics' loop for this kind of trial, captured once and kept (a capture costs
-    about as much as a hundred control steps of a few worlds on the CPU), and captured
-    again when the physics' own arrays were replaced (WarpPhysics.set_worlds)."""
+    """The physics' loop for this kind of trial: the last one is kept (a capture costs
+    about as much as a hundred control steps of a few worlds on the CPU, and a stage's
+    trials are all of one kind), and captured again when the physics' own arrays were
+    replaced (WarpPhysics.set_worlds)."""
     key = _shape_of(policy, steps)
     loop = phys.loops.get(key)
     if loop is None or loop.physics_graph is not phys.graph:
+        phys.loops.clear()  # one trial's buffers on the device at a time: a long trial's are large
         loop = phys.loops[key] = _Loop(phys, cr, key)
     return loop
 
@@ -326,10 +352,10 @@ class _Loop:
 
         def net(n_hidden, n_outputs):
             return {
-                "w1": wp.zeros((n, n_in, n_hidden), dtype=float),
-                "w2": wp.zeros((n, n_hidden, n_outputs), dtype=float),
-                "b2": wp.zeros((n, n_outputs), dtype=float),
-                "inv_t": wp.zeros(n, dtype=float),
+                "w1": wp.zeros((n, n_in, n_hidden), dtype=f64),
+                "w2": wp.zeros((n, n_hidden, n_outputs), dtype=f64),
+                "b2": wp.zeros((n, n_outputs), dtype=f64),
+                "inv_t": wp.zeros(n, dtype=f64),
             }
 
         self.lower = (net(hidden, n_out), net(hidden, n_out))
@@ -338,18 +364,18 @@ class _Loop:
         self.qpos_joint = wp.array(cr.qpos_joint.astype(i32))
         self.touch_adr = wp.array(cr.touch_adr.astype(i32))
         self.ctrl_joint = wp.zeros((n_out, 2), dtype=int)
-        self.max_delta = wp.zeros(n_out, dtype=float)
-        self.low = wp.zeros(n_out, dtype=float)
-        self.high = wp.zeros(n_out, dtype=float)
+        self.max_delta = wp.zeros(n_out, dtype=f64)
+        self.low = wp.zeros(n_out, dtype=f64)
+        self.high = wp.zeros(n_out, dtype=f64)
         self.step = wp.zeros(1, dtype=int)
-        self.obs = wp.zeros((n, n_in), dtype=float)
-        self.hidden = wp.zeros((n, hidden), dtype=float)
-        self.out = wp.zeros((n, n_out), dtype=float)
-        self.upper_hidden = wp.zeros((n, max(upper_hidden, 1)), dtype=float)
-        self.upper_out = wp.zeros((n, ctl.N_SELECT), dtype=float)
+        self.obs = wp.zeros((n, n_in), dtype=f64)
+        self.hidden = wp.zeros((n, hidden), dtype=f64)
+        self.out = wp.zeros((n, n_out), dtype=f64)
+        self.upper_hidden = wp.zeros((n, max(upper_hidden, 1)), dtype=f64)
+        self.upper_out = wp.zeros((n, ctl.N_SELECT), dtype=f64)
         self.choice = wp.zeros(n, dtype=int)
         self.upper_choice = wp.zeros(n, dtype=int)  # the upper ANN is net "a" of its layers, always
-        self.cmd = wp.zeros((n, n_out), dtype=float)
+        self.cmd = wp.zeros((n, n_out), dtype=f64)
         self.alive = wp.ones(n, dtype=bool)
         self.failed = wp.zeros(n, dtype=bool)
         self.park = wp.zeros(n, dtype=bool)
@@ -357,9 +383,9 @@ class _Loop:
             "pos": wp.zeros((n, steps + 1, 3), dtype=float),
             "vel": wp.zeros((n, steps + 1, 3), dtype=float),
             "com_vel": wp.zeros((n, steps + 1, 3), dtype=float),
-            "up": wp.zeros((n, steps + 1), dtype=float),
-            "yaw": wp.zeros((n, steps + 1), dtype=float),
-            "angles": wp.zeros((n, steps + 1, len(cr.qpos_joint)), dtype=float),
+            "up": wp.zeros((n, steps + 1), dtype=f64),
+            "yaw": wp.zeros((n, steps + 1), dtype=f64),
+            "angles": wp.zeros((n, steps + 1, len(cr.qpos_joint)), dtype=f64),
             "contacts": wp.zeros((n, steps + 1), dtype=int),
             "choice": wp.zeros((n, max(steps, 1)), dtype=wp.int8),
         }
@@ -371,19 +397,19 @@ class _Loop:
 
     def load(self, policy, drive) -> None:
         """A trial's start: the policy's networks and output scaling, the buffers clean."""
-        f32 = np.float32
+        f = np.float64
         nets = list(policy.nets) * (3 - len(policy.nets))  # a Single's one net stands for both
         for dest, net in zip((*self.lower, self.upper), (*nets[:2], getattr(policy, "upper", None)), strict=True):
             if dest is None:
                 continue
-            dest["w1"].assign(net.w1.astype(f32))
-            dest["w2"].assign(net.w2.astype(f32))
-            dest["b2"].assign(net.b2.astype(f32))
-            dest["inv_t"].assign(net.inv_t[:, 0].astype(f32))
+            dest["w1"].assign(net.w1.astype(f))
+            dest["w2"].assign(net.w2.astype(f))
+            dest["b2"].assign(net.b2.astype(f))
+            dest["inv_t"].assign(net.inv_t[:, 0].astype(f))
         self.ctrl_joint.assign(drive.ctrl.astype(np.int32))
-        self.max_delta.assign(np.asarray(policy.max_delta, dtype=f32))
-        self.low.assign(drive.low.astype(f32))
-        self.high.assign(drive.high.astype(f32))
+        self.max_delta.assign(np.asarray(policy.max_delta, dtype=f))
+        self.low.assign(drive.low.astype(f))
+        self.high.assign(drive.high.astype(f))
         for arr in (self.step, self.choice, self.upper_choice, self.cmd, self.failed, self.park, *self.traj.values()):
             arr.zero_()  # zero is the crouch, for the command
         self.alive.fill_(True)
@@ -406,13 +432,18 @@ class _Loop:
             output_layer, dim=out.shape, inputs=[self.step, every, hidden, choice, w2a, b2a, ita, w2b, b2b, itb, out]
         )
 
-    def control_step(self) -> None:
-        phys, d = self.phys, self.d
+    def launch_observe(self) -> None:
+        d = self.d
         wp.launch(
             observe,
             dim=self.n,
-            inputs=[d.qpos, d.sensordata, self.qpos_joint, self.touch_adr, float(self.cr.body_length), self.obs],
+            inputs=[d.qpos, d.sensordata, self.qpos_joint, self.touch_adr, float(self.cr.body_length), self.alive],
+            outputs=[self.obs],
         )
+
+    def control_step(self) -> None:
+        """One step of the loop, from the observation of the state it starts in."""
+        phys, d = self.phys, self.d
         if self.upper is not None:
             self._net(
                 self.switch_every,
@@ -437,6 +468,7 @@ class _Loop:
         for _ in range(phys.substeps):
             phys.mjw.step(phys.m, d)
         self.launch_record(1)
+        self.launch_observe()  # of the state reached, before a failed world is reset
         wp.launch(
             check,
             dim=self.n,
