@@ -26,6 +26,7 @@ from locustjump import controllers as ctl
 from locustjump.config import CONTROL_DT
 from locustjump.creature import N_OBS, Creature
 from locustjump.metrics import Trajectory
+from locustjump.rollout import INTERRUPT
 
 # No fused multiply-adds (CUDA's default): the sums round as the host loop's do
 wp.set_module_options({"fuse_fp": False})
@@ -295,8 +296,6 @@ def advance(step: wp.array(dtype=int)):
 def run_device_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None) -> Trajectory:
     """rollout.run_loop's trial on the device: phys (a WarpPhysics, reset and moved to
     its worlds' start) driven by policy (supports) for `steps` control steps."""
-    from locustjump.rollout import INTERRUPT
-
     if n != phys.n or not supports(policy, cr):
         raise ValueError(f"the device loop runs the paper's locust's policies over all {phys.n} worlds of its physics")
     with wp.ScopedDevice(phys.device):
