@@ -119,15 +119,12 @@ def hidden_layer(
     s, h = wp.tid()
     if step[0] % every != 0:
         return
+    b = choice[s] == 1
+    w1 = wp.where(b, w1_b, w1_a)
     acc = ZERO
-    if choice[s] == 1:
-        for i in range(x.shape[1]):
-            acc += x[s, i] * w1_b[s, i, h]
-        out[s, h] = wp.tanh(HALF * (acc * inv_t_b[s]))
-    else:
-        for i in range(x.shape[1]):
-            acc += x[s, i] * w1_a[s, i, h]
-        out[s, h] = wp.tanh(HALF * (acc * inv_t_a[s]))
+    for i in range(x.shape[1]):
+        acc += x[s, i] * w1[s, i, h]
+    out[s, h] = wp.tanh(HALF * (acc * wp.where(b, inv_t_b[s], inv_t_a[s])))
 
 
 @wp.kernel
@@ -148,15 +145,12 @@ def output_layer(
     s, o = wp.tid()
     if step[0] % every != 0:
         return
+    b = choice[s] == 1
+    w2 = wp.where(b, w2_b, w2_a)
     acc = ZERO
-    if choice[s] == 1:
-        for h in range(t_hidden.shape[1]):
-            acc += sigmoid_of_tanh(t_hidden[s, h]) * w2_b[s, h, o]
-        out[s, o] = wp.tanh(HALF * ((acc + b2_b[s, o]) * inv_t_b[s]))
-    else:
-        for h in range(t_hidden.shape[1]):
-            acc += sigmoid_of_tanh(t_hidden[s, h]) * w2_a[s, h, o]
-        out[s, o] = wp.tanh(HALF * ((acc + b2_a[s, o]) * inv_t_a[s]))
+    for h in range(t_hidden.shape[1]):
+        acc += sigmoid_of_tanh(t_hidden[s, h]) * w2[s, h, o]
+    out[s, o] = wp.tanh(HALF * ((acc + wp.where(b, b2_b[s, o], b2_a[s, o])) * wp.where(b, inv_t_b[s], inv_t_a[s])))
 
 
 @wp.kernel
