@@ -185,7 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--backend",
         choices=["warp"],
-        help="instead: the warp backend's closed loop against MuJoCo Warp's open loop, per number of worlds",
+        help="instead: the warp backend's closed loops (the controller on the host, on the device) "
+        "against MuJoCo Warp's open loop, per number of worlds",
     )
     p.add_argument(
         "--worlds", type=int, nargs="+", default=None, help="--backend warp: world counts (default: 1k 4k 16k 64k)"
