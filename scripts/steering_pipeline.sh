@@ -2,15 +2,20 @@
 # Issue 16's pipeline for one seed, on the steerable locust: a take-off that turns on
 # command (-1, 0, +1: aims of -30, 0, +30 degrees; mirrored turns, so that -1 is the
 # mirror image of +1, and with average 0 jumps straight; 100 generations), a landing on it
-# (30), then the goal-directed stages goal, light and follow on both skills (30 each,
-# four fresh targets a generation, the best so far scored again on each generation's). CMA-ES,
-# the robust preset (two worlds), every stage
-# warm-started from the shipped controllers (--init-from pretrained: the skills made
-# steerable, the seeking ANNs from the compose upper ANN) at optimizer.sigma0 = 0.2.
-# Hours on 2 cores (the take-off scores 6 trials a genome, each seeking stage 4 long
-# ones, in one world): it spans sessions. Each run resumes from its last checkpoint; run this again
-# after an interruption and it goes on where it stopped. Then the gate and the
-# evaluation on the unseen targets of each.
+# (30), a compose of the two (15; command 0, so it jumps straight on), then the
+# goal-directed stages goal, light and follow on both skills (30 each, four fresh
+# targets a generation, the best so far scored again on each generation's). CMA-ES, the
+# robust preset (two worlds). The skills are warm-started from the shipped ones made
+# steerable (--init-from pretrained) and the seeking ANNs from this seed's compose upper
+# ANN (--init-from COMPOSE: the composed gait, going straight on), at
+# optimizer.sigma0 = 0.2; the compose starts afresh. A goal stage warm-started from the
+# shipped compose upper ANN instead never jumped: on the steerable skills that ANN
+# chooses the take-off for good after the first jump, and the search settled on
+# standing still (docs/results.md). The compose scores jumps (compose.fitness = jumps)
+# longer than a quarter body length (compose.jump_floor_m), the strides that carry a
+# locust to a target. Hours on 2 cores: it spans sessions. Each run resumes from its last
+# checkpoint; run this again after an interruption and it goes on where it stopped.
+# Then the gate and the evaluation on the unseen targets of each.
 #
 # usage: bash scripts/steering_pipeline.sh [SEED] [FOLDER] [MIRROR]
 #        (default: 1, runs/steering, average: controller.mirror_turns)
@@ -21,7 +26,7 @@ mirror=${3:-average}
 mkdir -p "$out"
 common=(--preset robust --set controller.steering=split --set "controller.mirror_turns=$mirror"
   --set optimizer.kind=cmaes --set eval.nthread=1
-  --set "takeoff.turn_commands=[-1.0,0.0,1.0]" --set optimizer.sigma0=0.2 --init-from pretrained --seed "$seed")
+  --set "takeoff.turn_commands=[-1.0,0.0,1.0]" --seed "$seed")
 # shellcheck source=scripts/resumable.sh
 source "$(dirname "$0")/resumable.sh"
 stage() {  # run, stage, then train's own arguments
@@ -31,14 +36,18 @@ stage() {  # run, stage, then train's own arguments
 }
 t="$out/takeoff-s$seed"
 l="$out/landing-s$seed"
-stage "$t" takeoff --set ga.generations=100
-stage "$l" landing --takeoff "$t" --set ga.generations=30
+c="$out/compose-s$seed"
+skill=(--set optimizer.sigma0=0.2 --init-from pretrained)
+stage "$t" takeoff --set ga.generations=100 "${skill[@]}"
+stage "$l" landing --takeoff "$t" --set ga.generations=30 "${skill[@]}"
+stage "$c" compose --takeoff "$t" --landing "$l" --set ga.generations=15 --set compose.fitness=jumps \
+  --set compose.jump_floor_m=0.038
 for task in goal light follow; do  # one world: four fresh targets a generation vary the trials already,
   # and the best so far is scored again on each generation's (a lucky draw of easy targets does not keep it)
   stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30 --set worlds.count=1 \
-    --set optimizer.rescore_best=true
+    --set optimizer.rescore_best=true --set optimizer.sigma0=0.2 --init-from "$c"
 done
-locustjump fidelity "$t" "$l" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
+locustjump fidelity "$t" "$l" "$c" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
 for task in goal light follow; do
   locustjump evaluate "$out/$task-s$seed"
 done

@@ -228,6 +228,14 @@ def test_a_goal_stage_trains_and_evaluates_on_its_unseen_targets_from_the_cli(tm
     assert_clean_error(
         cli("train", "goal", "--takeoff", t, "--landing", land, *common, "--init-from", t), "no goal genome"
     )
+    # and from a steerable compose run's upper ANN, as scripts/steering_pipeline.sh starts its seeking stages
+    comp, warm2 = tmp_path / "c", tmp_path / "warm2"
+    assert cli("train", "compose", "--takeoff", t, "--landing", land, *common, "--out", comp).returncode == 0
+    res = cli("train", "goal", "--takeoff", t, "--landing", land, *common, "--init-from", comp, "--out", warm2)
+    assert res.returncode == 0, res.stderr
+    upper = np.load(comp / "compose" / "best_genome.npy")
+    expected = ctl.seeking_from_upper(upper, 15, "split")
+    np.testing.assert_array_equal(np.load(warm2 / "inputs" / "init_goal.npy"), expected)
 
 
 def test_the_report_draws_the_paths_and_a_video_with_the_light(tmp_path):
@@ -321,6 +329,41 @@ def test_a_seeking_ann_from_the_compose_upper_ann_is_the_composed_gait_bit_for_b
     np.testing.assert_array_equal(seek.choice, paper.choice)
     assert np.all(seek.command == 0.0)
     assert jump_count(seek) >= 3
+
+
+def test_a_seeking_ann_from_a_steerable_compose_is_that_composed_gait_bit_for_bit():
+    """The pipeline's warm start (scripts/steering_pipeline.sh): a steerable locust's
+    compose upper ANN, mapped into the seeking layout, drives the locust exactly as
+    that compose does, whatever the target. The compose here is the shipped one with
+    zero weights from the steerable locust's extra inputs, on the shipped skills made
+    steerable: a gait known to jump."""
+    from locustjump import evaluate
+
+    cfg, shipped, _ = evaluate.load_pretrained()
+    hidden = cfg.controller.hidden
+    scfg = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, steering="split"))
+    paper, split = ctl.upper_layout(hidden), ctl.upper_layout(hidden, "split")
+    net = ctl.MLP.from_genomes(shipped["compose"], paper)
+    w1 = np.zeros((split.n_in, hidden))
+    w1[: paper.n_in - 1] = net.w1[0, :-1]
+    w1[-1] = net.w1[0, -1]  # the bias input stays last
+    upper = np.concatenate([w1.ravel(), net.w2[0].ravel(), net.b2[0], [shipped["compose"][-1]]])
+    frozen = {s: ctl.mirrored_split(shipped[s], hidden) for s in ("takeoff", "landing")}
+    cr = creature_mod.build(cfg.physics)
+    steps = 400
+    composed = BatchBackend(cr, nthread=1).rollout(
+        experiments.make(scfg, "compose", frozen).policy(upper[None]), 1, steps
+    )
+    exp = experiments.make(scfg, "goal", frozen)
+    policy = exp.policy(ctl.seeking_from_upper(upper, hidden, "split")[None])
+    policy.targets = exp.targets.take([5])
+    seek = BatchBackend(cr, nthread=1).rollout(policy, 1, steps)
+    np.testing.assert_array_equal(seek.pos, composed.pos)
+    np.testing.assert_array_equal(seek.choice, composed.choice)
+    assert np.all(seek.command == 0.0)
+    assert jump_count(seek) >= 3
+    with pytest.raises(ValueError, match="expected shape"):  # a paper compose read as a steerable one
+        ctl.seeking_from_upper(shipped["compose"], hidden, "split")
 
 
 def jump_count(traj):

@@ -99,20 +99,21 @@ def mirrored_split(genome: np.ndarray, hidden: int = 15) -> np.ndarray:
     return np.concatenate([w1.ravel(), net.w2[0][:, cols].ravel(), net.b2[0][cols], [temperature]])
 
 
-def seeking_from_upper(genome: np.ndarray, hidden: int = 15) -> np.ndarray:
-    """A seeking upper ANN (seeking_layout) that chooses exactly as the paper's compose
-    upper ANN `genome` does (bit for bit) and keeps the turn command at 0: zero
-    weights from the new inputs, a third output of zero weights. A start for
+def seeking_from_upper(genome: np.ndarray, hidden: int = 15, steering: str = "none") -> np.ndarray:
+    """A seeking upper ANN (seeking_layout) that chooses exactly as the compose upper
+    ANN `genome` does (bit for bit) and keeps the turn command at 0: zero weights from
+    the new inputs, a third output of zero weights. `genome` is the paper's locust's
+    compose (steering "none") or the steerable locust's ("split"). A start for
     goal-directed stages: the composed gait, going straight on."""
-    paper, seek = upper_layout(hidden), seeking_layout(hidden)
-    net = MLP.from_genomes(genome, paper)
+    source, seek = upper_layout(hidden, steering), seeking_layout(hidden)
+    net = MLP.from_genomes(genome, source)
     w1 = np.zeros((seek.n_in, hidden))
-    w1[: paper.n_in - 1] = net.w1[0, :-1]
+    w1[: source.n_in - 1] = net.w1[0, :-1]  # the observation the two share comes first
     w1[n_inputs("split") - 1] = net.w1[0, -1]  # the bias input: last of the observation, before the target's
     w2 = np.zeros((hidden, seek.n_out))
     w2[:, :N_SELECT] = net.w2[0]
     b2 = np.concatenate([net.b2[0], [0.0]])
-    return np.concatenate([w1.ravel(), w2.ravel(), b2, [paper.check(genome)[0, -1]]])
+    return np.concatenate([w1.ravel(), w2.ravel(), b2, [source.check(genome)[0, -1]]])
 
 
 @dataclasses.dataclass(frozen=True)

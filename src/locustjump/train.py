@@ -317,9 +317,9 @@ def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
         )
     if stage in TASK_STAGES and stage not in genomes and "compose" in genomes:
         # a goal-directed upper ANN from the composed gait: it goes straight on, as compose did
-        if other.controller.hidden != cfg.controller.hidden or other.controller.steering != "none":
+        if other.controller.hidden != cfg.controller.hidden:
             raise runs.RunError(f"{source}: its compose upper ANN does not fit this run's {stage} stage")
-        return controllers.seeking_from_upper(genomes["compose"], cfg.controller.hidden)
+        return controllers.seeking_from_upper(genomes["compose"], cfg.controller.hidden, other.controller.steering)
     if stage not in genomes:
         raise runs.RunError(f"{source}: has no {stage} genome")
     genome = genomes[stage]
