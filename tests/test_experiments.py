@@ -14,7 +14,7 @@ def test_the_registry_covers_exactly_the_configured_stages_and_fitness_kinds():
         assert all(n in ALL_STAGES and ALL_STAGES.index(n) < ALL_STAGES.index(name) for n in stage.needs), name
     assert config.stage_fitness_kinds("takeoff") == config.stage_fitness_kinds("landing") == FITNESS_KINDS
     assert config.stage_fitness_kinds("compose") == (*FITNESS_KINDS, "jumps")
-    assert all(config.stage_fitness_kinds(s) == ("robust",) for s in TASK_STAGES)  # no paper formula to keep
+    assert all(config.stage_fitness_kinds(s) == ("approach", "robust") for s in TASK_STAGES)  # no paper formula
     assert ALL_STAGES[: len(STAGES)] == STAGES  # a stage's index seeds it: the paper's keep theirs
 
 

@@ -97,6 +97,36 @@ def test_the_goal_pays_for_stopping_on_it_and_the_light_for_getting_there_soon()
     assert np.isnan(fitness.goal_robust(failed, rest_window=1)[0])
 
 
+def test_the_approach_forms_pay_nothing_for_going_past_or_away_and_never_for_a_somersault():
+    """Where the robust forms charge a hop past the goal or away from it more than
+    standing still (the search then settles on standing), the approach forms floor
+    every upright sample at standing still's 0; an overturn still costs -1 from then
+    on, even when the locust lands upright again."""
+    stand = walk([0.0] * 6)
+    away = walk([0.0, -0.5, -1.0, -1.5, -2.0, -2.0])
+    stop = walk([0.0, 0.5, 1.0, 1.0, 1.0, 1.0])
+    pass_by = walk([0.0, 0.5, 1.0, 1.5, 2.5, 3.0])
+    somersault = walk([0.0, 0.5, 1.0, 1.0, 1.0, 1.0], up=np.array([1.0, 1.0, -0.3, 0.9, 1.0, 1.0]))
+    trials = {"stand": stand, "away": away, "stop": stop, "pass_by": pass_by, "somersault": somersault}
+    goal = {k: fitness.goal_approach(t, rest_window=2)[0] for k, t in trials.items()}
+    light = {k: fitness.light_approach(t)[0] for k, t in trials.items()}
+    assert goal["stand"] == goal["away"] == light["stand"] == light["away"] == 0.0
+    assert fitness.goal_robust(away, rest_window=2)[0] < 0.0 and fitness.light_robust(away)[0] < 0.0
+    assert fitness.goal_robust(pass_by, rest_window=2)[0] < 0.0  # the robust form: worse than standing
+    assert goal["stop"] == pytest.approx((np.mean([0, 0.5, 1, 1, 1, 1]) + 1.0) / 2)
+    assert goal["pass_by"] == pytest.approx((np.mean([0, 0.5, 1, 1, 1, 1]) + 0.0) / 2)  # it came close, then left
+    assert light["pass_by"] == pytest.approx(np.mean([0, 0.5, 1, 0.5, 0, 0]))
+    assert goal["stop"] > goal["pass_by"] > goal["stand"] > goal["somersault"]
+    assert goal["somersault"] == pytest.approx((np.mean([0, 0.5, -1, -1, -1, -1]) - 1.0) / 2)
+    assert light["somersault"] == pytest.approx(np.mean([0, 0.5, -1, -1, -1, -1]))
+    failed = walk([0.0, 1.0])
+    failed.failed[0] = True
+    assert np.isnan(fitness.goal_approach(failed, rest_window=1)[0]) and np.isnan(fitness.light_approach(failed)[0])
+    moving = walk([0.0, 0.0, 0.0])  # a light running away from a standing locust: no gain, no loss
+    moving.target[0] = [[1.0, 0.0], [1.5, 0.0], [2.0, 0.0]]
+    assert fitness.light_approach(moving)[0] == 0.0 and fitness.light_robust(moving)[0] < 0.0
+
+
 def test_target_metrics_on_a_hand_made_trajectory():
     xs = np.array([0.0, 0.3, 0.6, 0.9, 0.95, 0.95, 0.95])
     up = np.array([1.0, -0.1, 1.0, 1.0, 1.0, -0.5, 1.0])  # two spells upside down
@@ -184,7 +214,7 @@ def test_task_stages_need_the_steerable_locust_and_valid_sections():
     for override, msg in [
         ("goal.distance=[0.0, 1.0]", "goal.distance must satisfy"),
         ("follow.speed=0.0", "both 0"),
-        ('light.fitness="paper"', "light.fitness must be one of robust"),
+        ('light.fitness="paper"', "light.fitness must be one of approach, robust"),
         ("goal.rest_window=999", "goal.rest_window must lie in"),
         ("light.bearing_deg=[-200.0, 0.0]", "light.bearing_deg"),
     ]:

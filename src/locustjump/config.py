@@ -15,6 +15,7 @@ import typing
 from dataclasses import dataclass, field
 
 FITNESS_KINDS = ("paper", "robust")
+TASK_FITNESS_KINDS = ("approach", "robust")  # the goal-directed stages' (fitness.py)
 BACKENDS = ("batch", "reference", "ray", "warp")
 ENGINES = ("mujoco", "warp")  # what a replay can run on: C MuJoCo (any backend but warp) or MuJoCo Warp
 OPTIMIZERS = ("rcga", "cmaes")
@@ -250,7 +251,7 @@ class TaskConfig:
 
     steps: int = 1500
     switch_every: int = 10
-    fitness: str = "robust"
+    fitness: str = "approach"
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -611,10 +612,10 @@ MAX_SLOPE_DEG = 20.0
 
 
 def stage_fitness_kinds(stage: str) -> tuple[str, ...]:
-    """The goal-directed stages have no paper formula to keep: robust only. The
-    compose may also pay per jump (jumps: fitness.compose_jumps)."""
+    """The goal-directed stages have no paper formula to keep: approach (the default)
+    or robust (fitness.py). The compose may also pay per jump (jumps: fitness.compose_jumps)."""
     if stage in TASK_STAGES:
-        return ("robust",)
+        return TASK_FITNESS_KINDS
     return (*FITNESS_KINDS, "jumps") if stage == "compose" else FITNESS_KINDS
 
 

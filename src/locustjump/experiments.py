@@ -104,7 +104,7 @@ REGISTRY: dict[str, Stage] = {
 }
 
 
-def _task_stage(name: str, fitness_fn) -> Stage:
+def _task_stage(name: str, robust, approach) -> Stage:
     """A goal-directed stage: the seeking upper ANN on the frozen steerable skills."""
     return Stage(
         needs=("takeoff", "landing"),
@@ -112,16 +112,19 @@ def _task_stage(name: str, fitness_fn) -> Stage:
         policy=lambda exp, net, frozen: ctl.Seeking(
             frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta
         ),
-        fitness={"robust": fitness_fn},
+        fitness={"approach": approach, "robust": robust},
         steps=lambda cfg: getattr(cfg, name).steps,
     )
 
 
-REGISTRY["goal"] = _task_stage("goal", lambda cfg: functools.partial(fit.goal_robust, rest_window=cfg.goal.rest_window))
-REGISTRY["light"] = _task_stage("light", lambda cfg: fit.light_robust)
-REGISTRY["follow"] = _task_stage(
-    "follow", lambda cfg: fit.light_robust
-)  # the light moves (follow.radius, follow.speed)
+def _goal(form):
+    return lambda cfg: functools.partial(form, rest_window=cfg.goal.rest_window)
+
+
+REGISTRY["goal"] = _task_stage("goal", _goal(fit.goal_robust), _goal(fit.goal_approach))
+REGISTRY["light"] = _task_stage("light", lambda cfg: fit.light_robust, lambda cfg: fit.light_approach)
+# the light moves (follow.radius, follow.speed)
+REGISTRY["follow"] = _task_stage("follow", lambda cfg: fit.light_robust, lambda cfg: fit.light_approach)
 # The config names the stages and fitness kinds that it validates; the registry
 # covers exactly those (tested: test_experiments.py).
 

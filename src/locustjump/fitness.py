@@ -241,3 +241,33 @@ def goal_robust(traj: Trajectory, rest_window: int) -> np.ndarray:
     p = target_progress(traj)
     end = p[:, -rest_window:].mean(axis=1) if rest_window else p.mean(axis=1)
     return _finish((p.mean(axis=1) + end) / 2.0, traj)
+
+
+# The robust forms above charge a locust that hops past or away from its target more
+# than one that stands still, so a search that starts from a hopping gait settles on
+# standing (docs/results.md, "The steerable locust"). The approach forms pay nothing
+# for either: standing still is the floor of every upright locust, and any way toward
+# the target pays.
+
+
+def target_gain(traj: Trajectory) -> np.ndarray:
+    """(N, T+1): target_progress floored at 0 while upright, so that going past the
+    target or away from it costs nothing more than standing still; -1 at every sample
+    from the first overturn on, as there."""
+    return np.where(overturned_since(traj.up), -1.0, np.maximum(target_progress(traj), 0.0))
+
+
+def light_approach(traj: Trajectory) -> np.ndarray:
+    """Toward a light, still or moving: the mean gain over the trial."""
+    return _finish(target_gain(traj).mean(axis=1), traj)
+
+
+def goal_approach(traj: Trajectory, rest_window: int) -> np.ndarray:
+    """Reach the goal and stay there: (the mean over the trial of the best gain so
+    far + the mean gain over the last rest_window samples) / 2. A locust that hops
+    past the goal keeps the first half (it came close), one that stops on it earns
+    both halves."""
+    g = target_gain(traj)
+    best = np.where(g < 0.0, -1.0, np.maximum.accumulate(g, axis=1))  # g < 0: overturned, for good
+    end = g[:, -rest_window:].mean(axis=1) if rest_window else g.mean(axis=1)
+    return _finish((best.mean(axis=1) + end) / 2.0, traj)
