@@ -7,8 +7,9 @@
 # targets a generation, the best so far scored again on each generation's). CMA-ES, the
 # robust preset (two worlds). The skills are warm-started from the shipped ones made
 # steerable (--init-from pretrained) and the seeking ANNs from this seed's compose upper
-# ANN (--init-from COMPOSE: the composed gait, going straight on), at
-# optimizer.sigma0 = 0.2; the compose starts afresh. A goal stage warm-started from the
+# ANN (--init-from COMPOSE: the composed gait, going straight on), the light's from the
+# goal's and the follow's from the light's, at optimizer.sigma0 = 0.2; the compose
+# starts afresh. A goal stage warm-started from the
 # shipped compose upper ANN instead never jumped: on the steerable skills that ANN
 # chooses the take-off for good after the first jump, and the search settled on
 # standing still (docs/results.md). The compose scores jumps (compose.fitness = jumps)
@@ -42,10 +43,12 @@ stage "$t" takeoff --set ga.generations=100 "${skill[@]}"
 stage "$l" landing --takeoff "$t" --set ga.generations=30 "${skill[@]}"
 stage "$c" compose --takeoff "$t" --landing "$l" --set ga.generations=15 --set compose.fitness=jumps \
   --set compose.jump_floor_m=0.038
+start=$c  # the goal from the compose; the light from the goal (a seeker that stops on it), the follow from the light
 for task in goal light follow; do  # one world: four fresh targets a generation vary the trials already,
   # and the best so far is scored again on each generation's (a lucky draw of easy targets does not keep it)
   stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30 --set worlds.count=1 \
-    --set optimizer.rescore_best=true --set optimizer.sigma0=0.2 --init-from "$c"
+    --set optimizer.rescore_best=true --set optimizer.sigma0=0.2 --init-from "$start"
+  start="$out/$task-s$seed"
 done
 locustjump fidelity "$t" "$l" "$c" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
 for task in goal light follow; do

@@ -266,6 +266,12 @@ def test_a_goal_stage_trains_and_evaluates_on_its_unseen_targets_from_the_cli(tm
     upper = np.load(comp / "compose" / "best_genome.npy")
     expected = ctl.seeking_from_upper(upper, 15, "split")
     np.testing.assert_array_equal(np.load(warm2 / "inputs" / "init_goal.npy"), expected)
+    # and a light from a goal run's upper ANN: the same layout, a seeker already
+    light = tmp_path / "light"
+    res = cli("train", "light", "--takeoff", t, "--landing", land, *common, "--init-from", goal, "--out", light)
+    assert res.returncode == 0, res.stderr
+    goal_best = np.load(goal / "goal" / "best_genome.npy")
+    np.testing.assert_array_equal(np.load(light / "inputs" / "init_light.npy"), goal_best)
 
 
 def test_the_report_draws_the_paths_and_a_video_with_the_light(tmp_path):

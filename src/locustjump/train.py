@@ -300,7 +300,8 @@ def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
     """The `stage` genome of run `source`, as this config's genome: the same layout,
     or the paper's locust's skill made steerable (controllers.mirrored_split), which
     drives the steerable locust exactly as it drove the paper's; for a goal-directed
-    stage, the source's compose upper ANN (controllers.seeking_from_upper)."""
+    stage, the source's own upper ANN of another goal-directed stage (the last in
+    TASK_STAGES' order), or else its compose upper ANN (controllers.seeking_from_upper)."""
     from locustjump import controllers, evaluate
 
     if source == "pretrained" or str(source).endswith(".npz"):  # the shipped controllers, or a controllers file
@@ -315,6 +316,13 @@ def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
             f"{source}: its controller.max_delta_deg differs from this run's; its {stage} would not "
             "drive the locust the same"
         )
+    seeking = [s for s in TASK_STAGES if s in genomes]
+    if stage in TASK_STAGES and stage not in genomes and seeking:
+        # another goal-directed stage's upper ANN: the same layout, a seeker already
+        stage_of_source = seeking[-1]
+        if experiments.layout(other, stage_of_source) != experiments.layout(cfg, stage):
+            raise runs.RunError(f"{source}: its {stage_of_source} upper ANN does not fit this run's {stage} stage")
+        return genomes[stage_of_source]
     if stage in TASK_STAGES and stage not in genomes and "compose" in genomes:
         # a goal-directed upper ANN from the composed gait: it goes straight on, as compose did
         if other.controller.hidden != cfg.controller.hidden:
