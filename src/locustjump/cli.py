@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--init-from",
         metavar="RUN",
         help="start the search from this run's genome of the stage (or a controllers .npz file, or 'pretrained'); "
-        "a paper locust's skill is made steerable",
+        "a paper locust's skill is made steerable; a goal-directed stage starts from the run's seeking "
+        "upper ANN, or else its compose upper ANN",
     )
     _config_args(p)
 
