@@ -27,11 +27,13 @@ def replays(shipped):
 def test_the_shipped_controllers_are_a_seed_of_the_recommended_preset_in_the_default_physics(shipped):
     """They are the best seed of the randomized-gated preset's study (issue 14; study-r9's
     seed 5, whose training is study-r7's), so their config is that preset's, but for the
-    seed and how it was evaluated."""
+    seed, how it was evaluated, and the goal-directed sections, which they have no stage
+    of (study.check_same_config)."""
     cfg, _, provenance = shipped
     assert cfg.physics == config.PhysicsConfig(), provenance
     preset = config.load("randomized-gated", overrides=[f"seed={cfg.seed}"])
-    assert dataclasses.replace(cfg, eval=preset.eval) == preset, provenance
+    tasks = {s: getattr(preset, s) for s in config.TASK_STAGES}
+    assert dataclasses.replace(cfg, eval=preset.eval, **tasks) == preset, provenance
     assert provenance["command"][:2] == ["locustjump", "study"], provenance
 
 

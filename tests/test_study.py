@@ -189,6 +189,10 @@ def test_a_study_never_mixes_two_configs_in_one_folder(tmp_path):
     # another thread count evaluates the same: the folder is the same study's
     same = cli("study", "--preset", "tiny", "--seeds", "1", "--set", "eval.nthread=1", "--out", root, "--no-robustness")
     assert same.returncode == 0, same.stderr
+    # and so does another goal-directed section: a study trains none (a study folder of
+    # before the approach fitness, goal.fitness = "robust", goes on)
+    same = cli("study", "--preset", "tiny", "--seeds", "1", "--set", "goal.fitness=robust", "--out", root, "--quiet")
+    assert same.returncode == 0, same.stderr
     res = cli("study", "--preset", "tiny", "--seeds", "1", "--set", "ga.population=10", "--out", root, "--quiet")
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert (

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from locustjump import evaluate, fidelity, robustness, rollout, runs, train
-from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, Config, engine_label, engine_of
+from locustjump.config import ALL_STAGES, SELECTING_STAGES, STAGES, TASK_STAGES, Config, engine_label, engine_of
 
 # The bar a seed must clear (issue 14), defined once (robustness.SEED_* and seed_bar_shortfalls): judged at the
 # training timestep in the nominal world, both stages through the fidelity gate too, and
@@ -97,16 +97,17 @@ def finished(run: Path) -> bool:
 
 def check_same_config(cfg: Config, run: Path) -> None:
     """An existing seed folder must hold this config, but for how it is evaluated
-    ([eval]: C MuJoCo's backends and threads give the same result), and on the same
-    engine (config.engine_of: Warp's float32 results are its own): a study never mixes
-    two protocols."""
+    ([eval]: C MuJoCo's backends and threads give the same result) and the
+    goal-directed stages' sections (a study trains the paper's stages, which read
+    none of them), and on the same engine (config.engine_of: Warp's float32 results
+    are its own): a study never mixes two protocols."""
     if not (Path(run) / "config.toml").exists():
         return
     have = runs.read_config(run)
     if engine_of(have) != engine_of(cfg):
         now, then = engine_label(cfg), engine_label(have)
         raise runs.RunError(f"{run}: was trained with {then}, not {now}; move it, or choose another --out")
-    if dataclasses.replace(have, eval=cfg.eval) != cfg:
+    if dataclasses.replace(have, eval=cfg.eval, **{s: getattr(cfg, s) for s in TASK_STAGES}) != cfg:
         raise runs.RunError(f"{run}: holds a run of another config; move it, or choose another --out")
 
 
