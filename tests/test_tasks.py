@@ -357,12 +357,18 @@ def test_a_seeking_ann_from_the_compose_upper_ann_is_the_composed_gait_bit_for_b
     )
     scfg = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, steering="split"))
     frozen = {s: ctl.mirrored_split(shipped[s], cfg.controller.hidden) for s in ("takeoff", "landing")}
-    exp = experiments.make(scfg, "goal", frozen)
-    policy = exp.policy(ctl.seeking_from_upper(shipped["compose"], cfg.controller.hidden)[None])
-    policy.targets = exp.targets.take([3])
-    seek = BatchBackend(cr, nthread=1).rollout(policy, 1, steps)
-    np.testing.assert_array_equal(seek.pos, paper.pos)
-    np.testing.assert_array_equal(seek.choice, paper.choice)
+    seeking = ctl.seeking_from_upper(shipped["compose"], cfg.controller.hidden)
+    assert_seeks_as_composed(cr, experiments.make(scfg, "goal", frozen), seeking, 3, paper)
+
+
+def assert_seeks_as_composed(cr, exp, seeking, target: int, composed) -> None:
+    """The seeking ANN, sent to evaluation target `target`, drives the locust exactly
+    as the composed trial did, with the turn command at 0, and jumps."""
+    policy = exp.policy(seeking[None])
+    policy.targets = exp.targets.take([target])
+    seek = BatchBackend(cr, nthread=1).rollout(policy, 1, composed.steps)
+    np.testing.assert_array_equal(seek.pos, composed.pos)
+    np.testing.assert_array_equal(seek.choice, composed.choice)
     assert np.all(seek.command == 0.0)
     assert jump_count(seek) >= 3
 
@@ -390,14 +396,8 @@ def test_a_seeking_ann_from_a_steerable_compose_is_that_composed_gait_bit_for_bi
     composed = BatchBackend(cr, nthread=1).rollout(
         experiments.make(scfg, "compose", frozen).policy(upper[None]), 1, steps
     )
-    exp = experiments.make(scfg, "goal", frozen)
-    policy = exp.policy(ctl.seeking_from_upper(upper, hidden, "split")[None])
-    policy.targets = exp.targets.take([5])
-    seek = BatchBackend(cr, nthread=1).rollout(policy, 1, steps)
-    np.testing.assert_array_equal(seek.pos, composed.pos)
-    np.testing.assert_array_equal(seek.choice, composed.choice)
-    assert np.all(seek.command == 0.0)
-    assert jump_count(seek) >= 3
+    seeking = ctl.seeking_from_upper(upper, hidden, "split")
+    assert_seeks_as_composed(cr, experiments.make(scfg, "goal", frozen), seeking, 5, composed)
     with pytest.raises(ValueError, match="expected shape"):  # a paper compose read as a steerable one
         ctl.seeking_from_upper(shipped["compose"], hidden, "split")
 
