@@ -244,10 +244,10 @@ def goal_robust(traj: Trajectory, rest_window: int) -> np.ndarray:
 
 
 # The robust forms above charge a locust that hops past or away from its target more
-# than one that stands still, so a search that starts from a hopping gait settles on
-# standing (docs/results.md, "The steerable locust"). The approach forms pay nothing
-# for either: standing still is the floor of every upright locust, and any way toward
-# the target pays.
+# than one that stands still, so standing outscores hopping, and the first goal search
+# settled on standing (docs/results.md, "The steerable locust"). The approach forms pay
+# nothing for either: standing still is the floor of every upright locust, and any way
+# toward the target pays.
 
 
 def target_gain(traj: Trajectory) -> np.ndarray:
