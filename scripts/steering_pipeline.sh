@@ -43,13 +43,7 @@ stage "$t" takeoff --set ga.generations=100 "${skill[@]}"
 stage "$l" landing --takeoff "$t" --set ga.generations=30 "${skill[@]}"
 stage "$c" compose --takeoff "$t" --landing "$l" --set ga.generations=15 --set compose.fitness=jumps \
   --set compose.jump_floor_m=0.038
-start=$c  # the goal from the compose; the light from the goal (a seeker that stops on it), the follow from the light
-for task in goal light follow; do  # one world: four fresh targets a generation vary the trials already,
-  # and the best so far is scored again on each generation's (a lucky draw of easy targets does not keep it)
-  stage "$out/$task-s$seed" "$task" --takeoff "$t" --landing "$l" --set ga.generations=30 --set worlds.count=1 \
-    --set optimizer.rescore_best=true --set optimizer.sigma0=0.2 --init-from "$start"
-  start="$out/$task-s$seed"
-done
+seeking_runs "$out" "$seed" "$t" "$l" "$c" "${common[@]}"
 locustjump fidelity "$t" "$l" "$c" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
 for task in goal light follow; do
   locustjump evaluate "$out/$task-s$seed"

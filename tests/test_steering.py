@@ -313,6 +313,43 @@ def test_a_turning_somersault_earns_nothing():
     assert fitness.takeoff_turn(tr, turn_deg=30.0, tolerance_deg=60.0)[0] == 0.0
 
 
+@pytest.mark.parametrize(
+    "direction, landed_heading, turn_of, credit",
+    [
+        (30.0, 30.0, "body", 1.0),  # faces its aim when it lands
+        (30.0, 0.0, "body", 0.5),  # veers on the aim, lands facing where it set off: half
+        (30.0, 0.0, "flight", 1.0),  # which the flight alone does not see
+        (0.0, 30.0, "body", np.cos(np.deg2rad(30.0))),  # turns on the spot: projected distance only
+        (0.0, 30.0, "both", 0.5 * np.cos(np.deg2rad(30.0))),
+        (15.0, 45.0, "both", 0.75 * 0.75 * np.cos(np.deg2rad(15.0))),
+        (30.0, -30.0, "body", 0.0),  # the body the wrong way
+        (30.0, 390.0, "body", 1.0),  # the heading read as an angle, a full turn more or less
+    ],
+)
+def test_a_turn_held_against_the_body_pays_for_the_heading_it_lands_with(direction, landed_heading, turn_of, credit):
+    from locustjump import fitness
+
+    tr = aimed_jump(direction, 1.0)
+    tr.yaw[0, 20:] = np.deg2rad(landed_heading)  # from the first sample back on the ground
+    tr.yaw[0, 25:] = np.deg2rad(landed_heading + 50.0)  # a spin after landing is not the take-off's
+    e = fitness.takeoff_turn(tr, turn_deg=30.0, tolerance_deg=60.0, turn_of=turn_of)
+    assert e[0] == pytest.approx(0.2 * 0.1 * credit, rel=1e-9, abs=1e-15)
+
+
+def test_a_turn_held_against_the_body_without_a_flight_reads_the_last_heading():
+    from locustjump import fitness
+
+    tr = aimed_jump(30.0, 1.0)
+    tr.contacts[:] = 4  # never airborne: a tenth of the shuffle, its last heading credited
+    tr.yaw[0, -1] = np.deg2rad(30.0)
+    shuffle = 0.2 * (tr.pos[0, :, 2].max() - tr.pos[0, 0, 2]) * 0.1
+    assert fitness.takeoff_turn(tr, 30.0, 60.0, turn_of="body")[0] == pytest.approx(shuffle, rel=1e-9)
+    tr.yaw[0, -1] = 0.0
+    assert fitness.takeoff_turn(tr, 30.0, 60.0, turn_of="body")[0] == pytest.approx(shuffle / 2, rel=1e-9)
+    with pytest.raises(ValueError, match="turn_of"):
+        fitness.takeoff_turn(tr, 30.0, 60.0, turn_of="yaw")
+
+
 def test_turn_commands_are_validated():
     base = ['controller.steering="split"', 'takeoff.fitness="robust"']
     for overrides, msg in [
@@ -321,6 +358,9 @@ def test_turn_commands_are_validated():
         ([*base, "takeoff.turn_commands=[1.5]"], "distinct values in \\[-1, 1\\]"),
         ([*base, "takeoff.turn_commands=[1.0, 1.0]"], "distinct values"),
         ([*base, "takeoff.turn_commands=[1.0]", "takeoff.turn_deg=0.0"], "takeoff.turn_deg must lie in"),
+        (["compose.turn_commands=[-1.0, 1.0]"], "compose.turn_commands needs the steerable locust"),
+        ([base[0], "landing.turn_commands=[0.0, 2.0]"], "landing.turn_commands must be distinct values in"),
+        ([base[0], 'takeoff.turn_of="yaw"'], "takeoff.turn_of must be one of flight, body, both"),
     ]:
         with pytest.raises(ConfigError, match=msg):
             config_mod.load("tiny", overrides=overrides)
@@ -354,6 +394,45 @@ def test_every_genome_jumps_once_per_command_and_scores_the_mean_and_the_worst(c
     m, tr = evaluate.replay(scfg, "takeoff", {"takeoff": g2}, command=1.0)
     np.testing.assert_array_equal(tr.pos[0], alone[2][1].pos[1])
     assert m["fitness"] == alone[2][0][1]
+
+
+@pytest.mark.parametrize("stage", ["landing", "compose"])
+def test_a_landing_and_a_compose_train_on_the_take_offs_turns(stage, creature, shipped):
+    """stage.turn_commands: every trial once per command, which the frozen take-off
+    reads, scored (the mean + the worst) / 2; a replay at one command is that trial."""
+    cfg, genomes = shipped
+    hidden = cfg.controller.hidden
+    skills = {s: ctl.mirrored_split(genomes[s], hidden) for s in ("takeoff", "landing")}
+    lay = ctl.lower_layout(hidden, "split")
+    skills["takeoff"][13 * lay.n_hidden : 14 * lay.n_hidden] += 2.0  # the take-off reads the command
+    scfg = split_cfg(cfg)
+    scfg = dataclasses.replace(
+        scfg, compose=dataclasses.replace(scfg.compose, steps=120), landing=dataclasses.replace(scfg.landing, steps=120)
+    )
+    scfg = dataclasses.replace(scfg, **{stage: dataclasses.replace(getattr(scfg, stage), turn_commands=(-1.0, 1.0))})
+    if stage == "landing":
+        G = skills["landing"][None]
+        frozen = {"takeoff": skills["takeoff"]}
+    else:
+        low, high = experiments.make(scfg, stage, skills).init_bounds(scfg)
+        G = np.random.default_rng(3).uniform(low, high)[None]
+        frozen = skills
+    exp = experiments.make(scfg, stage, frozen)
+    assert exp.commands == (-1.0, 1.0)
+    backend = BatchBackend(creature, nthread=1)
+    fitness, traj = backend.evaluate(exp, G)
+    alone = [backend.evaluate(dataclasses.replace(exp, commands=(u,)), G) for u in exp.commands]
+    each = np.array([f[0] for f, _ in alone])
+    assert fitness[0] == pytest.approx((each.mean() + each.min()) / 2, rel=1e-15)
+    left, right = (tr for _, tr in alone)
+    assert np.all(left.command == -1.0) and np.all(right.command == 1.0)
+    assert not np.array_equal(left.pos, right.pos)  # the take-off turned on them
+    np.testing.assert_array_equal(traj.pos, left.pos)
+    m, tr = evaluate.replay(scfg, stage, {**frozen, stage: G[0]}, command=1.0)
+    np.testing.assert_array_equal(tr.pos, right.pos)
+    assert m["fitness"] == each[1] and m["command"] == 1.0
+    with pytest.raises(evaluate.runs.RunError, match="the goal stage sets its own"):
+        evaluate.replay(scfg, "goal", {**skills, "goal": np.zeros(experiments.genome_size(scfg, "goal"))}, command=1.0)
 
 
 def test_a_steering_skill_trains_and_replays_per_command_from_the_cli(tmp_path):

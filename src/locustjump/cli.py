@@ -475,8 +475,8 @@ def cmd_evaluate(args, argv) -> int:
         return 0
     if args.turn_command is not None and not -1.0 <= args.turn_command <= 1.0:
         raise ConfigError(f"--command must lie in [-1, 1], got {args.turn_command}")
-    commands = cfg.takeoff.turn_commands if stage == "takeoff" and args.turn_command is None else ()
-    if len(commands) > 1:  # a steering skill: one trial per command
+    commands = cfg.stage_commands(stage) if args.turn_command is None else ()
+    if len(commands) > 1:  # trained on turn commands: one trial per command
         turns = [evaluate.replay(cfg, stage, genomes, args.steps, command=u)[0] for u in commands]
         if args.json:
             print(json.dumps({"stage": stage, "turns": turns}))
@@ -523,8 +523,8 @@ def cmd_fidelity(args, argv) -> int:
     results = []
     for name, cfg, genomes in sources:
         for stage in [s for s in (args.stage or ALL_STAGES) if s in genomes]:
-            # a steering take-off: each command it was trained on
-            commands = cfg.takeoff.turn_commands if stage == "takeoff" else ()
+            # a stage trained on turn commands: each of them
+            commands = cfg.stage_commands(stage)
             for command in commands or (None,):
                 rows = fidelity.replays(cfg, stage, genomes, factors, command=command)
                 result = {

@@ -34,6 +34,8 @@ MAX_SUBSTEPS = 1024  # physics steps per control step: 1/122880 s
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
 STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reproduce runs
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
+TURNING_STAGES = STAGES  # the stages that may train on turn commands (Config.stage_commands)
+TURN_OF = ("flight", "body", "both")  # what a turning take-off's aim is held against (takeoff.turn_of)
 ALL_STAGES = STAGES + TASK_STAGES  # appended: a stage's index seeds its generator, so old runs keep theirs
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
 PRETRAINED_FILE = "pretrained.npz"  # package data: the paper's pipeline, as shipped
@@ -172,6 +174,10 @@ class TakeoffConfig:
     """The aim of command 1, degrees to the left."""
     turn_tolerance_deg: float = 60.0
     """The heading credit falls linearly from 1 on the aim to 0 this far from it."""
+    turn_of: str = "flight"
+    """What the aim is held against (TURN_OF). flight: the direction the first flight
+    went; body: the torso's heading when it lands, so that the next jump sets off the
+    new way; both: the two credits multiplied."""
     select_worlds: int = 0
     """Randomised worlds: as compose.select_worlds, a final choice among the latest
     `select_candidates` bests so far in this many held-out worlds; a take-off survives
@@ -192,6 +198,11 @@ class LandingConfig:
     fitness: str = "paper"
     rest_window: int = 30
     """Robust fitness: control steps at the end over which rest is averaged."""
+    turn_commands: tuple[float, ...] = ()
+    """The steerable locust: every genome's trial runs once per command u in [-1, 1],
+    which the frozen take-off reads (its turning jumps), and scores (their mean + the
+    worst) / 2, so that this stage is fitted to the take-off's turns as well. Empty:
+    command 0 alone."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -215,6 +226,11 @@ class ComposeConfig:
     jump_floor_m: float = 0.0
     """Jumps fitness: m, a flight shorter than this earns nothing (0.038 m is a quarter
     of the body length, a bounce in metrics.BOUNCE_BL); 0: every flight earns."""
+    turn_commands: tuple[float, ...] = ()
+    """The steerable locust: every genome's trial runs once per command u in [-1, 1],
+    which the frozen take-off reads (its turning jumps), and scores (their mean + the
+    worst) / 2, so that this stage is fitted to the take-off's turns as well. Empty:
+    command 0 alone."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -403,6 +419,11 @@ class Config:
 
     def optimizer_kind(self, stage: str) -> str:
         return getattr(self, stage).optimizer or self.optimizer.kind
+
+    def stage_commands(self, stage: str) -> tuple[float, ...]:
+        """The turn commands a stage trains on (each trial once per command): the
+        take-off's, landing's or compose's own turn_commands; none for the others."""
+        return getattr(self, stage).turn_commands if stage in TURNING_STAGES else ()
 
     def stage_randomize(self, stage: str) -> RandomizeConfig:
         """[randomize] as this stage uses it: its own aggregate and sampling, where set."""
@@ -644,14 +665,20 @@ def validate_tasks(cfg: Config) -> None:
 
 def validate_turns(cfg: Config) -> None:
     t = cfg.takeoff
+    if t.turn_of not in TURN_OF:
+        raise ConfigError(f"takeoff.turn_of must be one of {', '.join(TURN_OF)}, got '{t.turn_of}'")
+    for stage in TURNING_STAGES:
+        commands = cfg.stage_commands(stage)
+        if not commands:
+            continue
+        if cfg.controller.steering == "none":
+            raise ConfigError(f'{stage}.turn_commands needs the steerable locust: set controller.steering = "split"')
+        if any(not -1.0 <= u <= 1.0 for u in commands) or len(set(commands)) != len(commands):
+            raise ConfigError(f"{stage}.turn_commands must be distinct values in [-1, 1], got {list(commands)}")
     if not t.turn_commands:
         return
-    if cfg.controller.steering == "none":
-        raise ConfigError('takeoff.turn_commands needs the steerable locust: set controller.steering = "split"')
     if t.fitness != "robust":
         raise ConfigError('takeoff.turn_commands scores with the robust take-off: set takeoff.fitness = "robust"')
-    if any(not -1.0 <= u <= 1.0 for u in t.turn_commands) or len(set(t.turn_commands)) != len(t.turn_commands):
-        raise ConfigError(f"takeoff.turn_commands must be distinct values in [-1, 1], got {list(t.turn_commands)}")
     if not 0.0 < t.turn_deg <= 90.0:
         raise ConfigError(f"takeoff.turn_deg must lie in (0, 90], got {t.turn_deg}")
     if not 0.0 < t.turn_tolerance_deg <= 180.0:

@@ -14,7 +14,7 @@ from locustjump import config as config_mod
 from locustjump import creature as creature_mod
 from locustjump.backends.batch import BatchBackend
 from locustjump.backends.reference import rollout_with_qpos
-from locustjump.config import ALL_STAGES, ENGINES, PRETRAINED_FILE, PRETRAINED_NAMES, STAGES, Config
+from locustjump.config import ALL_STAGES, ENGINES, PRETRAINED_FILE, PRETRAINED_NAMES, STAGES, TASK_STAGES, Config
 from locustjump.metrics import BOUNCE_BL, jump_metrics, target_metrics, target_summary
 
 
@@ -111,10 +111,10 @@ def replay(
     engine: str = "mujoco",
 ):
     """Run one trial of `stage` with the given genomes; (metrics, trajectory), and
-    the full qpos of every control step as a third value if with_qpos. A steering
-    take-off trained on turn commands replays its first, or `command` (its fitness
-    then that command's alone). engine: "mujoco" (C MuJoCo) or "warp" (MuJoCo Warp,
-    on eval.device)."""
+    the full qpos of every control step as a third value if with_qpos. A stage
+    trained on turn commands (a steering take-off, or a landing or compose on one)
+    replays its first, or `command` (its fitness then that command's alone).
+    engine: "mujoco" (C MuJoCo) or "warp" (MuJoCo Warp, on eval.device)."""
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if engine == "warp" and with_qpos:
@@ -128,8 +128,8 @@ def replay(
     if command is not None:
         if cfg.controller.steering == "none":
             raise runs.RunError("a turn command needs the steerable locust (controller.steering = split)")
-        if stage != "takeoff":
-            raise runs.RunError(f"a turn command is the take-off's; the {stage} stage sets its own")
+        if stage in TASK_STAGES:
+            raise runs.RunError(f"a turn command is the skills'; the {stage} stage sets its own")
         exp = dataclasses.replace(exp, commands=(float(command),))
     creature = creature_mod.build(cfg.physics)
     if with_qpos:  # the reference loop, bit-identical to the batch one

@@ -64,6 +64,7 @@ REGISTRY: dict[str, Stage] = {
                     turn_deg=cfg.takeoff.turn_deg,
                     tolerance_deg=cfg.takeoff.turn_tolerance_deg,
                     upright_margin=cfg.takeoff.upright_margin,
+                    turn_of=cfg.takeoff.turn_of,
                 )
                 if cfg.takeoff.turn_commands
                 else functools.partial(fit.takeoff_robust, upright_margin=cfg.takeoff.upright_margin)
@@ -261,7 +262,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         handover_step=cfg.takeoff.steps,
         switch_every=(getattr(cfg, stage) if stage in TASK_STAGES else cfg.compose).switch_every,
         start_offsets=tuple(k * cfg.worlds.hind_start_offset for k in range(cfg.worlds.count)),
-        commands=cfg.takeoff.turn_commands if stage == "takeoff" else (),
+        commands=cfg.stage_commands(stage),
         mirror=cfg.controller.mirror_turns,
         # replays seek the fixed evaluation targets; training draws its own (for_generation)
         targets=tasks.eval_targets(getattr(cfg, stage), ALL_STAGES.index(stage)) if stage in TASK_STAGES else None,

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from locustjump.config import TURN_OF
 from locustjump.metrics import Trajectory, flights, min_flight_steps
 from locustjump.tasks import wrap_angle
 
@@ -69,6 +70,13 @@ def takeoff_robust(traj: Trajectory, upright_margin: float = 0.0) -> np.ndarray:
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
 
+def first_flights(traj: Trajectory) -> list:
+    """Each trial's first real flight, (first airborne sample, first sample back on
+    the ground), or None."""
+    k = min_flight_steps(traj.dt)
+    return [next(iter(flights(traj.contacts[i] == 0, k)), None) for i in range(traj.pos.shape[0])]
+
+
 def first_jump(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Of each trial's first real flight: (its horizontal displacement (N, 2) from
     the last contact before to the first after, its apex above the start height
@@ -76,12 +84,10 @@ def first_jump(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     0.1): what the robust take-offs pay for."""
     n = traj.pos.shape[0]
     step, h, share = np.zeros((n, 2)), np.zeros(n), np.ones(n)
-    k = min_flight_steps(traj.dt)
     z0 = traj.pos[:, 0, 2]
-    for i in range(n):
-        fl = flights(traj.contacts[i] == 0, k)
-        if fl:
-            s, t = fl[0]
+    for i, span in enumerate(first_flights(traj)):
+        if span:
+            s, t = span
             step[i], h[i] = traj.pos[i, t, :2] - traj.pos[i, s - 1, :2], traj.pos[i, s:t, 2].max() - z0[i]
         else:
             step[i], h[i], share[i] = traj.pos[i, -1, :2] - traj.pos[i, 0, :2], traj.pos[i, :, 2].max() - z0[i], 0.1
@@ -93,23 +99,36 @@ def heading_credit(error: np.ndarray, tolerance: float) -> np.ndarray:
     return np.clip(1.0 - np.abs(error) / tolerance, 0.0, 1.0)
 
 
-def takeoff_turn(traj: Trajectory, turn_deg: float, tolerance_deg: float, upright_margin: float = 0.0) -> np.ndarray:
+def takeoff_turn(
+    traj: Trajectory, turn_deg: float, tolerance_deg: float, upright_margin: float = 0.0, turn_of: str = "flight"
+) -> np.ndarray:
     """The robust take-off of a steering skill: each trial's command u (traj.command
     at its first step) aims it u * turn_deg to the left of its start heading.
 
     As takeoff_robust, with "forward" read along the aim: D is the first flight's
     displacement projected on the aim (without a flight, the last step's, a tenth),
-    times heading_credit of the angle between where the flight went and the aim.
-    So a straight jump earns a turning command little, and a jump the wrong way
-    nothing."""
+    times heading_credit of the angle between the aim and (turn_of) where the flight
+    went ("flight"), the torso's heading at the flight's first sample back on the
+    ground (at the last step without a flight; "body"), or both credits multiplied
+    ("both"). So a straight jump earns a turning command little, and a jump the wrong
+    way nothing; held against the body, a jump that veers but lands facing where it
+    set off earns little too, since the next jump would not go the new way."""
+    if turn_of not in TURN_OF:
+        raise ValueError(f"turn_of must be one of {', '.join(TURN_OF)}, got {turn_of!r}")
     aim = traj.yaw[:, 0] + np.deg2rad(turn_deg) * traj.command[:, 0]
     unit = np.stack([np.cos(aim), np.sin(aim)], axis=1)
     tolerance = np.deg2rad(tolerance_deg)
     step, h, share = first_jump(traj)
+    spans = first_flights(traj)
     e = np.zeros(len(h))
     for i in range(len(h)):
         along = float(step[i] @ unit[i])
-        credit = heading_credit(wrap_angle(np.arctan2(step[i, 1], step[i, 0]) - aim[i]), tolerance)
+        credit = 1.0
+        if turn_of != "body":
+            credit *= heading_credit(wrap_angle(np.arctan2(step[i, 1], step[i, 0]) - aim[i]), tolerance)
+        if turn_of != "flight":
+            landed = spans[i][1] if spans[i] else -1
+            credit *= heading_credit(wrap_angle(traj.yaw[i, landed] - aim[i]), tolerance)
         e[i] = share[i] * max(along, 0.0) * max(h[i], 0.0) * credit
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
