@@ -35,7 +35,7 @@ stage_run "$l" landing --takeoff "$t" --set ga.generations=30 --set optimizer.si
   --set "landing.turn_commands=$turns" --init-from "$from/landing-s$seed" "${common[@]}"
 stage_run "$c" compose --takeoff "$t" --landing "$l" --set ga.generations=15 --set compose.fitness=jumps \
   --set compose.jump_floor_m=0.038 --set compose.steps=1500 --set "compose.turn_commands=$turns" "${common[@]}"
-[ -f "$out/oracle.txt" ] || python3 "$(dirname "$0")/goal_oracle_probe.py" "$c" 30 1 1,2,4 > "$out/oracle.txt"
+[ -f "$out/oracle.txt" ] || python3 "$(dirname "$0")/goal_oracle_probe.py" "$c" > "$out/oracle.txt"
 seeking_runs "$out" "$seed" "$t" "$l" "$c" "${common[@]}"
 locustjump fidelity "$t" "$l" "$c" "$out"/{goal,light,follow}-s"$seed" || true  # exit 1 names a failure; keep going
 for task in goal light follow; do

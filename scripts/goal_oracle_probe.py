@@ -1,0 +1,127 @@
+"""Can the steerable skills reach issue 16's goal targets at all? A hand-written
+steering rule stands in for the seeking ANN's turn command, before hours of goal
+evolution are spent on them.
+
+usage: python3 scripts/goal_oracle_probe.py COMPOSE_RUN [--gain DEG] [--max-command C]
+           [--constant U,U,...] [--dt-divisors 1,2,4]
+COMPOSE_RUN: a steerable compose run with a checkpoint (its best so far, or its
+finished genome) and its frozen take-off and landing. The compose upper ANN picks
+take-off or landing, as in the compose; the rule sets the turn command to
+C * clip(bearing / DEG, -1, 1) (defaults 30 and 1: the +-1 commands aim 30 degrees)
+and picks the landing once the target is within goal.reach_bl, so that the locust
+stops there. It prints evaluate.task_lines on the goal's 20 evaluation targets at
+the run's timestep divided by each divisor. With --constant, the compose instead
+runs one trial per command U held throughout (the goal's trial length), and prints
+whether it overturned, after how many take-offs, and how far the torso's heading
+turned.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from locustjump import controllers, evaluate, experiments, metrics, runs
+from locustjump import creature as creature_mod
+from locustjump.backends.batch import BatchBackend
+
+
+class SteeringRule(controllers.Seeking):
+    """The seeking policy, its turn command and its stop set by a rule."""
+
+    gain = np.deg2rad(30.0)
+    max_command = 1.0
+    stop_proximity = 1.0  # set from goal.reach_bl
+
+    def choose(self, step, obs, prev):
+        choice = super().choose(step, obs, prev)
+        if step % self.switch_every:
+            return choice
+        bearing = np.arctan2(self.sensed[:, 0], self.sensed[:, 1])
+        self.command = self.max_command * np.clip(bearing / self.gain, -1.0, 1.0)
+        return np.where(self.sensed[:, 2] >= self.stop_proximity, np.int8(1), choice).astype(np.int8)
+
+
+def upper_genome(run: Path, cfg) -> np.ndarray:
+    if runs.stage_done(run, "compose"):
+        return runs.stage_genome(run, "compose", experiments.genome_size(cfg, "compose"))
+    return runs.load_latest_checkpoint(run / "compose" / "checkpoint.ckpt").best_genome
+
+
+def report(cfg, skills: dict, upper: np.ndarray, gain_deg: float, max_command: float = 1.0) -> list[str]:
+    exp = experiments.make(cfg, "goal", skills)
+    n = len(exp.targets)
+    seeking = controllers.seeking_from_upper(upper, cfg.controller.hidden, "split")
+    p = exp.policy(np.repeat(seeking[None], n, axis=0), np.arange(n))
+    rule = SteeringRule(*p.nets, p.upper, p.switch_every, p.max_delta, p.targets)
+    rule.mirror = p.mirror
+    rule.gain = np.deg2rad(gain_deg)
+    rule.max_command = max_command
+    rule.stop_proximity = 1.0 / (cfg.goal.reach_bl + 1.0)  # tasks.target_inputs' proximity at reach_bl
+    creature = creature_mod.build(cfg.physics)
+    traj = BatchBackend(creature, nthread=1).rollout(rule, n, exp.steps)
+    rows = [metrics.target_metrics(traj, creature.body_length, cfg.goal.reach_bl, i) for i in range(n)]
+    for row, start in zip(rows, exp.targets.start, strict=True):
+        row["target_m"] = [float(start[0]), float(start[1])]
+    summary = metrics.target_summary(rows)
+    return evaluate.task_lines({"stage": "goal", "steps": exp.steps, "targets": rows, "summary": summary})
+
+
+class HeldCommand(controllers.Seeking):
+    """The seeking policy with its turn command held at `held` (n,)."""
+
+    held = None
+
+    def choose(self, step, obs, prev):
+        choice = super().choose(step, obs, prev)
+        self.command = self.held.copy()
+        return choice
+
+
+def constant_line(cfg, skills: dict, upper: np.ndarray, commands) -> str:
+    """The compose at each command held throughout: overturned after how many
+    take-offs (or upright, with how many), and the heading's turn to then."""
+    u = np.asarray(commands, dtype=float)
+    exp = experiments.make(cfg, "goal", skills)
+    seeking = controllers.seeking_from_upper(upper, cfg.controller.hidden, "split")
+    p = exp.policy(np.repeat(seeking[None], len(u), axis=0), np.arange(len(u)) % len(exp.targets))
+    held = HeldCommand(*p.nets, p.upper, p.switch_every, p.max_delta, p.targets)
+    held.mirror, held.held = p.mirror, u
+    traj = BatchBackend(creature_mod.build(cfg.physics), nthread=1).rollout(held, len(u), exp.steps)
+    cells = []
+    for i in range(len(u)):
+        below = np.flatnonzero(traj.up[i] < 0.0)
+        end = int(below[0]) if below.size else traj.steps
+        takeoffs = int(np.sum(np.flatnonzero(np.diff(traj.choice[i].astype(int)) == -1) < end))
+        yaw = np.degrees(np.unwrap(traj.yaw[i]))
+        state = f"over after {takeoffs}" if below.size else f"upright, {takeoffs}"
+        cells.append(f"u={u[i]:+g}: {state} take-offs, heading {yaw[end] - yaw[0]:+.0f} deg")
+    return " | ".join(cells)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description="the steering rule's probe of a steerable compose")
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--gain", type=float, default=30.0)
+    ap.add_argument("--max-command", type=float, default=1.0)
+    ap.add_argument("--constant", default="")
+    ap.add_argument("--dt-divisors", default="1,2,4")
+    args = ap.parse_args()
+    cfg, genomes = evaluate.load_run(args.run)
+    skills = {s: genomes[s] for s in ("takeoff", "landing")}
+    upper = upper_genome(args.run, cfg)
+    for k in [int(d) for d in args.dt_divisors.split(",")]:
+        c = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / k))
+        if args.constant:
+            print(f"dt/{k}: " + constant_line(c, skills, upper, [float(u) for u in args.constant.split(",")]))
+            continue
+        print(f"## timestep / {k}: command {args.max_command:g} x clip(bearing / {args.gain:g} degrees, -1, 1)")
+        print("\n".join(report(c, skills, upper, args.gain, args.max_command)))
+        print()
+
+
+if __name__ == "__main__":
+    main()
