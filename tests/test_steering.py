@@ -459,6 +459,32 @@ def test_a_steering_skill_trains_and_replays_per_command_from_the_cli(tmp_path):
     assert_clean_error(cli("evaluate", "--pretrained", "takeoff", "--command", "1"), "steerable locust")
 
 
+def test_a_landing_on_the_turns_trains_and_replays_per_command_from_the_cli(tmp_path):
+    import json
+
+    from cli_helpers import cli
+
+    steer = ["--preset", "tiny", "--set", "controller.steering=split", "--quiet"]
+    takeoff, landing = tmp_path / "t", tmp_path / "l"
+    turns = ["--set", "takeoff.fitness=robust", "--set", "takeoff.turn_commands=[-1.0, 1.0]"]
+    res = cli("train", "takeoff", *steer, *turns, "--set", "takeoff.turn_of=both", "--out", takeoff)
+    assert res.returncode == 0, res.stderr
+    on_turns = ["--set", "landing.turn_commands=[-1.0, 1.0]"]
+    res = cli("train", "landing", *steer, *turns, *on_turns, "--takeoff", takeoff, "--out", landing)
+    assert res.returncode == 0, res.stderr
+    best = json.loads((landing / "landing" / "result.json").read_text())["best_fitness"]
+    res = cli("evaluate", landing, "--json")
+    assert res.returncode == 0, res.stderr
+    each = json.loads(res.stdout)["turns"]
+    assert [t["command"] for t in each] == [-1.0, 1.0]
+    fit = [t["fitness"] for t in each]
+    assert (np.mean(fit) + min(fit)) / 2 == pytest.approx(best, rel=1e-12)  # as training scored it
+    res = cli("fidelity", landing, "--stage", "landing", "--json")
+    assert res.returncode in (0, 1), res.stderr  # 1: a gate failure, named; the tiny budget's gait may fail
+    names = [r["name"] for r in json.loads(res.stdout)]
+    assert names == [f"{landing} (turn -1)", f"{landing} (turn +1)"]
+
+
 # ----- warm starts ---------------------------------------------------------------------------
 
 
