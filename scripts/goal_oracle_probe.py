@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import controllers, evaluate, experiments, metrics, runs
+from locustjump import controllers, evaluate, experiments, runs
 from locustjump import creature as creature_mod
 from locustjump.backends.batch import BatchBackend
 
@@ -51,23 +51,26 @@ def upper_genome(run: Path, cfg) -> np.ndarray:
     return runs.load_latest_checkpoint(run / "compose" / "checkpoint.ckpt").best_genome
 
 
-def report(cfg, skills: dict, upper: np.ndarray, gain_deg: float, max_command: float = 1.0) -> list[str]:
+def rule_policy(kind, cfg, skills: dict, upper: np.ndarray, n: int):
+    """(the goal experiment, a `kind` policy (a Seeking subclass) of the compose upper
+    ANN made a seeker, on the first n evaluation targets, cycled)."""
     exp = experiments.make(cfg, "goal", skills)
-    n = len(exp.targets)
     seeking = controllers.seeking_from_upper(upper, cfg.controller.hidden, "split")
-    p = exp.policy(np.repeat(seeking[None], n, axis=0), np.arange(n))
-    rule = SteeringRule(*p.nets, p.upper, p.switch_every, p.max_delta, p.targets)
-    rule.mirror = p.mirror
+    p = exp.policy(np.repeat(seeking[None], n, axis=0), np.arange(n) % len(exp.targets))
+    policy = kind(*p.nets, p.upper, p.switch_every, p.max_delta, p.targets)
+    policy.mirror = p.mirror
+    return exp, policy
+
+
+def report(cfg, skills: dict, upper: np.ndarray, gain_deg: float, max_command: float = 1.0) -> list[str]:
+    n = cfg.goal.eval_targets
+    exp, rule = rule_policy(SteeringRule, cfg, skills, upper, n)
     rule.gain = np.deg2rad(gain_deg)
     rule.max_command = max_command
     rule.stop_proximity = 1.0 / (cfg.goal.reach_bl + 1.0)  # tasks.target_inputs' proximity at reach_bl
     creature = creature_mod.build(cfg.physics)
     traj = BatchBackend(creature, nthread=1).rollout(rule, n, exp.steps)
-    rows = [metrics.target_metrics(traj, creature.body_length, cfg.goal.reach_bl, i) for i in range(n)]
-    for row, start in zip(rows, exp.targets.start, strict=True):
-        row["target_m"] = [float(start[0]), float(start[1])]
-    summary = metrics.target_summary(rows)
-    return evaluate.task_lines({"stage": "goal", "steps": exp.steps, "targets": rows, "summary": summary})
+    return evaluate.task_lines(evaluate.targets_report(exp, traj, creature.body_length, cfg.goal.reach_bl))
 
 
 class HeldCommand(controllers.Seeking):
@@ -85,11 +88,8 @@ def constant_line(cfg, skills: dict, upper: np.ndarray, commands) -> str:
     """The compose at each command held throughout: overturned after how many
     take-offs (or upright, with how many), and the heading's turn to then."""
     u = np.asarray(commands, dtype=float)
-    exp = experiments.make(cfg, "goal", skills)
-    seeking = controllers.seeking_from_upper(upper, cfg.controller.hidden, "split")
-    p = exp.policy(np.repeat(seeking[None], len(u), axis=0), np.arange(len(u)) % len(exp.targets))
-    held = HeldCommand(*p.nets, p.upper, p.switch_every, p.max_delta, p.targets)
-    held.mirror, held.held = p.mirror, u
+    exp, held = rule_policy(HeldCommand, cfg, skills, upper, len(u))
+    held.held = u
     traj = BatchBackend(creature_mod.build(cfg.physics), nthread=1).rollout(held, len(u), exp.steps)
     cells = []
     for i in range(len(u)):

@@ -170,17 +170,21 @@ def task_report(cfg: Config, stage: str, genomes: dict):
     traj = BatchBackend(creature, nthread=1).rollout(policy, n, exp.steps)
     if rollout.INTERRUPT.is_set():
         raise KeyboardInterrupt
-    section = getattr(cfg, stage)
-    rows = [target_metrics(traj, creature.body_length, section.reach_bl, i) for i in range(n)]
+    return targets_report(exp, traj, creature.body_length, getattr(cfg, stage).reach_bl), traj
+
+
+def targets_report(exp, traj, body_length: float, reach_bl: float) -> dict:
+    """The report of a trajectory of one trial per target of exp.targets, in order."""
+    rows = [target_metrics(traj, body_length, reach_bl, i) for i in range(len(exp.targets))]
     for row, start in zip(rows, exp.targets.start, strict=True):
         row["target_m"] = [float(start[0]), float(start[1])]
     return {
-        "stage": stage,
+        "stage": exp.stage,
         "steps": exp.steps,
         "moving": bool(np.any(exp.targets.radius > 0)),
         "targets": rows,
         "summary": target_summary(rows),
-    }, traj
+    }
 
 
 def task_lines(report: dict) -> list[str]:
