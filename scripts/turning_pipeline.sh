@@ -15,15 +15,18 @@
 #
 # usage: bash scripts/turning_pipeline.sh SEED FOLDER FROM
 #        FROM: a steering pipeline's folder, with its finished takeoff-sSEED and landing-sSEED
+#        (or a turning pipeline's); TURNING_SET: more train words for every stage, e.g.
+#        "--set takeoff.body_heading_at=end --set takeoff.turn_tolerance_deg=45"
 set -euo pipefail
 seed=$1
 out=$2
 from=$3
 mkdir -p "$out"
 turns="[-1.0,0.0,1.0]"
+# shellcheck disable=SC2206  # TURNING_SET's words split on purpose
 common=(--preset robust --set controller.steering=split --set controller.mirror_turns=average
   --set optimizer.kind=cmaes --set eval.nthread=1 --set "takeoff.turn_commands=$turns"
-  --set takeoff.turn_of=both --seed "$seed")
+  --set takeoff.turn_of=both --seed "$seed" ${TURNING_SET:-})
 # shellcheck source=scripts/resumable.sh
 source "$(dirname "$0")/resumable.sh"
 t="$out/takeoff-s$seed"

@@ -336,6 +336,31 @@ def test_a_turn_held_against_the_body_pays_for_the_heading_it_lands_with(directi
     assert e[0] == pytest.approx(0.2 * 0.1 * credit, rel=1e-9, abs=1e-15)
 
 
+@pytest.mark.parametrize(
+    "landed_heading, end_heading, turn_of, credit",
+    [
+        (30.0, 30.0, "body", 1.0),  # lands on its aim and stays there
+        (30.0, 0.0, "body", 0.5),  # lands on its aim, then spins back on the ground: half
+        (0.0, 30.0, "body", 1.0),  # lands straight, then turns on the spot: the turn is made
+        (30.0, -30.0, "both", 0.0),  # a spin the wrong way after landing undoes the turn
+        (30.0, 15.0, "both", 0.75),
+    ],
+)
+def test_a_turn_read_at_the_trials_end_counts_the_spin_after_landing(landed_heading, end_heading, turn_of, credit):
+    from locustjump import fitness
+
+    tr = aimed_jump(30.0, 1.0)
+    tr.yaw[0, 20:] = np.deg2rad(landed_heading)
+    tr.yaw[0, 25:] = np.deg2rad(end_heading)
+    e = fitness.takeoff_turn(tr, turn_deg=30.0, tolerance_deg=60.0, turn_of=turn_of, body_at="end")
+    assert e[0] == pytest.approx(0.2 * 0.1 * credit, rel=1e-9, abs=1e-15)
+    # read at touchdown, the same trajectory is credited by its landed heading alone
+    at_touchdown = fitness.takeoff_turn(tr, turn_deg=30.0, tolerance_deg=60.0, turn_of=turn_of)
+    assert at_touchdown[0] == pytest.approx(0.2 * 0.1 * (1.0 - abs(landed_heading - 30.0) / 60.0), rel=1e-9)
+    with pytest.raises(ValueError, match="body_at"):
+        fitness.takeoff_turn(tr, 30.0, 60.0, turn_of=turn_of, body_at="apex")
+
+
 def test_a_turn_held_against_the_body_without_a_flight_reads_the_last_heading():
     from locustjump import fitness
 
@@ -361,6 +386,7 @@ def test_turn_commands_are_validated():
         (["compose.turn_commands=[-1.0, 1.0]"], "compose.turn_commands needs the steerable locust"),
         ([base[0], "landing.turn_commands=[0.0, 2.0]"], "landing.turn_commands must be distinct values in"),
         ([base[0], 'takeoff.turn_of="yaw"'], "takeoff.turn_of must be one of flight, body, both"),
+        ([base[0], 'takeoff.body_heading_at="apex"'], "takeoff.body_heading_at must be one of touchdown, end"),
     ]:
         with pytest.raises(ConfigError, match=msg):
             config_mod.load("tiny", overrides=overrides)
@@ -568,3 +594,19 @@ def test_mirrored_turns_make_a_negative_command_the_mirror_image_of_the_positive
     # flip leaves command 0 to the ANN, which veers; average jumps straight from the symmetric crouch
     assert np.max(np.abs(flip.pos[2, :, 1])) > 1e-3
     assert np.max(np.abs(average.pos[2, :, 1])) < 1e-6 and np.max(np.abs(average.yaw[2])) < 1e-5
+
+
+def test_the_take_offs_fitness_reads_the_body_heading_where_the_config_says():
+    from locustjump import experiments, fitness
+
+    base = ['controller.steering="split"', 'takeoff.fitness="robust"', "takeoff.turn_commands=[-1.0, 0.0, 1.0]"]
+    tr = aimed_jump(30.0, 1.0)
+    tr.yaw[0, 20:] = np.deg2rad(30.0)
+    tr.yaw[0, 25:] = 0.0  # lands on the aim, then spins back
+    scored = {}
+    for at in ("touchdown", "end"):
+        cfg = config_mod.load("tiny", overrides=[*base, 'takeoff.turn_of="body"', f'takeoff.body_heading_at="{at}"'])
+        scored[at] = experiments.fitness_fn(cfg, "takeoff")(tr)[0]
+        direct = fitness.takeoff_turn(tr, 30.0, 60.0, cfg.takeoff.upright_margin, turn_of="body", body_at=at)
+        assert scored[at] == direct[0]
+    assert scored["end"] == pytest.approx(scored["touchdown"] / 2, rel=1e-9)

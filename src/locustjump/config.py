@@ -36,6 +36,7 @@ STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reprod
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
 TURNING_STAGES = STAGES  # the stages that may train on turn commands (Config.stage_commands)
 TURN_OF = ("flight", "body", "both")  # what a turning take-off's aim is held against (takeoff.turn_of)
+BODY_HEADING_AT = ("touchdown", "end")  # where a turning take-off's body heading is read (takeoff.body_heading_at)
 ALL_STAGES = STAGES + TASK_STAGES  # appended: a stage's index seeds its generator, so old runs keep theirs
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
 PRETRAINED_FILE = "pretrained.npz"  # package data: the paper's pipeline, as shipped
@@ -178,6 +179,10 @@ class TakeoffConfig:
     """What the aim is held against (TURN_OF). flight: the direction the first flight
     went; body: the torso's heading when it lands, so that the next jump sets off the
     new way; both: the two credits multiplied."""
+    body_heading_at: str = "touchdown"
+    """turn_of body or both: where the torso's heading is read (BODY_HEADING_AT).
+    touchdown: the first flight's first sample back on the ground; end: the trial's
+    last step, so that a spin on the ground after landing counts, either way."""
     select_worlds: int = 0
     """Randomised worlds: as compose.select_worlds, a final choice among the latest
     `select_candidates` bests so far in this many held-out worlds; a take-off survives
@@ -667,6 +672,10 @@ def validate_turns(cfg: Config) -> None:
     t = cfg.takeoff
     if t.turn_of not in TURN_OF:
         raise ConfigError(f"takeoff.turn_of must be one of {', '.join(TURN_OF)}, got '{t.turn_of}'")
+    if t.body_heading_at not in BODY_HEADING_AT:
+        raise ConfigError(
+            f"takeoff.body_heading_at must be one of {', '.join(BODY_HEADING_AT)}, got '{t.body_heading_at}'"
+        )
     for stage in TURNING_STAGES:
         commands = cfg.stage_commands(stage)
         if not commands:

@@ -65,6 +65,7 @@ REGISTRY: dict[str, Stage] = {
                     tolerance_deg=cfg.takeoff.turn_tolerance_deg,
                     upright_margin=cfg.takeoff.upright_margin,
                     turn_of=cfg.takeoff.turn_of,
+                    body_at=cfg.takeoff.body_heading_at,
                 )
                 if cfg.takeoff.turn_commands
                 else functools.partial(fit.takeoff_robust, upright_margin=cfg.takeoff.upright_margin)

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from locustjump.config import TURN_OF
+from locustjump.config import BODY_HEADING_AT, TURN_OF
 from locustjump.metrics import Trajectory, flights, min_flight_steps
 from locustjump.tasks import wrap_angle
 
@@ -100,7 +100,12 @@ def heading_credit(error: np.ndarray, tolerance: float) -> np.ndarray:
 
 
 def takeoff_turn(
-    traj: Trajectory, turn_deg: float, tolerance_deg: float, upright_margin: float = 0.0, turn_of: str = "flight"
+    traj: Trajectory,
+    turn_deg: float,
+    tolerance_deg: float,
+    upright_margin: float = 0.0,
+    turn_of: str = "flight",
+    body_at: str = "touchdown",
 ) -> np.ndarray:
     """The robust take-off of a steering skill: each trial's command u (traj.command
     at its first step) aims it u * turn_deg to the left of its start heading.
@@ -112,9 +117,13 @@ def takeoff_turn(
     ground (at the last step without a flight; "body"), or both credits multiplied
     ("both"). So a straight jump earns a turning command little, and a jump the wrong
     way nothing; held against the body, a jump that veers but lands facing where it
-    set off earns little too, since the next jump would not go the new way."""
+    set off earns little too, since the next jump would not go the new way. body_at
+    "end" reads the torso's heading at the last step instead of at touchdown, so that
+    a spin on the ground after landing counts, for the turn or against it."""
     if turn_of not in TURN_OF:
         raise ValueError(f"turn_of must be one of {', '.join(TURN_OF)}, got {turn_of!r}")
+    if body_at not in BODY_HEADING_AT:
+        raise ValueError(f"body_at must be one of {', '.join(BODY_HEADING_AT)}, got {body_at!r}")
     aim = traj.yaw[:, 0] + np.deg2rad(turn_deg) * traj.command[:, 0]
     unit = np.stack([np.cos(aim), np.sin(aim)], axis=1)
     tolerance = np.deg2rad(tolerance_deg)
@@ -127,7 +136,7 @@ def takeoff_turn(
         if turn_of != "body":
             credit *= heading_credit(wrap_angle(np.arctan2(step[i, 1], step[i, 0]) - aim[i]), tolerance)
         if turn_of != "flight":
-            landed = spans[i][1] if spans[i] else -1
+            landed = spans[i][1] if spans[i] and body_at == "touchdown" else -1
             credit *= heading_credit(wrap_angle(traj.yaw[i, landed] - aim[i]), tolerance)
         e[i] = share[i] * max(along, 0.0) * max(h[i], 0.0) * credit
     upright = upright_credit(traj.up.min(axis=1), upright_margin)

@@ -1,0 +1,142 @@
+"""How many of issue 16's goal targets could a steering take-off reach, if every hop
+it makes were perfectly steered? A kinematic bound, before hours of compose and goal
+evolution are spent on a take-off (no physics here beyond its evaluation).
+
+usage: python3 scripts/turn_reach_bound.py TAKEOFF_RUN [--hops N] [--gain DEG] [--sample K]
+           [--what-if DEG,DEG,...]
+TAKEOFF_RUN: a turning take-off run (takeoff.turn_commands including -1, 0 and 1).
+`locustjump evaluate` of it gives, per command, a hop: where the jump went from the
+heading, how far, and how far the torso turned: by touchdown, and by the trial's
+end (the take-off ANN still driving). A locust here is a point that hops N times
+(default 18, the steerable compose's take-offs in the goal's 1,500 steps at command
+0); before each hop a rule sets the command to clip(bearing / DEG, -1, 1), and the
+hop's numbers are interpolated between the trained commands. A target counts as
+reached once a hop's straight segment passes within goal.reach_bl of it. Printed:
+the share reached of the goal's 20 evaluation targets and of K more drawn alike,
+with the body turn read at touchdown and at the trial's end, and with --what-if, as
+if the command-1 hop turned the torso DEG (-1 the mirror image, in between linear).
+The real locust does no better than this bound unless its landing or its rhythm
+turns it more.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from locustjump import runs, tasks
+from locustjump.config import ALL_STAGES
+
+
+@dataclasses.dataclass(frozen=True)
+class Hops:
+    """Measured hops, one per command (ascending): direction from the heading (rad),
+    distance (m) and the torso's turn (rad) over the hop."""
+
+    commands: np.ndarray
+    direction: np.ndarray
+    distance: np.ndarray
+    turn: np.ndarray
+
+    def at(self, command: float) -> tuple[float, float, float]:
+        return tuple(float(np.interp(command, self.commands, v)) for v in (self.direction, self.distance, self.turn))
+
+
+def segment_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> float:
+    """The closest distance from point p to the segment a-b (2-D)."""
+    ab = b - a
+    t = 0.0 if not ab.any() else float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0))
+    return float(np.hypot(*(a + t * ab - p)))
+
+
+def hop_to(target: np.ndarray, hops: Hops, n_hops: int, gain: float, reach: float) -> int | None:
+    """The hop (1-based) on which a rule-steered locust starting at the origin facing
+    +x first passes within `reach` m of target (2,), or None within n_hops."""
+    pos, heading = np.zeros(2), 0.0
+    if np.hypot(*target) < reach:
+        return 0
+    for k in range(1, n_hops + 1):
+        bearing = float(tasks.wrap_angle(np.arctan2(target[1] - pos[1], target[0] - pos[0]) - heading))
+        direction, distance, turn = hops.at(float(np.clip(bearing / gain, -1.0, 1.0)))
+        a = heading + direction
+        nxt = pos + distance * np.array([np.cos(a), np.sin(a)])
+        if segment_distance(pos, nxt, target) < reach:
+            return k
+        pos, heading = nxt, heading + turn
+    return None
+
+
+def reached_share(targets: np.ndarray, hops: Hops, n_hops: int, gain: float, reach: float) -> float:
+    return float(np.mean([hop_to(t, hops, n_hops, gain, reach) is not None for t in targets]))
+
+
+def measured_hops(run: Path) -> tuple[dict[str, Hops], float]:
+    """({"touchdown": ..., "end": ...}, the body length in m): the take-off's hops from
+    `locustjump evaluate RUN --json`, the body turn read at its first touchdown and at
+    the trial's end."""
+    out = subprocess.run(
+        ["locustjump", "evaluate", str(run), "--stage", "takeoff", "--json"], capture_output=True, text=True
+    )
+    if out.returncode:
+        sys.exit(f"turn_reach_bound.py: locustjump evaluate failed: {out.stderr.strip().splitlines()[-1]}")
+    rows = sorted((t for t in json.loads(out.stdout).get("turns", []) if t["jumps"]), key=lambda t: t["command"])
+    if len(rows) < 2:
+        sys.exit(f"turn_reach_bound.py: {run} is not a turning take-off with jumps at two commands or more")
+    first = [t["jumps"][0] for t in rows]
+    common = {
+        "commands": np.array([t["command"] for t in rows]),
+        "direction": np.deg2rad([j["direction_deg"] for j in first]),
+        "distance": np.array([j["distance_m"] for j in first]),
+    }
+    return {
+        "touchdown": Hops(**common, turn=np.deg2rad([j["heading_change_deg"] for j in first])),
+        "end": Hops(**common, turn=np.deg2rad([t["heading_change_deg"] for t in rows])),
+    }, rows[0]["body_length_m"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("--hops", type=int, default=18)
+    ap.add_argument("--gain", type=float, default=30.0, help="degrees of bearing for a full command")
+    ap.add_argument("--sample", type=int, default=500, help="more targets drawn as the goal's")
+    ap.add_argument("--what-if", default="", help="body turns (deg) of the command-1 hop to try instead")
+    args = ap.parse_args()
+    if args.hops < 1 or args.gain <= 0 or args.sample < 0:
+        sys.exit("turn_reach_bound.py: --hops must be >= 1, --gain > 0 and --sample >= 0")
+    cfg = runs.read_config(args.run)
+    measured, body_length = measured_hops(args.run)
+    try:
+        what_if = [float(d) for d in args.what_if.split(",")] if args.what_if else []
+    except ValueError:
+        sys.exit(f"turn_reach_bound.py: --what-if must be degrees separated by commas, got {args.what_if!r}")
+    for deg in what_if:
+        h = measured["touchdown"]
+        measured[f"what if {deg:g}"] = dataclasses.replace(h, turn=np.deg2rad(deg) * h.commands)
+    reach = cfg.goal.reach_bl * body_length
+    evaluation = tasks.eval_targets(cfg.goal, ALL_STAGES.index("goal")).start
+    drawn = tasks.draw(cfg.goal, np.random.default_rng(20261224), args.sample).start
+    print(f"{args.run}: a point hopping {args.hops} times, steered by clip(bearing / {args.gain:g} deg, -1, 1)")
+    print(
+        "| body turn read at | hops: command: direction (deg), distance (BL), turn (deg) | "
+        f"evaluation targets reached | {args.sample} drawn |"
+    )
+    print("|---|---|---|---|")
+    for at, hops in measured.items():
+        rows = ", ".join(
+            f"{c:+g}: {np.rad2deg(d):+.1f}, {m / body_length:.2f}, {np.rad2deg(t):+.1f}"
+            for c, d, m, t in zip(hops.commands, hops.direction, hops.distance, hops.turn, strict=True)
+        )
+        ev = reached_share(evaluation, hops, args.hops, np.deg2rad(args.gain), reach)
+        dr = reached_share(drawn, hops, args.hops, np.deg2rad(args.gain), reach) if args.sample else float("nan")
+        print(f"| {at} | {rows} | {100 * ev:.0f}% | {100 * dr:.0f}% |")
+
+
+if __name__ == "__main__":
+    main()
