@@ -3,9 +3,10 @@ it makes were perfectly steered? A kinematic bound, before hours of compose and 
 evolution are spent on a take-off (no physics here beyond its evaluation).
 
 usage: python3 scripts/turn_reach_bound.py TAKEOFF_RUN [--hops N] [--gain DEG] [--sample K]
-           [--what-if DEG,DEG,...]
+           [--what-if DEG,DEG,...] [--dt-divisors 1,2,4]
 TAKEOFF_RUN: a turning take-off run (takeoff.turn_commands including -1, 0 and 1).
-`locustjump evaluate` of it gives, per command, a hop: where the jump went from the
+Replayed once per command (as `locustjump evaluate`; at the run's timestep over
+each divisor), it gives a hop: where the jump went from the
 heading, how far, and how far the torso turned: by touchdown, and by the trial's
 end (the take-off ANN still driving). A locust here is a point that hops N times
 (default 18, the steerable compose's take-offs in the goal's 1,500 steps at command
@@ -23,14 +24,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from locustjump import runs, tasks
+from locustjump import evaluate, runs, tasks
 from locustjump.config import ALL_STAGES
 
 
@@ -76,27 +75,23 @@ def reached_share(targets: np.ndarray, hops: Hops, n_hops: int, gain: float, rea
     return float(np.mean([hop_to(t, hops, n_hops, gain, reach) is not None for t in targets]))
 
 
-def measured_hops(run: Path) -> tuple[dict[str, Hops], float]:
-    """({"touchdown": ..., "end": ...}, the body length in m): the take-off's hops from
-    `locustjump evaluate RUN --json`, the body turn read at its first touchdown and at
-    the trial's end."""
-    out = subprocess.run(
-        ["locustjump", "evaluate", str(run), "--stage", "takeoff", "--json"], capture_output=True, text=True
-    )
-    if out.returncode:
-        sys.exit(f"turn_reach_bound.py: locustjump evaluate failed: {out.stderr.strip().splitlines()[-1]}")
-    rows = sorted((t for t in json.loads(out.stdout).get("turns", []) if t["jumps"]), key=lambda t: t["command"])
+def measured_hops(cfg, genomes: dict) -> tuple[dict[str, Hops], float]:
+    """({"touchdown": ..., "end": ...}, the body length in m): the take-off's hops, one
+    replay per trained command (as `locustjump evaluate RUN`), the body turn read at
+    its first touchdown and at the trial's end."""
+    rows = [evaluate.replay(cfg, "takeoff", genomes, command=u)[0] for u in sorted(cfg.stage_commands("takeoff"))]
+    rows = [r for r in rows if r["jumps"]]
     if len(rows) < 2:
-        sys.exit(f"turn_reach_bound.py: {run} is not a turning take-off with jumps at two commands or more")
-    first = [t["jumps"][0] for t in rows]
+        sys.exit("turn_reach_bound.py: the take-off jumps at fewer than two of its turn commands")
+    first = [r["jumps"][0] for r in rows]
     common = {
-        "commands": np.array([t["command"] for t in rows]),
+        "commands": np.array([r["command"] for r in rows]),
         "direction": np.deg2rad([j["direction_deg"] for j in first]),
         "distance": np.array([j["distance_m"] for j in first]),
     }
     return {
         "touchdown": Hops(**common, turn=np.deg2rad([j["heading_change_deg"] for j in first])),
-        "end": Hops(**common, turn=np.deg2rad([t["heading_change_deg"] for t in rows])),
+        "end": Hops(**common, turn=np.deg2rad([r["heading_change_deg"] for r in rows])),
     }, rows[0]["body_length_m"]
 
 
@@ -107,17 +102,30 @@ def main() -> None:
     ap.add_argument("--gain", type=float, default=30.0, help="degrees of bearing for a full command")
     ap.add_argument("--sample", type=int, default=500, help="more targets drawn as the goal's")
     ap.add_argument("--what-if", default="", help="body turns (deg) of the command-1 hop to try instead")
+    ap.add_argument("--dt-divisors", default="1", help="replay the take-off at the timestep over each")
     args = ap.parse_args()
     if args.hops < 1 or args.gain <= 0 or args.sample < 0:
         sys.exit("turn_reach_bound.py: --hops must be >= 1, --gain > 0 and --sample >= 0")
-    cfg = runs.read_config(args.run)
-    measured, body_length = measured_hops(args.run)
     try:
         what_if = [float(d) for d in args.what_if.split(",")] if args.what_if else []
+        divisors = [int(k) for k in args.dt_divisors.split(",")]
     except ValueError:
-        sys.exit(f"turn_reach_bound.py: --what-if must be degrees separated by commas, got {args.what_if!r}")
+        sys.exit("turn_reach_bound.py: --what-if and --dt-divisors must be numbers separated by commas")
+    if min(divisors) < 1:
+        sys.exit("turn_reach_bound.py: --dt-divisors must be >= 1")
+    try:
+        cfg, genomes = evaluate.load_run(args.run)
+    except (runs.RunError, OSError) as e:
+        sys.exit(f"turn_reach_bound.py: {e}")
+    if "takeoff" not in genomes or len(cfg.stage_commands("takeoff")) < 2:
+        sys.exit(f"turn_reach_bound.py: {args.run} has no finished take-off trained on turn commands")
+    measured = {}
+    for k in divisors:
+        c = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / k))
+        hops, body_length = measured_hops(c, genomes)
+        measured.update({f"{at}, dt/{k}": h for at, h in hops.items()})
     for deg in what_if:
-        h = measured["touchdown"]
+        h = measured[f"touchdown, dt/{divisors[0]}"]
         measured[f"what if {deg:g}"] = dataclasses.replace(h, turn=np.deg2rad(deg) * h.commands)
     reach = cfg.goal.reach_bl * body_length
     evaluation = tasks.eval_targets(cfg.goal, ALL_STAGES.index("goal")).start

@@ -60,3 +60,18 @@ def test_the_share_reached_grows_with_the_turn():
     shares = [bound.reached_share(targets, hops(t), 18, GAIN, REACH) for t in (0.0, 10.0, 45.0)]
     assert shares[0] < shares[1] < shares[2]
     assert shares[2] > 0.9
+
+
+def test_bad_input_is_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    script = Path(__file__).parents[1] / "scripts" / "turn_reach_bound.py"
+    for args, msg in [
+        ([str(tmp_path / "nowhere")], "run folder not found"),
+        ([str(tmp_path), "--dt-divisors", "0"], "--dt-divisors must be >= 1"),
+        ([str(tmp_path), "--what-if", "ten"], "numbers separated by commas"),
+    ]:
+        out = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True)
+        assert out.returncode == 1
+        assert msg in out.stderr and "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
