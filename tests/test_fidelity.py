@@ -7,8 +7,9 @@ from locustjump import config, evaluate, fidelity
 from locustjump.metrics import smoothness
 
 
-def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up=0.9, fade=None):
+def row(speed=1.0, first=1.0, n=10, mean=0.5, overturned=False, apex=0.3, min_up=0.9, fade=None, turn=0.0):
     return {
+        "turn_deg": turn,
         "takeoff_speed_mps": speed,
         "first_jump_bl": first,
         "apex_bl": apex,
@@ -38,6 +39,18 @@ def test_the_bars_sit_at_the_documented_tolerances():
     assert len(fidelity.failures("takeoff", just_out)) == 1
     assert fidelity.failures("compose", {1: row(n=23), 4: row(n=20)}) == []  # 15%
     assert len(fidelity.failures("compose", {1: row(n=24), 4: row(n=20)})) == 1  # 20%
+
+
+def test_a_steering_takeoffs_turn_must_hold_at_the_finer_steps():
+    # issue 16's take-off held to its trial's end: +14.8 degrees at dt, +11.9 at dt/4
+    drifting = {1: row(turn=14.8), 2: row(turn=12.7), 4: row(turn=11.9)}
+    assert fidelity.failures("takeoff", drifting) == ["turn_deg at dt/1: 14.8 vs 11.9 at dt/4 (24% > 10%)"]
+    assert fidelity.failures("takeoff", {1: row(turn=-13.0), 4: row(turn=-12.0)}) == []  # 8%
+    # a straight jump's few degrees: within the floor, though far off in proportion
+    assert fidelity.failures("takeoff", {1: row(turn=-4.7), 4: row(turn=-3.7)}) == []
+    assert len(fidelity.failures("takeoff", {1: row(turn=1.5), 4: row(turn=-1.0)})) == 1  # 2.5 degrees
+    # the landing's trial turns after the take-off, under its own ANN: not judged
+    assert fidelity.failures("landing", drifting) == []
 
 
 def test_the_engine_axis_holds_warp_to_c_mujoco_under_the_same_bars():
@@ -86,12 +99,15 @@ def test_summary_of_a_replay():
         "n_jumps": 2,
         "min_up": 0.7,
         "overturned": False,
+        "heading_change_deg": -5.0,
         **smoothness([0.1, 0.6], [1.2, 0.4]),
     }
     s = fidelity.summary(m)
-    assert s == {**row(1.5, 1.2, 2, pytest.approx(0.8), False, 0.6, 0.7), "interval_cv": None, "bounces": 0}
+    expected = row(1.5, 1.2, 2, pytest.approx(0.8), False, 0.6, 0.7, turn=-5.0)
+    assert s == {**expected, "interval_cv": None, "bounces": 0}
     assert fidelity.summary({**m, "last3_over_first3": 0.9})["last3_over_first3"] == 0.9
-    none = {"jumps": [], "n_jumps": 0, "min_up": 1.0, "overturned": False, **smoothness([], [])}
+    none = {"jumps": [], "n_jumps": 0, "min_up": 1.0, "overturned": False, "heading_change_deg": 0.0}
+    none |= smoothness([], [])
     assert fidelity.summary(none)["first_jump_bl"] == 0.0
 
 

@@ -8,7 +8,9 @@ with the timestep is an artefact of the integrator, not a gait.
 The bars (one source of truth, used by `locustjump fidelity` and the tests); the
 training timestep's figures are judged against the finest's; those between are
 shown, not judged:
-  take-off  take-off speed and first-jump distance within TAKEOFF_TOL of the finest;
+  take-off  take-off speed and first-jump distance within TAKEOFF_TOL of the finest,
+            and so is the torso's turn over the trial (a steering take-off's turn),
+            or within TURN_FLOOR_DEG of it, for the straight jumps that barely turn;
             the same upright verdict (S_y >= fitness.TAKEOFF_UPRIGHT all trial long,
             what the robust take-off fitness pays for) and the same overturned
             verdict at every timestep: a gait upright only at the training step
@@ -31,7 +33,17 @@ from locustjump.fitness import TAKEOFF_UPRIGHT
 FACTORS = (1, 2, 4)  # timestep divisors: the training step, half and a quarter of it
 TAKEOFF_TOL = 0.10
 COMPOSE_TOL = 0.15
-COLUMNS = ("takeoff_speed_mps", "first_jump_bl", "apex_bl", "n_jumps", "mean_jump_bl", "min_up", "overturned")
+TURN_FLOOR_DEG = 2.0  # a trial's turn may differ by this much, whatever TAKEOFF_TOL allows
+COLUMNS = (
+    "takeoff_speed_mps",
+    "first_jump_bl",
+    "apex_bl",
+    "n_jumps",
+    "mean_jump_bl",
+    "turn_deg",
+    "min_up",
+    "overturned",
+)
 # a goal-directed stage: its success rate may differ by 2 of 20 targets, its mean distance by COMPOSE_TOL
 TASK_COLUMNS = ("success_rate", "mean_distance_bl", "median_path_over_straight", "overturns", "overturned")
 TASK_SUCCESS_TOL = 0.10
@@ -53,6 +65,7 @@ def summary(m: dict) -> dict:
         "apex_bl": max((j["apex_bl"] for j in jumps), default=0.0),
         "n_jumps": m["n_jumps"],
         "mean_jump_bl": m["mean_jump_bl"],
+        "turn_deg": m["heading_change_deg"],
         "min_up": m["min_up"],
         "overturned": m["overturned"],
         "last3_over_first3": m.get("last3_over_first3"),
@@ -136,6 +149,9 @@ def failures(stage: str, rows: dict, test=None, ref=None, label=lambda f: f"dt/{
     if stage in ("takeoff", "landing"):
         within("takeoff_speed_mps", TAKEOFF_TOL)
         within("first_jump_bl", TAKEOFF_TOL)
+        # (rows stored before the turn was gated have none)
+        if stage == "takeoff" and "turn_deg" in ref and abs(rows[test]["turn_deg"] - ref["turn_deg"]) > TURN_FLOOR_DEG:
+            within("turn_deg", TAKEOFF_TOL)
         same_verdict(f"upright (min S_y >= {TAKEOFF_UPRIGHT})", lambda row: row["min_up"] >= TAKEOFF_UPRIGHT)
     if stage == "compose":
         within("n_jumps", COMPOSE_TOL)
