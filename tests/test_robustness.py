@@ -214,6 +214,7 @@ def _trial(min_up, n_jumps=1, overturned=False, failed=False, first=0.8):
         "mean_jump_bl": first,
         "min_up": min_up,
         "overturned": overturned,
+        "heading_change_deg": 0.0,
         "failed": failed,
         "last3_over_first3": None,
         "interval_cv": None,
