@@ -29,8 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import evaluate, runs, tasks
+from locustjump import evaluate, fidelity, runs, tasks
 from locustjump.config import ALL_STAGES
+
+DRAWN_STREAM = 20261224  # the bound's extra targets: apart from training's and evaluation's streams
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,15 +123,14 @@ def main() -> None:
         sys.exit(f"turn_reach_bound.py: {args.run} has no finished take-off trained on turn commands")
     measured = {}
     for k in divisors:
-        c = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / k))
-        hops, body_length = measured_hops(c, genomes)
+        hops, body_length = measured_hops(fidelity.at_factor(cfg, k), genomes)
         measured.update({f"{at}, dt/{k}": h for at, h in hops.items()})
     for deg in what_if:
         h = measured[f"touchdown, dt/{divisors[0]}"]
         measured[f"what if {deg:g}"] = dataclasses.replace(h, turn=np.deg2rad(deg) * h.commands)
     reach = cfg.goal.reach_bl * body_length
     evaluation = tasks.eval_targets(cfg.goal, ALL_STAGES.index("goal")).start
-    drawn = tasks.draw(cfg.goal, np.random.default_rng(20261224), args.sample).start
+    drawn = tasks.draw(cfg.goal, np.random.default_rng(DRAWN_STREAM), args.sample).start
     print(f"{args.run}: a point hopping {args.hops} times, steered by clip(bearing / {args.gain:g} deg, -1, 1)")
     print(
         "| body turn read at | hops: command: direction (deg), distance (BL), turn (deg) | "
