@@ -336,6 +336,19 @@ def test_a_stored_config_from_before_the_upright_margin_keeps_its_step_bar():
     assert config.loads_toml(text).takeoff.upright_margin == config.TakeoffConfig().upright_margin > 0
 
 
+@pytest.mark.parametrize("exponent", [-0.1, 1.5])
+def test_a_height_exponent_out_of_range_is_named(exponent):
+    with pytest.raises(config.ConfigError, match=f"takeoff.height_exponent must lie in .0, 1., got {exponent}"):
+        config.load("tiny", overrides=["takeoff.fitness='robust'", f"takeoff.height_exponent={exponent}"])
+
+
+def test_a_height_exponent_needs_the_robust_take_off():
+    with pytest.raises(config.ConfigError, match="takeoff.height_exponent weighs the robust take-off"):
+        config.load("tiny", overrides=["takeoff.fitness='paper'", "takeoff.height_exponent=0.5"])
+    cfg = config.load("tiny", overrides=["takeoff.fitness='robust'", "takeoff.height_exponent=0.5"])
+    assert cfg.takeoff.height_exponent == 0.5
+
+
 @pytest.mark.parametrize("margin", ["-0.1", "0.6"])
 def test_an_upright_margin_out_of_range_is_named(margin):
     with pytest.raises(config.ConfigError, match=f"takeoff.upright_margin must lie in .0, 0.5., got {margin}"):

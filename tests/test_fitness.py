@@ -419,6 +419,51 @@ def test_takeoff_robust_pays_less_for_a_jump_that_grazes_the_upright_bar():
     np.testing.assert_allclose(e[1:], step[1:] * [0.04, 0.8], rtol=1e-12)
 
 
+def ballistic(angles_deg, speed=1.2, dt=1.0 / 960.0, z0=0.05):
+    """One trial per launch angle: at rest at the origin for 10 samples, then a
+    projectile at `speed` from (0, z0) back down to z0, then at rest where it landed."""
+    g, rest = 9.81, 10
+    a = np.deg2rad(np.asarray(angles_deg, float))
+    air = np.ceil(2.0 * speed * np.sin(a) / g / dt).astype(int)
+    tr = grounded(len(a), rest + int(air.max()) + rest, dt)
+    tr.pos[:, :, 2] = z0
+    for i in range(len(a)):
+        t = dt * np.arange(1, air[i])
+        x = speed * np.cos(a[i]) * t
+        sl = slice(rest, rest + air[i] - 1)
+        tr.pos[i, sl, 0] = x
+        tr.pos[i, sl, 2] = z0 + speed * np.sin(a[i]) * t - 0.5 * g * t**2
+        tr.pos[i, sl.stop :, 0] = speed**2 * np.sin(2 * a[i]) / g
+        tr.contacts[i, sl] = 0
+    return tr
+
+
+def test_takeoff_robust_height_exponent_weighs_the_apex():
+    tr = flight_trajectory(1)
+    d, h = 0.13 - 0.04, 0.25 - 0.05
+    assert fitness.takeoff_robust(tr, height_exponent=1.0)[0] == fitness.takeoff_robust(tr)[0]
+    assert fitness.takeoff_robust(tr, height_exponent=0.5)[0] == pytest.approx(d * h**0.5 * 0.9, **EXACT)
+    assert fitness.takeoff_robust(tr, height_exponent=0.0)[0] == pytest.approx(d * 0.9, **EXACT)
+
+
+@pytest.mark.parametrize("exponent, best_deg", [(1.0, 60.0), (0.5, 54.7), (0.0, 45.0)])
+def test_takeoff_robust_height_exponent_sets_the_best_launch_angle(exponent, best_deg):
+    """At one launch speed, D * H**p is largest where tan(a)**2 = 2p + 1."""
+    angles = np.arange(30.0, 76.0, 1.0)
+    e = fitness.takeoff_robust(ballistic(angles), height_exponent=exponent)
+    assert abs(angles[np.argmax(e)] - best_deg) <= 1.0
+    assert np.rad2deg(np.arctan(np.sqrt(2 * exponent + 1))) == pytest.approx(best_deg, abs=0.05)
+
+
+def test_takeoff_turn_height_exponent_weighs_the_apex_as_the_straight_take_off():
+    tr = ballistic([45.0, 60.0])
+    tr.command[:] = 0.0
+    for p in (1.0, 0.5, 0.0):
+        straight = fitness.takeoff_robust(tr, height_exponent=p)
+        turned = fitness.takeoff_turn(tr, turn_deg=30.0, tolerance_deg=60.0, height_exponent=p)
+        np.testing.assert_allclose(turned, straight, rtol=1e-12)
+
+
 def test_landing_robust_costs_every_step_after_an_overturn_as_lying_on_the_back():
     tr = grounded(2, 20)
     somersault(tr, 1, 3, 9)  # flips early, then rests upright and still

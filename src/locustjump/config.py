@@ -158,6 +158,10 @@ class TakeoffConfig:
     upright_margin: float = 0.25
     """Robust fitness: the jump earns full credit only if S_y stays this far above
     its bar of 0.5 all trial long, and proportionally less nearer it (0: a step)."""
+    height_exponent: float = 1.0
+    """Robust fitness: the first jump pays D * H**height_exponent. At one launch speed,
+    1 (the paper's product) is best at a 60-degree launch, 0.5 at 55 and 0 (distance
+    alone) at 45, which goes 15% further than 60 (fitness.takeoff_robust)."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -863,6 +867,10 @@ def validate(cfg: Config) -> None:
             raise ConfigError(f"{stage}.steps must lie in [1, {MAX_STEPS}], got {s.steps}")
     if not 0.0 <= cfg.takeoff.upright_margin <= 0.5:
         raise ConfigError(f"takeoff.upright_margin must lie in [0, 0.5], got {cfg.takeoff.upright_margin}")
+    if not 0.0 <= cfg.takeoff.height_exponent <= 1.0:
+        raise ConfigError(f"takeoff.height_exponent must lie in [0, 1], got {cfg.takeoff.height_exponent}")
+    if cfg.takeoff.height_exponent != 1.0 and cfg.takeoff.fitness != "robust":
+        raise ConfigError('takeoff.height_exponent weighs the robust take-off: set takeoff.fitness = "robust"')
     validate_turns(cfg)
     validate_tasks(cfg)
     validate_randomize(cfg)

@@ -64,11 +64,16 @@ REGISTRY: dict[str, Stage] = {
                     turn_deg=cfg.takeoff.turn_deg,
                     tolerance_deg=cfg.takeoff.turn_tolerance_deg,
                     upright_margin=cfg.takeoff.upright_margin,
+                    height_exponent=cfg.takeoff.height_exponent,
                     turn_of=cfg.takeoff.turn_of,
                     body_at=cfg.takeoff.body_heading_at,
                 )
                 if cfg.takeoff.turn_commands
-                else functools.partial(fit.takeoff_robust, upright_margin=cfg.takeoff.upright_margin)
+                else functools.partial(
+                    fit.takeoff_robust,
+                    upright_margin=cfg.takeoff.upright_margin,
+                    height_exponent=cfg.takeoff.height_exponent,
+                )
             ),
         },
         steps=lambda cfg: cfg.takeoff.steps,

@@ -54,18 +54,20 @@ def upright_credit(min_up: np.ndarray, margin: float) -> np.ndarray:
     return np.clip((min_up - TAKEOFF_UPRIGHT) / margin, 0.0, 1.0)
 
 
-def takeoff_robust(traj: Trajectory, upright_margin: float = 0.0) -> np.ndarray:
+def takeoff_robust(traj: Trajectory, upright_margin: float = 0.0, height_exponent: float = 1.0) -> np.ndarray:
     """Credit only the first real jump, forward, landed upright, never tumbling.
 
     D: forward (x) distance of the first flight; H: its apex above the start
-    height; times max(S_y, 0) at the last step. Without a flight, forward
+    height; D * H**height_exponent, times max(S_y, 0) at the last step. A projectile
+    launched at speed v and angle a goes D ~ v**2 sin(2a) and rises H ~ v**2 sin(a)**2,
+    so D * H**p is largest where tan(a)**2 = 2p + 1: 60 degrees for p = 1, 45 for 0. Without a flight, forward
     displacement and height gain at the last step count a tenth, so that
     generation 0 still has a gradient. Nothing at all if S_y fell below
     TAKEOFF_UPRIGHT at any sample: a somersault that lands upright earns 0.
     Times upright_credit(min S_y, upright_margin).
     """
     step, h, share = first_jump(traj)
-    e = np.array([share[i] * max(step[i, 0], 0.0) * max(h[i], 0.0) for i in range(len(h))])
+    e = np.array([share[i] * max(step[i, 0], 0.0) * max(h[i], 0.0) ** height_exponent for i in range(len(h))])
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
@@ -106,6 +108,7 @@ def takeoff_turn(
     upright_margin: float = 0.0,
     turn_of: str = "flight",
     body_at: str = "touchdown",
+    height_exponent: float = 1.0,
 ) -> np.ndarray:
     """The robust take-off of a steering skill: each trial's command u (traj.command
     at its first step) aims it u * turn_deg to the left of its start heading.
@@ -119,7 +122,8 @@ def takeoff_turn(
     way nothing; held against the body, a jump that veers but lands facing where it
     set off earns little too, since the next jump would not go the new way. body_at
     "end" reads the torso's heading at the last step instead of at touchdown, so that
-    a spin on the ground after landing counts, for the turn or against it."""
+    a spin on the ground after landing counts, for the turn or against it. H is
+    raised to height_exponent, as in takeoff_robust."""
     if turn_of not in TURN_OF:
         raise ValueError(f"turn_of must be one of {', '.join(TURN_OF)}, got {turn_of!r}")
     if body_at not in BODY_HEADING_AT:
@@ -138,7 +142,7 @@ def takeoff_turn(
         if turn_of != "flight":
             landed = spans[i][1] if spans[i] and body_at == "touchdown" else -1
             credit *= heading_credit(wrap_angle(traj.yaw[i, landed] - aim[i]), tolerance)
-        e[i] = share[i] * max(along, 0.0) * max(h[i], 0.0) * credit
+        e[i] = share[i] * max(along, 0.0) * max(h[i], 0.0) ** height_exponent * credit
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
