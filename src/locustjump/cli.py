@@ -14,6 +14,7 @@ from locustjump import __version__, gl
 from locustjump.config import (
     ALL_STAGES,
     BACKENDS,
+    LONGEST_FILE,
     MAX_STEPS,
     MAX_SUBSTEPS,
     PRESETS,
@@ -505,9 +506,10 @@ def cmd_fidelity(args, argv) -> int:
     sources += [(str(c), *evaluate.load_controllers(Path(c))[:2]) for c in args.controllers]
     if args.pretrained:
         sources.append(("pretrained", *evaluate.load_pretrained()[:2]))
-        steering = evaluate.pretrained_path(STEERING_FILE)
-        if steering.exists():  # and the steerable locust's
-            sources.append(("pretrained steering", *evaluate.load_controllers(steering)[:2]))
+        for label, file in (("pretrained longest take-off", LONGEST_FILE), ("pretrained steering", STEERING_FILE)):
+            extra = evaluate.pretrained_path(file)
+            if extra.exists():  # and the other shipped files'
+                sources.append((label, *evaluate.load_controllers(extra)[:2]))
     if not sources:
         raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
     for name, cfg, _ in sources:  # every source checked before the first replay

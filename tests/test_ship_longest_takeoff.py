@@ -1,0 +1,117 @@
+"""scripts/ship_longest_takeoff.py: the longest converged take-off, chosen and shipped."""
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from cli_helpers import cli
+
+from locustjump import evaluate, runs
+
+SCRIPT = Path(__file__).parents[1] / "scripts" / "ship_longest_takeoff.py"
+_spec = importlib.util.spec_from_file_location("ship_longest_takeoff", SCRIPT)
+ship = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(ship)
+
+
+def rows(jumps, speeds=(1.1, 1.1, 1.1), min_up=(0.9, 0.9, 0.9)):
+    """Replays at dt, dt/2, dt/4 with these first jumps, launch speeds and lowest S_y."""
+    return {
+        f: {
+            "takeoff_speed_mps": v,
+            "first_jump_bl": j,
+            "apex_bl": 0.5,
+            "n_jumps": 1,
+            "mean_jump_bl": j,
+            "turn_deg": 0.0,
+            "min_up": u,
+            "overturned": u < 0.0,
+            "last3_over_first3": None,
+            "interval_cv": None,
+            "bounces": 0,
+        }
+        for f, j, v, u in zip((1, 2, 4), jumps, speeds, min_up, strict=True)
+    }
+
+
+def test_only_a_converged_upright_take_off_is_a_candidate():
+    assert ship.shortfall(rows((0.95, 0.96, 0.94))) is None
+    assert "first_jump_bl at dt/1" in ship.shortfall(rows((1.30, 1.0, 1.0)))  # 30% off dt/4: the gate
+    assert "takeoff_speed_mps at dt/1" in ship.shortfall(rows((1.0, 1.0, 1.0), speeds=(1.4, 1.1, 1.1)))
+    assert "upright" in ship.shortfall(rows((1.0, 1.0, 1.0), min_up=(0.9, 0.45, 0.9)))  # the gate's verdicts differ
+    # below the bar at every timestep: the gate's verdicts agree, the shipped bar does not
+    assert ship.shortfall(rows((1.0, 1.0, 1.0), min_up=(0.45, 0.45, 0.45))).startswith("dt/1: min S_y 0.45")
+
+
+def test_the_longest_is_the_longest_shortest_jump_and_the_first_named_wins_a_tie():
+    candidates = [
+        ("unconverged", rows((1.40, 1.2, 1.0))),
+        ("tips over at dt/2", rows((1.2, 1.2, 1.2), min_up=(0.9, 0.3, 0.9))),
+        ("steady", rows((0.95, 0.96, 0.94))),
+        ("long at dt only", rows((0.99, 1.0, 0.93))),
+        ("steady again", rows((0.95, 0.96, 0.94))),
+    ]
+    name, got = ship.longest(candidates)
+    assert name == "steady" and ship.reach(got) == 0.94
+
+
+def test_no_candidate_is_a_one_line_error():
+    with pytest.raises(runs.RunError, match="no take-off given passes the gate"):
+        ship.longest([("unconverged", rows((1.40, 1.2, 1.0)))])
+
+
+@pytest.fixture(scope="module")
+def tiny_takeoffs(tmp_path_factory):
+    """Two real take-off runs of the tiny preset (default physics), two seeds."""
+    out = tmp_path_factory.mktemp("takeoffs")
+    for seed in (1, 2):
+        res = cli("train", "takeoff", "--preset", "tiny", "--seed", seed, "--out", out / f"s{seed}", "--quiet")
+        assert res.returncode == 0, res.stderr
+    return out
+
+
+def run_script(*args):
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True)
+
+
+def test_it_ships_the_longest_of_real_runs_and_it_replays_by_name(tiny_takeoffs, tmp_path, monkeypatch):
+    out = tmp_path / "longest.npz"
+    res = run_script(tiny_takeoffs / "s1", tiny_takeoffs / "s2", "--out", out)
+    assert res.returncode == 0, res.stderr
+    chosen = res.stdout.split("longest: ")[1].split(" ")[0]
+    _, genomes, provenance = evaluate.load_controllers(out)
+    assert list(genomes) == ["takeoff"] and provenance["chosen_from"] == 2
+    assert provenance["run"] == Path(chosen).name
+    _, run_genomes = evaluate.load_run(Path(chosen))
+    assert (genomes["takeoff"] == run_genomes["takeoff"]).all()
+    reach = min(provenance["first_jump_bl"].values())
+    for other in {tiny_takeoffs / "s1", tiny_takeoffs / "s2"} - {Path(chosen)}:
+        assert f"{other}: first jump" in res.stdout
+    assert f"{reach:.3f} BL" in res.stdout
+    real = evaluate.pretrained_path
+    monkeypatch.setattr(evaluate, "pretrained_path", lambda file=None: out if file == ship.LONGEST_FILE else real(file))
+    cfg, named, _, stage = evaluate.load_named("longest-takeoff")
+    assert stage == "takeoff" and (named["takeoff"] == genomes["takeoff"]).all()
+
+
+def test_a_dry_run_writes_nothing(tiny_takeoffs, tmp_path):
+    out = tmp_path / "longest.npz"
+    res = run_script(tiny_takeoffs / "s1", "--out", out, "--dry-run")
+    assert res.returncode == 0 and "longest: " in res.stdout, res.stderr
+    assert not out.exists()
+
+
+def test_a_run_without_a_take_off_or_of_another_locust_is_refused_in_one_line(tiny_takeoffs, tmp_path):
+    res = run_script(tmp_path / "nowhere", "--out", tmp_path / "x.npz")
+    assert res.returncode == 1 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert res.stderr.startswith("ship_longest_takeoff:") and "Traceback" not in res.stderr
+    steer = tmp_path / "steer"
+    made = cli(
+        "train", "takeoff", "--preset", "tiny", "--set", "controller.steering='split'", "--out", steer, "--quiet"
+    )
+    assert made.returncode == 0, made.stderr
+    res = run_script(steer, "--out", tmp_path / "x.npz")
+    assert res.returncode == 1 and "not the paper's symmetric locust" in res.stderr, res.stderr
+    assert not (tmp_path / "x.npz").exists()
