@@ -59,8 +59,8 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the shipped take-off jumps 0.86 BL at dt and at dt/4, short of 1 BL; the longest symmetric "
-    "evolved one so far (study-r7 seed 1, not shipped) jumps 1.016 at dt and 0.988 at dt/4 (docs/results.md)",
+    reason="the shipped take-off jumps 0.86 BL at dt and at dt/4, short of 1 BL; the longest converged one "
+    "(study-r7 seed 1, shipped beside it as longest-takeoff) jumps 1.016 at dt and 0.988 at dt/4 (docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
     assert fidelity.shipped_shortfalls("takeoff", replays["takeoff"]) == []
@@ -144,3 +144,43 @@ def test_the_jumps_fitness_of_the_shipped_compose_pays_each_jump_at_most_the_cap
     assert out["n_jumps"] >= 15 and not out["overturned"]
     assert 0.9 * sum(capped) <= out["fitness"] <= sum(capped) + 1e-12
     assert out["fitness"] <= cap * out["n_jumps"]  # no jump earns more than the cap
+
+
+# ----- the longest converged take-off (config.LONGEST_FILE) ------------------------------
+
+
+@pytest.fixture(scope="module")
+def longest():
+    cfg, genomes, provenance, _ = evaluate.load_named("longest-takeoff")
+    return cfg, genomes, provenance, fidelity.replays(cfg, "takeoff", genomes)
+
+
+def test_the_longest_takeoff_is_the_paper_locust_in_the_default_physics(longest):
+    cfg, genomes, provenance, _ = longest
+    assert cfg.physics == config.PhysicsConfig() and cfg.controller.steering == "none", provenance
+    assert list(genomes) == ["takeoff"] and provenance["chosen_from"] > 1
+
+
+def test_the_longest_takeoff_passes_the_gate_and_stays_upright_at_every_timestep(longest):
+    *_, rows = longest
+    assert fidelity.failures("takeoff", rows) == [], rows
+    assert all(r["n_jumps"] >= 1 and r["min_up"] >= 0.5 and not r["overturned"] for r in rows.values()), rows
+
+
+def test_the_longest_takeoff_goes_further_than_the_pipelines_at_every_timestep(longest, replays):
+    """It is shipped for its distance: at dt, dt/2 and dt/4 its first jump is longer
+    than that of the pipeline's own take-off, and its figures are those it was chosen by."""
+    *_, provenance, rows = longest
+    for f, row in rows.items():
+        assert row["first_jump_bl"] > replays["takeoff"][f]["first_jump_bl"], (f, row)
+        assert row["first_jump_bl"] == pytest.approx(provenance["first_jump_bl"][f"dt/{f}"], rel=1e-9)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the longest converged take-off found (study-r7 seed 1) jumps 1.016 / 1.024 / 0.988 BL at dt, dt/2 "
+    "and dt/4: just short of 1 BL at a quarter of the timestep (docs/results.md)",
+)
+def test_the_longest_takeoff_jumps_one_body_length(longest):
+    *_, rows = longest
+    assert fidelity.shipped_shortfalls("takeoff", rows) == []

@@ -173,7 +173,9 @@ def test_bad_input_is_one_line(tmp_path, pretrained):
     assert_clean_error(cli("robustness", run), "no compose genome", "have: takeoff")
     assert_clean_error(cli("robustness", tmp_path / "nope"), "run folder not found")
     assert_clean_error(cli("robustness", run, "--stage", "jump"), "--stage", "unknown stage 'jump'")
-    assert_clean_error(cli("robustness", "--pretrained", "jump"), "unknown stage 'jump'")
+    res = cli("robustness", "--pretrained", "jump")
+    assert_clean_error(res, "--pretrained", "unknown name 'jump'", "longest-takeoff")
+    assert_clean_error(cli("robustness", "--pretrained", "goal"), "unknown name 'goal'")  # not a stage it replays
     assert_clean_error(cli("robustness"), "either a RUN folder or --pretrained")
     assert not (run / "robustness").exists()
     res = cli("robustness", run, "--stage", "takeoff")
@@ -268,3 +270,18 @@ def test_the_command_prints_the_sampled_worlds_and_skips_them_on_request(tmp_pat
         cli("robustness", "--pretrained", "takeoff", "--sample", "-2", "--force", cwd=tmp_path), "--sample"
     )
     assert (tmp_path / "robustness-pretrained-takeoff" / "robustness.json").read_bytes() == before
+
+
+def test_the_longest_shipped_takeoff_replays_by_its_name(tmp_path):
+    """robustness --pretrained reads every shipped name of a paper stage: the longest
+    take-off's grid is its own, not the pipeline's take-off's."""
+    runs_of = {}
+    for name in ("takeoff", "longest-takeoff"):
+        res = cli("robustness", "--pretrained", name, "--sample", "0", "--json", cwd=tmp_path)
+        assert res.returncode == 0, res.stderr
+        runs_of[name] = json.loads(res.stdout)
+        assert (tmp_path / f"robustness-pretrained-{name}" / "robustness.json").exists()
+    assert runs_of["longest-takeoff"]["stage"] == "takeoff"
+    nominal = {n: next(r for r in runs_of[n]["rows"] if r["nominal"]) for n in runs_of}
+    assert nominal["longest-takeoff"]["first_jump_bl"] > nominal["takeoff"]["first_jump_bl"]
+    assert_clean_error(cli("robustness", "--pretrained", "longest-takeoff", "--stage", "compose"), "different stages")

@@ -161,10 +161,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run", metavar="RUN", nargs="?")
     p.add_argument("--stage", metavar="STAGE", help="takeoff, landing or compose (default: compose)")
     p.add_argument(
-        "--pretrained", metavar="NAME", help="a shipped controller instead of a run: takeoff, landing or compose"
+        "--pretrained",
+        metavar="NAME",
+        help="a shipped controller instead of a run: takeoff, landing, compose or longest-takeoff",
     )
     p.add_argument(
-        "--out", metavar="DIR", help="output folder (default: RUN/robustness, or robustness-pretrained-STAGE)"
+        "--out", metavar="DIR", help="output folder (default: RUN/robustness, or robustness-pretrained-NAME)"
     )
     p.add_argument("--force", action="store_true", help="replace robustness.json and robustness.png where they exist")
     p.add_argument(
@@ -558,15 +560,19 @@ def cmd_robustness(args, argv) -> int:
     from locustjump import evaluate, robustness
 
     _source_args(args)
-    for flag, name in (("--stage", args.stage), ("--pretrained", args.pretrained)):
-        if name is not None and name not in STAGES:  # checked here, not by argparse: one line, not a usage block
-            raise ConfigError(f"{flag}: unknown stage '{name}' (known: {', '.join(STAGES)})")
-    if args.pretrained and args.stage and args.stage != args.pretrained:
+    # checked here, not by argparse: one line, not a usage block
+    if args.stage is not None and args.stage not in STAGES:
+        raise ConfigError(f"--stage: unknown stage '{args.stage}' (known: {', '.join(STAGES)})")
+    names = [name for name, (_, stage) in PRETRAINED_NAMES.items() if stage in STAGES]
+    if args.pretrained is not None and args.pretrained not in names:
+        raise ConfigError(f"--pretrained: unknown name '{args.pretrained}' (known: {', '.join(names)})")
+    named = PRETRAINED_NAMES[args.pretrained][1] if args.pretrained else None
+    if named and args.stage and args.stage != named:
         raise ConfigError(f"--stage {args.stage} and --pretrained {args.pretrained} name different stages")
-    stage = args.pretrained or args.stage or "compose"
+    stage = named or args.stage or "compose"
     if args.pretrained:
-        cfg, genomes, _ = evaluate.load_pretrained()
-        source, out = "pretrained", Path(args.out or f"robustness-pretrained-{stage}")
+        cfg, genomes, _, _ = evaluate.load_named(args.pretrained)
+        source, out = "pretrained", Path(args.out or f"robustness-pretrained-{args.pretrained}")
     else:
         cfg, genomes = evaluate.load_run(Path(args.run))
         source, out = str(args.run), Path(args.out) if args.out else Path(args.run) / "robustness"
