@@ -1,6 +1,6 @@
 """RCGA against CMA-ES, stage by stage, from finished pipeline run folders.
 
-usage: python3 scripts/compare_optimizers.py OUT.png RUN... [--json OUT.json]
+usage: python3 scripts/compare_optimizers.py OUT.png RUN... [--json OUT.json] [--stages S...]
 Per stage: best fitness at the evaluation budget both optimisers reached (the RCGA
 re-evaluates no elite outside randomised worlds, so its generations cost fewer
 evaluations than CMA-ES's),
@@ -30,17 +30,49 @@ def curve(run: Path, stage: str, cfg) -> tuple[np.ndarray, np.ndarray]:
     return study.curve(run, stage, cfg)
 
 
+def spread(values) -> str:
+    return f"{np.median(values):.3g} [{min(values):.3g}, {max(values):.3g}]"
+
+
+# the jump metrics each stage is judged by, at the training timestep and the finest
+STAGE_METRICS = {
+    "takeoff": ("first_jump_bl", "takeoff_speed_mps", "min_up"),
+    "landing": ("first_jump_bl", "min_up"),
+    "compose": ("n_jumps", "mean_jump_bl", "min_up"),
+}
+
+
+def metrics_table(data: list[dict], stages: list[str]) -> str:
+    """Median [min, max] over seeds of each stage's jump metrics, per optimiser, at the
+    training timestep / the finest replayed."""
+    lines = [
+        "| stage | optimiser | seeds | metric | at dt: median [min, max] | at the finest dt |",
+        "|---|---|---:|---|---|---|",
+    ]
+    for stage in stages:
+        for opt in ("rcga", "cmaes"):
+            mine = [d for d in data if d["stage"] == stage and d["optimizer"] == opt]
+            if not mine:
+                continue
+            for key in STAGE_METRICS[stage]:
+                coarse = spread([d["at_dt"][key] for d in mine])
+                fine = spread([d["at_finest"][key] for d in mine])
+                lines.append(f"| {stage} | {opt} | {len(mine)} | {key} | {coarse} | {fine} |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("png", type=Path)
     ap.add_argument("runs", type=Path, nargs="+")
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--stages", nargs="+", choices=STAGES, default=STAGES, help="only these stages (default: all)")
     args = ap.parse_args()
     data = []
     for run in args.runs:
         cfg = runs.read_config(run)
         _, genomes = evaluate.load_run(run)
-        for stage in STAGES:
+        for stage in args.stages:
             if not runs.stage_done(run, stage):
                 continue
             evals, best = curve(run, stage, cfg)
@@ -54,6 +86,7 @@ def main() -> None:
                     "evals": evals.tolist(),
                     "best": best.tolist(),
                     "at_dt": gate[1],
+                    "at_finest": gate[max(gate)],
                     "failures": fidelity.failures(stage, gate),
                 }
             )
@@ -86,6 +119,8 @@ def main() -> None:
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(args.png, dpi=90)
+    print()
+    print(metrics_table(data, stages))
     print()
     print("| run | stage | first jump (BL) | speed (m/s) | jumps | mean jump (BL) | min S_y | overturned | gate |")
     print("|---|---|---:|---:|---:|---:|---:|---|---|")
