@@ -87,14 +87,19 @@ def main() -> None:
                     "best": best.tolist(),
                     "at_dt": gate[1],
                     "at_finest": gate[max(gate)],
+                    # the final choice's score in held-out worlds (the same for a seed's two runs), if made
+                    "held_out": runs.read_result(run, stage).get("selected", {}).get("score"),
                     "failures": fidelity.failures(stage, gate),
                 }
             )
     stages = [s for s in STAGES if any(d["stage"] == s for d in data)]
     fig, axes = plt.subplots(1, len(stages), figsize=(4.4 * len(stages), 3.4), squeeze=False)
     colors = {"rcga": "tab:blue", "cmaes": "tab:red"}
-    print("| stage | optimiser | budget (evaluations) | best fitness: median [min, max] | seeds passing the gate |")
-    print("|---|---|---:|---|---|")
+    print(
+        "| stage | optimiser | budget (evaluations) | best fitness: median [min, max] | "
+        "final choice in held-out worlds | seeds passing the gate |"
+    )
+    print("|---|---|---:|---|---|---|")
     for ax, stage in zip(axes[0], stages, strict=True):
         rows = [d for d in data if d["stage"] == stage]
         budget = min(d["evals"][-1] for d in rows)
@@ -104,8 +109,10 @@ def main() -> None:
                 continue
             at = [max(b for e, b in zip(d["evals"], d["best"], strict=True) if e <= budget) for d in mine]
             passing = [f"s{d['seed']}" for d in mine if not d["failures"]]
+            held = [d["held_out"] for d in mine]
             print(
                 f"| {stage} | {opt} | {budget:,} | {np.median(at):.4g} [{min(at):.4g}, {max(at):.4g}] | "
+                f"{spread(held) if None not in held else '-'} | "
                 f"{len(passing)} of {len(mine)} ({', '.join(passing) or 'none'}) |"
             )
             for d in mine:
