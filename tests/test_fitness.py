@@ -444,6 +444,8 @@ def test_takeoff_robust_height_exponent_weighs_the_apex():
     assert fitness.takeoff_robust(tr, height_exponent=1.0)[0] == fitness.takeoff_robust(tr)[0]
     assert fitness.takeoff_robust(tr, height_exponent=0.5)[0] == pytest.approx(d * h**0.5 * 0.9, **EXACT)
     assert fitness.takeoff_robust(tr, height_exponent=0.0)[0] == pytest.approx(d * 0.9, **EXACT)
+    tr.pos[:, 5:13, 2] = 0.04  # a skim that never rises above the start: nothing, distance alone or not
+    assert fitness.takeoff_robust(tr, height_exponent=0.0)[0] == fitness.takeoff_robust(tr)[0] == 0.0
 
 
 @pytest.mark.parametrize("exponent, best_deg", [(1.0, 60.0), (0.5, 54.7), (0.0, 45.0)])

@@ -54,20 +54,26 @@ def upright_credit(min_up: np.ndarray, margin: float) -> np.ndarray:
     return np.clip((min_up - TAKEOFF_UPRIGHT) / margin, 0.0, 1.0)
 
 
+def height_term(h: float, exponent: float) -> float:
+    """H**exponent, and 0 for a jump that never rose above its start (even at exponent
+    0, distance alone, a skim pays nothing). A projectile launched at speed v and angle
+    a goes D ~ v**2 sin(2a) and rises H ~ v**2 sin(a)**2, so D * H**p is largest where
+    tan(a)**2 = 2p + 1: 60 degrees at p = 1, 55 at 0.5, 45 at 0."""
+    return h**exponent if h > 0.0 else 0.0
+
+
 def takeoff_robust(traj: Trajectory, upright_margin: float = 0.0, height_exponent: float = 1.0) -> np.ndarray:
     """Credit only the first real jump, forward, landed upright, never tumbling.
 
     D: forward (x) distance of the first flight; H: its apex above the start
-    height; D * H**height_exponent, times max(S_y, 0) at the last step. A projectile
-    launched at speed v and angle a goes D ~ v**2 sin(2a) and rises H ~ v**2 sin(a)**2,
-    so D * H**p is largest where tan(a)**2 = 2p + 1: 60 degrees for p = 1, 45 for 0. Without a flight, forward
-    displacement and height gain at the last step count a tenth, so that
-    generation 0 still has a gradient. Nothing at all if S_y fell below
+    height; D * height_term(H, height_exponent), times max(S_y, 0) at the last step.
+    Without a flight, forward displacement and height gain at the last step count a
+    tenth, so that generation 0 still has a gradient. Nothing at all if S_y fell below
     TAKEOFF_UPRIGHT at any sample: a somersault that lands upright earns 0.
     Times upright_credit(min S_y, upright_margin).
     """
     step, h, share = first_jump(traj)
-    e = np.array([share[i] * max(step[i, 0], 0.0) * max(h[i], 0.0) ** height_exponent for i in range(len(h))])
+    e = np.array([share[i] * max(step[i, 0], 0.0) * height_term(h[i], height_exponent) for i in range(len(h))])
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
@@ -123,7 +129,7 @@ def takeoff_turn(
     set off earns little too, since the next jump would not go the new way. body_at
     "end" reads the torso's heading at the last step instead of at touchdown, so that
     a spin on the ground after landing counts, for the turn or against it. H is
-    raised to height_exponent, as in takeoff_robust."""
+    weighed by height_term, as in takeoff_robust."""
     if turn_of not in TURN_OF:
         raise ValueError(f"turn_of must be one of {', '.join(TURN_OF)}, got {turn_of!r}")
     if body_at not in BODY_HEADING_AT:
@@ -142,7 +148,7 @@ def takeoff_turn(
         if turn_of != "flight":
             landed = spans[i][1] if spans[i] and body_at == "touchdown" else -1
             credit *= heading_credit(wrap_angle(traj.yaw[i, landed] - aim[i]), tolerance)
-        e[i] = share[i] * max(along, 0.0) * max(h[i], 0.0) ** height_exponent * credit
+        e[i] = share[i] * max(along, 0.0) * height_term(h[i], height_exponent) * credit
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
 
