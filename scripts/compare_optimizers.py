@@ -4,9 +4,11 @@ usage: python3 scripts/compare_optimizers.py OUT.png RUN... [--json OUT.json] [-
 Per stage: best fitness at the evaluation budget both optimisers reached (the RCGA
 re-evaluates no elite outside randomised worlds, so its generations cost fewer
 evaluations than CMA-ES's),
-median and range over seeds; the final best's jump metrics at the training timestep;
-and its fidelity-gate verdict. Plots best-so-far against evaluations for every run.
-Prints Markdown.
+median and range over seeds; the final choice's score in the held-out worlds, where a
+stage makes one (the same worlds for a seed's two runs); the median and range of the
+stage's jump metrics at the training timestep and the finest one; each final best's
+jump metrics at the training timestep; and its fidelity-gate verdict. Plots best-so-far
+against evaluations for every run. Prints Markdown.
 """
 
 from __future__ import annotations
