@@ -36,10 +36,12 @@ def spread(values) -> str:
     return f"{np.median(values):.3g} [{min(values):.3g}, {max(values):.3g}]"
 
 
-# the jump metrics each stage is judged by, at the training timestep and the finest
+# the jump metrics each stage is judged by, at the training timestep and the finest (a
+# landing trial's first jump is its frozen take-off's: what the landing adds is whether
+# it hops or bounces again, and whether it stays upright)
 STAGE_METRICS = {
     "takeoff": ("first_jump_bl", "takeoff_speed_mps", "min_up"),
-    "landing": ("first_jump_bl", "min_up"),
+    "landing": ("n_jumps", "bounces", "min_up"),
     "compose": ("n_jumps", "mean_jump_bl", "min_up"),
 }
 
