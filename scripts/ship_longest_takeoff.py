@@ -17,8 +17,7 @@ from pathlib import Path
 
 from locustjump import evaluate, fidelity, runs
 from locustjump.config import LONGEST_FILE, PhysicsConfig
-
-UPRIGHT = 0.5  # the shipped take-off's bar: S_y at or above it throughout
+from locustjump.fitness import TAKEOFF_UPRIGHT
 
 
 def shortfall(rows: dict[int, dict]) -> str | None:
@@ -27,7 +26,7 @@ def shortfall(rows: dict[int, dict]) -> str | None:
     if gate:
         return gate[0]
     for f, row in rows.items():
-        if row["overturned"] or row["min_up"] < UPRIGHT or row["n_jumps"] < 1:
+        if row["overturned"] or row["min_up"] < TAKEOFF_UPRIGHT or row["n_jumps"] < 1:
             return f"dt/{f}: min S_y {row['min_up']:.2f}, {row['n_jumps']} jumps, overturned {row['overturned']}"
     return None
 
