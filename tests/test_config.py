@@ -386,6 +386,13 @@ def test_an_unknown_integrator_is_named():
         config.load("tiny", overrides=['physics.integrator="leapfrog"'])
 
 
+def test_an_unknown_foot_condim_is_named():
+    assert config.load("tiny").physics.foot_condim == config.MODEL_CONDIM  # the model file's own
+    assert config.load("tiny", overrides=["physics.foot_condim=4"]).physics.foot_condim == 4
+    with pytest.raises(config.ConfigError, match="physics.foot_condim must be one of 0, 1, 3, 4, 6, got 5"):
+        config.load("tiny", overrides=["physics.foot_condim=5"])
+
+
 def test_worlds_are_validated_and_the_robust_preset_scores_two():
     assert config.load("paper").worlds.count == 1
     assert config.load("robust").worlds.count == 2

@@ -284,3 +284,43 @@ def test_a_com_velocity_sensor_of_the_wrong_kind_is_refused(tmp_path):
     p.write_text(text)
     with pytest.raises(creature.ModelError, match="com_velocity must be a subtreelinvel"):
         creature.build(config.PhysicsConfig(model_file=str(p)))
+
+
+def _spin_yaw_deg(model, rate=10.0, seconds=0.2) -> tuple[float, set]:
+    """Yaw the standing locust turns through after a spin of `rate` rad/s, and its contacts' dims."""
+    d = mujoco.MjData(model)
+    for _ in range(round(0.3 / model.opt.timestep)):  # settle onto the feet
+        mujoco.mj_step(model, d)
+    d.qvel[5] = rate
+    yaw = 0.0
+    for _ in range(round(seconds / model.opt.timestep)):
+        mujoco.mj_step(model, d)
+        yaw += d.qvel[5] * model.opt.timestep
+    return np.degrees(yaw), {int(d.contact.dim[i]) for i in range(d.ncon)}
+
+
+def test_foot_condim_sets_the_feet_alone_and_adds_torsional_friction(tmp_path):
+    """physics.foot_condim = 4: the four feet (and no other geom) touch the floor with
+    torsional friction, so a planted foot resists spinning: a standing locust set
+    spinning turns through less. 0 keeps the model file's own (3)."""
+    from locustjump import config, creature
+
+    feet = creature.FOOT_GEOMS
+    assert len(feet) == 4
+    plain = creature.build(config.PhysicsConfig()).model
+    torsional = creature.build(config.PhysicsConfig(foot_condim=4)).model
+    foot_ids = [plain.geom(n).id for n in feet]
+    assert all(plain.geom_condim[i] == 3 for i in foot_ids)
+    assert all(torsional.geom_condim[i] == 4 for i in foot_ids)
+    others = [i for i in range(plain.ngeom) if i not in foot_ids]
+    assert np.array_equal(plain.geom_condim[others], torsional.geom_condim[others])
+    yaw3, dims3 = _spin_yaw_deg(plain)
+    yaw4, dims4 = _spin_yaw_deg(torsional)
+    assert dims3 == {3} and dims4 == {4}  # standing on the four feet
+    assert 0.0 < yaw4 < yaw3
+    # a model file without the named feet is refused, naming them
+    p = tmp_path / "ball.xml"
+    p.write_text("<mujoco><worldbody><body><freejoint/><geom size='0.1'/></body></worldbody></mujoco>")
+    assert load_model(CONTROL_DT / 8, str(p)).ngeom == 1
+    with pytest.raises(creature.ModelError, match="ball.xml: physics.foot_condim: no foot geom named front_foot_left"):
+        load_model(CONTROL_DT / 8, str(p), foot_condim=4)

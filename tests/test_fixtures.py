@@ -11,6 +11,11 @@ the solver brings an integrator exploit back unnoticed.
   knife-edge-*.npz   take-offs evolved in the default physics that the gate fails
                      on uprightness (one world per genome, and two): kept so the
                      gate keeps catching them.
+  turn-drift-*.npz   steering take-offs evolved in the default physics whose jump
+                     holds at finer timesteps and whose turn does not: the gate
+                     fails them on the turn alone, and with torsional friction at
+                     the feet (physics.foot_condim = 4) the same genome's turn
+                     converges (docs/model.md, "Torsional friction at the feet").
   old-exploit-*.npz  CMA-ES take-offs evolved in the old physics (implicitfast at
                      1/480 s) that jump far only through integration error: the gate
                      must catch them there, and today's physics must not reward them.
@@ -49,6 +54,21 @@ def test_adversaries_of_the_default_physics_pass_the_gate(path):
         rows = fidelity.replays(cfg, stage, genomes)
         assert fidelity.failures(stage, rows) == [], (stage, rows)
         assert rows[1]["n_jumps"] >= 1  # a real gait, not a trivially consistent zero
+
+
+@pytest.mark.parametrize("path", _files("turn-drift-"), ids=lambda p: p.stem)
+def test_a_steering_turn_that_drifts_with_the_timestep_converges_with_torsional_friction(path):
+    cfg, genomes, provenance = evaluate.load_controllers(path)
+    assert cfg.physics == config.PhysicsConfig() and cfg.controller.steering == "split", provenance
+    command = max(cfg.stage_commands("takeoff"))
+    plain = fidelity.replays(cfg, "takeoff", genomes, command=command)
+    failures = fidelity.failures("takeoff", plain)
+    assert failures and all(f.startswith("turn_deg") for f in failures), failures
+    assert plain[1]["turn_deg"] > 10.0  # a real turn, not a drifting zero
+    physics = dataclasses.replace(cfg.physics, foot_condim=4)
+    torsional = fidelity.replays(dataclasses.replace(cfg, physics=physics), "takeoff", genomes, command=command)
+    assert fidelity.failures("takeoff", torsional) == [], torsional
+    assert torsional[1]["turn_deg"] > 10.0 and torsional[1]["first_jump_bl"] > 1.0
 
 
 @pytest.mark.parametrize("path", _files("old-exploit-"), ids=lambda p: p.stem)

@@ -32,6 +32,8 @@ MAX_HIDDEN = 10_000
 MAX_STEPS = 1_000_000  # control steps of one trial (2.3 h of simulated time)
 MAX_SUBSTEPS = 1024  # physics steps per control step: 1/122880 s
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
+MODEL_CONDIM = 0  # physics.foot_condim: keep the model file's own condim
+FOOT_CONDIMS = (MODEL_CONDIM, 1, 3, 4, 6)  # MuJoCo's contact dimensionalities
 STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reproduce runs
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
 TURNING_STAGES = STAGES  # the stages that may train on turn commands (Config.stage_commands)
@@ -83,6 +85,11 @@ class PhysicsConfig:
     "Convergence under evolution")."""
     model_file: str = ""
     """An MJCF file to use instead of the packaged locust (same joint, actuator and sensor names)."""
+    foot_condim: int = MODEL_CONDIM
+    """The feet's contact dimensionality, set here over the model file's: 3 (sliding
+    friction), 4 (and torsional: a planted foot resists spinning about the normal), 6
+    (and rolling); 0 keeps the model file's own (3 in the packaged locust). A steering
+    take-off's turn converges with 4 (docs/model.md, "Torsional friction at the feet")."""
 
 
 @dataclass(frozen=True)
@@ -786,6 +793,9 @@ def validate(cfg: Config) -> None:
     if cfg.physics.integrator not in (*INTEGRATORS, MODEL_INTEGRATOR):
         known = ", ".join((*INTEGRATORS, MODEL_INTEGRATOR))
         raise ConfigError(f"physics.integrator must be one of {known}, got '{cfg.physics.integrator}'")
+    if cfg.physics.foot_condim not in FOOT_CONDIMS:
+        known = ", ".join(map(str, FOOT_CONDIMS))
+        raise ConfigError(f"physics.foot_condim must be one of {known}, got {cfg.physics.foot_condim}")
     w = cfg.worlds
     if (w.count - 1) * w.hind_start_offset > MAX_WORLD_OFFSET:
         raise ConfigError(

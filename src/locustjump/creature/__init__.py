@@ -20,7 +20,7 @@ from importlib import resources
 import mujoco
 import numpy as np
 
-from locustjump.config import INTEGRATORS, MODEL_INTEGRATOR, STEERING, PhysicsConfig, substeps_for
+from locustjump.config import INTEGRATORS, MODEL_CONDIM, MODEL_INTEGRATOR, STEERING, PhysicsConfig, substeps_for
 
 MODEL_FILE = "locust.xml"
 # The five driven joints, in the paper's order; each drives a left/right pair.
@@ -29,6 +29,7 @@ HIND_JOINTS = ("phi1", "phi2")
 SIDES = ("left", "right")
 TORSO = "torso"
 TORSO_GEOMS = ("head", "thorax", "abdomen")
+FOOT_GEOMS = tuple(f"{leg}_foot_{side}" for leg in ("front", "hind") for side in SIDES)
 TOUCH_SENSORS = (("touch_front_left", "touch_front_right"), ("touch_hind_left", "touch_hind_right"))
 GROUND_SENSOR = "ground_contacts"
 COM_SENSOR = "com_velocity"
@@ -45,9 +46,13 @@ def model_path() -> str:
 
 
 def load_model(
-    timestep: float, xml_path: str | None = None, integrator: str = PhysicsConfig.integrator
+    timestep: float,
+    xml_path: str | None = None,
+    integrator: str = PhysicsConfig.integrator,
+    foot_condim: int = PhysicsConfig.foot_condim,
 ) -> mujoco.MjModel:
-    """Compile the locust; the timestep and integrator come from the config, not the file."""
+    """Compile the locust; the timestep and integrator (and the feet's condim, unless
+    MODEL_CONDIM) come from the config, not the file."""
     substeps_for(timestep)
     path = xml_path or model_path()
     try:
@@ -63,6 +68,13 @@ def load_model(
                 objtype=mujoco.mjtObj.mjOBJ_BODY,
                 objname=TORSO,
             )
+        if foot_condim != MODEL_CONDIM:
+            geoms = {g.name: g for g in spec.geoms}
+            missing = [name for name in FOOT_GEOMS if name not in geoms]
+            if missing:
+                raise ModelError(f"physics.foot_condim: no foot geom named {', '.join(missing)}")
+            for name in FOOT_GEOMS:
+                geoms[name].condim = foot_condim
         model = spec.compile()
     except ValueError as err:
         raise ModelError(f"{path}: {err}") from None
@@ -85,7 +97,7 @@ def build(physics: PhysicsConfig) -> Creature:
         # leaves MUJOCO_LOG.TXT in the working folder before it fails.
         raise ModelError(f"physics.model_file: {path}: not an MJCF file (the name must end in .xml)")
     try:
-        return Creature.from_model(load_model(physics.timestep, path or None, physics.integrator))
+        return Creature.from_model(load_model(physics.timestep, path or None, physics.integrator, physics.foot_condim))
     except (ValueError, KeyError) as err:
         msg = str(err).strip().replace("\n", " ")
         if isinstance(err, KeyError):  # compiled, but not a locust: a named part is missing
