@@ -555,8 +555,20 @@ def test_train_init_from_the_shipped_take_off_starts_the_steerable_search_there(
     res = cli("train", "takeoff", "--preset", "tiny", "--init-from", run, "--out", tmp_path / "no")
     assert_clean_error(res, "15-15-7 ANN", "12-15-5")
     assert not (tmp_path / "no").exists()
-    res = cli(*args, "--set", "physics.timestep=0.0005208333333333333", "--init-from", run, "--out", tmp_path / "no")
-    assert_clean_error(res, "[physics] differs")
+    other_physics = ["--set", "physics.foot_condim=4", "--init-from", run]
+    res = cli(*args, *other_physics, "--out", tmp_path / "no")
+    assert_clean_error(res, "[physics] differs", "--init-any-physics")
+    assert not (tmp_path / "no").exists()
+    # asked for, the same genome starts a search in the other physics
+    res = cli(*args, *other_physics, "--init-any-physics", "--set", "ga.generations=1", "--out", tmp_path / "c4")
+    assert res.returncode == 0, res.stderr
+    np.testing.assert_array_equal(
+        np.load(tmp_path / "c4" / "inputs" / "init_takeoff.npy"), np.load(run / "takeoff" / "best_genome.npy")
+    )
+    assert config_mod.loads_toml((tmp_path / "c4" / "config.toml").read_text()).physics.foot_condim == 4
+    res = cli("train", "takeoff", "--preset", "tiny", "--init-any-physics", "--out", tmp_path / "no")
+    assert_clean_error(res, "--init-any-physics needs --init-from")
+    assert not (tmp_path / "no").exists()
 
 
 def test_mirrored_turns_make_a_negative_command_the_mirror_image_of_the_positive_one(creature, shipped):

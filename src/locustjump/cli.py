@@ -71,6 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
         "a paper locust's skill is made steerable; a goal-directed stage starts from the run's seeking "
         "upper ANN, or else its compose upper ANN",
     )
+    p.add_argument(
+        "--init-any-physics",
+        action="store_true",
+        help="let --init-from start from a run of another [physics] (another timestep, integrator or "
+        "foot_condim): its genome only starts the search, and will not behave there as it did",
+    )
     _config_args(p)
 
     p = sub.add_parser("reproduce", help="run take-off, landing and compose in order into one run folder")
@@ -256,7 +262,13 @@ def cmd_train(args, argv) -> int:
     cfg = _load_config(args)
     # check every input, and compile the model, before anything is written
     found = train.check_sources(args.stage, {"takeoff": args.takeoff, "landing": args.landing}, cfg)
-    warm = None if args.init_from is None else train.check_warm_start(args.stage, args.init_from, cfg)
+    if args.init_any_physics and args.init_from is None:
+        raise ConfigError("--init-any-physics needs --init-from")
+    warm = (
+        None
+        if args.init_from is None
+        else train.check_warm_start(args.stage, args.init_from, cfg, any_physics=args.init_any_physics)
+    )
     creature.build(cfg.physics)
     backends.check_reachable(cfg.eval)
     run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)

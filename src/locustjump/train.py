@@ -296,12 +296,13 @@ def warm_genome(run: Path, stage: str, cfg: Config) -> np.ndarray | None:
     return runs.load_genome(path, experiments.genome_size(cfg, stage)) if path.exists() else None
 
 
-def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
+def check_warm_start(stage: str, source: str, cfg: Config, any_physics: bool = False) -> np.ndarray:
     """The `stage` genome of run `source`, as this config's genome: the same layout,
     or the paper's locust's skill made steerable (controllers.mirrored_split), which
     drives the steerable locust exactly as it drove the paper's; for a goal-directed
     stage, the source's own upper ANN of another goal-directed stage (the last in
-    TASK_STAGES' order), or else its compose upper ANN (controllers.seeking_from_upper)."""
+    TASK_STAGES' order), or else its compose upper ANN (controllers.seeking_from_upper).
+    A source of another [physics] is refused unless any_physics."""
     from locustjump import controllers, evaluate
 
     if source == "pretrained" or str(source).endswith(".npz"):  # the shipped controllers, or a controllers file
@@ -309,8 +310,11 @@ def check_warm_start(stage: str, source: str, cfg: Config) -> np.ndarray:
         other, genomes, _ = evaluate.load_controllers(path)
     else:
         other, genomes = evaluate.load_run(Path(source))
-    if other.physics != cfg.physics:
-        raise runs.RunError(f"{source}: its [physics] differs from this run's; its {stage} would not start the same")
+    if other.physics != cfg.physics and not any_physics:
+        raise runs.RunError(
+            f"{source}: its [physics] differs from this run's; its {stage} would not start the same "
+            "(--init-any-physics starts from it anyway)"
+        )
     if other.controller.max_delta_deg != cfg.controller.max_delta_deg:
         raise runs.RunError(
             f"{source}: its controller.max_delta_deg differs from this run's; its {stage} would not "
