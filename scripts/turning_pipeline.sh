@@ -16,7 +16,9 @@
 # usage: bash scripts/turning_pipeline.sh SEED FOLDER FROM
 #        FROM: a steering pipeline's folder, with its finished takeoff-sSEED and landing-sSEED
 #        (or a turning pipeline's); TURNING_SET: more train words for every stage, e.g.
-#        "--set takeoff.body_heading_at=end --set takeoff.turn_tolerance_deg=45"
+#        "--set takeoff.body_heading_at=end --set takeoff.turn_tolerance_deg=45";
+#        TURNING_INIT: more words for the two warm starts, e.g. "--init-any-physics" with
+#        TURNING_SET="--set physics.foot_condim=4" (a condim-3 FROM)
 set -euo pipefail
 seed=$1
 out=$2
@@ -27,15 +29,17 @@ turns="[-1.0,0.0,1.0]"
 common=(--preset robust --set controller.steering=split --set controller.mirror_turns=average
   --set optimizer.kind=cmaes --set eval.nthread=1 --set "takeoff.turn_commands=$turns"
   --set takeoff.turn_of=both --seed "$seed" ${TURNING_SET:-})
+# shellcheck disable=SC2206
+init=(${TURNING_INIT:-})
 # shellcheck source=scripts/resumable.sh
 source "$(dirname "$0")/resumable.sh"
 t="$out/takeoff-s$seed"
 l="$out/landing-s$seed"
 c="$out/compose-s$seed"
 stage_run "$t" takeoff --set ga.generations=60 --set optimizer.sigma0=0.2 --init-from "$from/takeoff-s$seed" \
-  "${common[@]}"
+  ${init[@]+"${init[@]}"} "${common[@]}"
 stage_run "$l" landing --takeoff "$t" --set ga.generations=30 --set optimizer.sigma0=0.2 \
-  --set "landing.turn_commands=$turns" --init-from "$from/landing-s$seed" "${common[@]}"
+  --set "landing.turn_commands=$turns" --init-from "$from/landing-s$seed" ${init[@]+"${init[@]}"} "${common[@]}"
 stage_run "$c" compose --takeoff "$t" --landing "$l" --set ga.generations=15 --set compose.fitness=jumps \
   --set compose.jump_floor_m=0.038 --set compose.steps=1500 --set "compose.turn_commands=$turns" "${common[@]}"
 [ -f "$out/oracle.txt" ] || python3 "$(dirname "$0")/goal_oracle_probe.py" "$c" > "$out/oracle.txt"
