@@ -1,30 +1,31 @@
 #!/usr/bin/env bash
 # Issue 13's last take-off question: does either optimiser, at the full budget (1000
-# generations), find a converged take-off of 1 body length? Seeds 1-5 of the RCGA and
-# of CMA-ES, the robust preset (two worlds, upright margin 0.25), one run after another
-# per optimiser (the two optimisers side by side: one core each). About 75-150 minutes
-# per run on this machine, 12-25 core-hours in all: it spans sessions. Each run resumes
-# from its last checkpoint, so after an interruption run this again and it goes on
-# where it stopped; finished runs are skipped. Then the gate of every finished run.
+# generations of 50, the paper's), find a converged take-off of 1 body length? The
+# five-seed comparison (scripts/optimizer_study.sh) stopped at 150, with the best
+# fitness still rising on 8 of 9 runs. Seeds 1-5 of CMA-ES and then of the RCGA, in
+# the randomized preset as that comparison (CMA-ES with IPOP restarts, the RCGA
+# without), one run at a time: a run already has both cores (eval.nthread = 0). About
+# 80 minutes a run alone on this machine, 13 hours in all: it spans sessions. Each run
+# resumes from its last checkpoint, so after an interruption run this again and it
+# goes on where it stopped; finished runs are skipped. Then the gate of every
+# finished run.
 #
-# usage: bash scripts/takeoff_study.sh [FOLDER]   (default: runs/takeoff-study)
+# usage: bash scripts/takeoff_study.sh [FOLDER] [SEEDS]
+#        (default: runs/takeoff-study, seeds "1 2 3 4 5")
 set -euo pipefail
 # shellcheck source=scripts/resumable.sh
 source "$(dirname "$0")/resumable.sh"
 out=${1:-runs/takeoff-study}
+seeds=${2:-1 2 3 4 5}
 mkdir -p "$out"
-one() {  # optimiser: its five seeds in turn
-  local seed
-  for seed in 1 2 3 4 5; do
-    takeoff_run "$out/full-$1-takeoff-s$seed" --preset robust --set optimizer.kind="$1" --set eval.nthread=1 --seed "$seed"
+full=(--preset randomized --set takeoff.generations=1000)
+for kind in cmaes rcga; do
+  restarts=$([ "$kind" = rcga ] && echo none || echo ipop)
+  for seed in $seeds; do
+    takeoff_run "$out/full-$kind-takeoff-s$seed" "${full[@]}" --set optimizer.kind="$kind" \
+      --set optimizer.restarts="$restarts" --seed "$seed"
   done
-}
-one rcga &
-rcga=$!
-one cmaes &
-cmaes=$!
-wait "$rcga" # each optimiser's own status, so that a crashed one stops the script
-wait "$cmaes"
+done
 shopt -s nullglob
 done_runs=("$out"/full-*-takeoff-s*/takeoff/result.json)
 [ ${#done_runs[@]} -gt 0 ] && locustjump fidelity "${done_runs[@]%/takeoff/result.json}" --stage takeoff || [ $? -eq 1 ]
