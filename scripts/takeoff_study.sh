@@ -5,7 +5,8 @@
 # fitness still rising on 8 of 9 runs. Seeds 1-5 of CMA-ES and then of the RCGA, in
 # the randomized preset as that comparison (CMA-ES with IPOP restarts, the RCGA
 # without), one run at a time: a run already has both cores (eval.nthread = 0). About
-# 80 minutes a run alone on this machine, 13 hours in all: it spans sessions. Each run
+# 110 minutes a run alone on this machine (6.5 s a generation, measured), 18 hours in
+# all: it spans sessions. Each run
 # resumes from its last checkpoint, so after an interruption run this again and it
 # goes on where it stopped; finished runs are skipped. Then the gate of every
 # finished run.
