@@ -54,5 +54,6 @@ def test_a_copy_chooses_again_with_the_gate_and_the_source_is_untouched(tmp_path
     bad = _run(src, tmp_path / "bad", "compose", "--set", "compose.select_bar=nope")
     assert bad.returncode == 2 and len(bad.stderr.splitlines()) == 1 and "compose.select_bar" in bad.stderr
     assert not (tmp_path / "bad").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["again", "gated", "src"]  # no work folder left
     unfinished = _run(tmp_path / "nowhere", tmp_path / "x", "compose")
     assert unfinished.returncode == 2 and "has no finished compose stage" in unfinished.stderr
