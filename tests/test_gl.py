@@ -122,6 +122,21 @@ def test_probe_opens_osmesa_here():
 
 
 @needs_egl
+def test_probe_of_egl_opens_under_an_inherited_osmesa_pin(monkeypatch):
+    # a child of a locustjump process (a pytest-xdist worker, a pool's worker) inherits
+    # MUJOCO_GL and PyOpenGL's platform pinned to osmesa, and takes them for the user's
+    for key in ("MUJOCO_GL", "PYOPENGL_PLATFORM"):
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.setattr(gl, "USER_SET", False)
+    if gl.probe("egl") is not None:
+        pytest.skip("EGL opens no context here")
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    monkeypatch.setenv("PYOPENGL_PLATFORM", "osmesa")
+    monkeypatch.setattr(gl, "USER_SET", True)
+    assert gl.probe("egl") is None
+
+
+@needs_egl
 def test_probe_says_why_egl_opens_no_display(monkeypatch, bogus_egl_vendor):
     monkeypatch.setenv("__EGL_VENDOR_LIBRARY_FILENAMES", bogus_egl_vendor)
     why = gl.probe("egl")
@@ -173,8 +188,9 @@ def test_reproduce_without_gl_keeps_the_trained_run_and_says_how_to_report_it(tm
 
 @needs_egl
 def test_without_osmesa_render_goes_through_mesas_egl(tmp_path):
-    if gl.probe("egl") is not None:
-        pytest.skip("EGL opens no context here")
+    why = gl.probe("egl")
+    if why is not None:
+        pytest.skip(f"EGL opens no context here: {why}")
     out = tmp_path / "r"
     res = cli("render", "--pretrained", "takeoff", "--out", out, env={"LOCUSTJUMP_GL_HIDE": "osmesa"}, timeout=600)
     assert res.returncode == 0, res.stderr

@@ -146,12 +146,11 @@ def _pin(backend: str) -> None:
 
 
 def probe(backend: str) -> str | None:
-    """Open a context with `backend` in a child process: None if it rendered, else why not."""
+    """Open a context with `backend` in a child process: None if it rendered, else why not.
+    PyOpenGL's platform is set to match even where the user set MUJOCO_GL: mujoco's EGL
+    and OSMesa refuse any other, and a child of a locustjump process inherits the pin."""
     env = os.environ.copy()
-    if USER_SET:
-        env["MUJOCO_GL"] = backend
-    else:
-        _select(env, backend)
+    _select(env, backend)
     try:
         res = subprocess.run(
             [sys.executable, "-c", _PROBE], env=env, capture_output=True, text=True, timeout=PROBE_TIMEOUT_S
