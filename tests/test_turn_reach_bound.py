@@ -62,6 +62,32 @@ def test_the_share_reached_grows_with_the_turn():
     assert shares[2] > 0.9
 
 
+def test_planning_takes_the_faster_veering_hops_to_a_target_ahead():
+    # the rule hops straight (0.15 m a hop: 6 hops); zigzagging +-1 hops make 0.23 m ahead each
+    ahead = np.array([1.0, 0.0])
+    assert bound.hop_to(ahead, hops(0.0), 18, GAIN, REACH) == 6
+    assert bound.planned_hop_to(ahead, hops(0.0), 18, REACH) == 4
+
+
+def test_planning_reaches_a_target_inside_the_rules_turning_circle_by_turning_away_first():
+    inside = np.array([0.0, 0.5])  # 0.5 m to the left; +1 hops circle 0.48 m about (0, 0.48)
+    assert bound.hop_to(inside, hops(30.0), 18, GAIN, REACH) is None
+    assert bound.planned_hop_to(inside, hops(30.0), 18, REACH) == 10
+    assert bound.planned_hop_to(inside, hops(30.0), 9, REACH) is None
+    behind = np.array([-0.8, 0.3])
+    assert bound.planned_hop_to(behind, hops(0.0), 40, REACH) is None  # no turn: nothing planning can do
+
+
+def test_planning_reaches_at_least_what_the_rule_does():
+    rng = np.random.default_rng(1)
+    d, b = rng.uniform(0.3, 1.0, 16), np.deg2rad(rng.uniform(-120, 120, 16))
+    targets = np.stack([d * np.cos(b), d * np.sin(b)], axis=1)
+    rule = [bound.hop_to(t, hops(30.0), 10, GAIN, REACH) is not None for t in targets]
+    planned = [bound.planned_hop_to(t, hops(30.0), 10, REACH) is not None for t in targets]
+    assert all(p for p, r in zip(planned, rule, strict=True) if r)
+    assert sum(planned) > sum(rule)
+
+
 def test_bad_input_is_one_line(tmp_path):
     import subprocess
     import sys
