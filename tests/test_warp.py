@@ -176,8 +176,10 @@ def test_the_warp_benchmark_times_the_closed_loop_against_warps_open_loop():
     assert out["device"].startswith(DEVICE.split(":")[0]) and [r["worlds"] for r in out["rows"]] == [2, 5]
     for r in out["rows"]:
         assert min(r[f"{k}_loop_steps_per_s"] for k in ("host", "device", "open")) > 0
-        # a closed loop does all the open loop does, and more: never much faster
-        assert 0 < r["host_ratio_to_open_loop"] < 1.5 and 0 < r["device_ratio_to_open_loop"] < 1.5
+        # a closed loop does all the open loop does, and more: never much faster. 3 steps
+        # timed once beside other tests are noisy (1.55 seen under pytest-xdist), so the
+        # bound catches a loop that skips the physics, not a slow one
+        assert 0 < r["host_ratio_to_open_loop"] < 3.0 and 0 < r["device_ratio_to_open_loop"] < 3.0
         assert r["device_over_host"] > 0
     res = cli("bench", "--worlds", 4)
     assert res.returncode == 2 and res.stderr.strip().endswith("benchmark; pass --backend warp")
