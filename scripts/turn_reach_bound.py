@@ -19,8 +19,8 @@ if the command-1 hop turned the torso DEG (-1 the mirror image, in between linea
 With --planned, also the share reached when every hop's command is chosen by a
 search over all sequences (planned_hop_to), not by the greedy rule: a target
 inside the rule's turning circle may still be reached by first turning away. The
-real locust does no better than the planned bound unless its landing or its rhythm
-turns it more.
+real locust does no better than the planned bound (to within its grid) unless its
+landing or its rhythm turns it more.
 """
 
 from __future__ import annotations
@@ -114,7 +114,7 @@ def planned_hop_to(target: np.ndarray, hops: Hops, n_hops: int, reach: float) ->
         states = np.concatenate(grown)
         near = np.hypot(*(states[:, :2] - target).T) < (n_hops - k) * longest + reach
         states = states[near]
-        cells = np.round(states[:, :2] / PLAN_CELL_M).astype(np.int64) + 2**20  # within +-5 km
+        cells = np.round(states[:, :2] / PLAN_CELL_M).astype(np.int64) + 2**20  # 21 bits each: within +-10 km
         turns = np.round(np.mod(states[:, 2], 2 * np.pi) / PLAN_CELL_RAD).astype(np.int64)
         keys = (cells[:, 0] << 42) | (cells[:, 1] << 21) | turns
         states = states[np.unique(keys, return_index=True)[1]]
