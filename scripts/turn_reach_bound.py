@@ -54,9 +54,7 @@ class Hops:
 
 def segment_distance(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> float:
     """The closest distance from point p to the segment a-b (2-D)."""
-    ab = b - a
-    t = 0.0 if not ab.any() else float(np.clip((p - a) @ ab / (ab @ ab), 0.0, 1.0))
-    return float(np.hypot(*(a + t * ab - p)))
+    return float(segment_distances(a[None], b[None], p)[0])
 
 
 def hop_to(target: np.ndarray, hops: Hops, n_hops: int, gain: float, reach: float) -> int | None:
@@ -86,7 +84,7 @@ PLAN_CELL_RAD = np.deg2rad(3.0)  # ... and headings this close count as one stat
 
 
 def segment_distances(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """segment_distance for many segments a-b ((n, 2) each) at once."""
+    """The closest distance from point p to each segment a-b ((n, 2) each) at once."""
     ab = b - a
     length2 = np.einsum("ij,ij->i", ab, ab)
     t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
