@@ -1,0 +1,47 @@
+"""scripts/cocked_femur_probe.py: a take-off replayed from the crouch with phi1 moved."""
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from locustjump import evaluate, fidelity
+
+SCRIPT = Path(__file__).parents[1] / "scripts" / "cocked_femur_probe.py"
+_spec = importlib.util.spec_from_file_location("cocked_femur_probe", SCRIPT)
+probe = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(probe)
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    cfg, genomes, *_ = evaluate.load_named("takeoff")
+    return cfg, genomes
+
+
+def test_unmoved_it_is_the_take_off_that_evaluate_replays(shipped):
+    cfg, genomes = shipped
+    m, traj = evaluate.replay(cfg, "takeoff", genomes)
+    r = probe.cocked_takeoff(cfg, genomes["takeoff"], 0.0)
+    assert r["first_jump_bl"] == m["jumps"][0]["distance_bl"]
+    assert r["takeoff_speed_mps"] == m["jumps"][0]["takeoff_speed_mps"]
+    assert r["min_up"] == float(traj.up[0].min())
+
+
+def test_moved_it_starts_at_that_angle_and_jumps_otherwise(shipped):
+    cfg, genomes = shipped
+    moved = probe.cocked_takeoff(fidelity.at_factor(cfg, 2), genomes["takeoff"], -10.0)
+    unmoved = probe.cocked_takeoff(fidelity.at_factor(cfg, 2), genomes["takeoff"], 0.0)
+    assert moved["start_phi1_deg"] == pytest.approx(-10.0, abs=1e-9)
+    assert unmoved["start_phi1_deg"] == pytest.approx(0.0, abs=1e-9)
+    assert moved["first_jump_bl"] != unmoved["first_jump_bl"]
+    assert np.isfinite(moved["min_up"])
+
+
+def test_an_angle_outside_the_joint_is_a_one_line_error():
+    out = subprocess.run([sys.executable, str(SCRIPT), "takeoff", "--phi1", "-45"], capture_output=True, text=True)
+    assert out.returncode != 0
+    assert out.stderr.strip().splitlines() == ["cocked_femur_probe.py: --phi1 must lie in the joint's range [-20, 80]"]
