@@ -386,6 +386,15 @@ def test_an_unknown_integrator_is_named():
         config.load("tiny", overrides=['physics.integrator="leapfrog"'])
 
 
+def test_a_contact_timeconst_under_twice_the_timestep_is_named():
+    assert config.load("tiny").physics.contact_timeconst == config.MODEL_TIMECONST  # the model file's own
+    assert config.load("tiny", overrides=["physics.contact_timeconst=0.004"]).physics.contact_timeconst == 0.004
+    with pytest.raises(
+        config.ConfigError, match=r"physics.contact_timeconst must be 0 \(the model file's\) or at least"
+    ):
+        config.load("tiny", overrides=["physics.contact_timeconst=0.001"])
+
+
 def test_an_unknown_foot_condim_is_named():
     assert config.load("tiny").physics.foot_condim == config.MODEL_CONDIM  # the model file's own
     assert config.load("tiny", overrides=["physics.foot_condim=4"]).physics.foot_condim == 4

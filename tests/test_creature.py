@@ -324,3 +324,27 @@ def test_foot_condim_sets_the_feet_alone_and_adds_torsional_friction(tmp_path):
     assert load_model(CONTROL_DT / 8, str(p)).ngeom == 1
     with pytest.raises(creature.ModelError, match="ball.xml: physics.foot_condim: no foot geom named front_foot_left"):
         load_model(CONTROL_DT / 8, str(p), foot_condim=4)
+
+
+def _resting_depth_mm(model, seconds=0.5):
+    """How deep the crouch, held (ctrl 0), rests in the floor after `seconds` (mm)."""
+    d = mujoco.MjData(model)
+    for _ in range(round(seconds / model.opt.timestep)):
+        mujoco.mj_step(model, d)
+    return -1000.0 * float(d.contact.dist[: d.ncon].min())
+
+
+def test_contact_timeconst_sets_every_contact_and_a_stiffer_one_sinks_less():
+    """physics.contact_timeconst = 0.004: every geom's solref time constant (the floor's
+    too, so that mixing two geoms keeps it), dampratio untouched; the resting locust
+    then sinks less into the floor (a contact's stiffness goes as 1 / timeconst^2).
+    0 keeps the model file's own (0.02 s)."""
+    from locustjump import config, creature
+
+    soft = creature.build(config.PhysicsConfig()).model
+    stiff = creature.build(config.PhysicsConfig(contact_timeconst=0.004)).model
+    assert np.all(soft.geom_solref[:, 0] == 0.02)
+    assert np.all(stiff.geom_solref[:, 0] == 0.004)
+    assert np.array_equal(soft.geom_solref[:, 1], stiff.geom_solref[:, 1])
+    deep, shallow = _resting_depth_mm(soft), _resting_depth_mm(stiff)
+    assert 0.0 < shallow < 0.5 * deep

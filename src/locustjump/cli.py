@@ -74,8 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--init-any-physics",
         action="store_true",
-        help="let --init-from start from a run of another [physics] (another timestep, integrator or "
-        "foot_condim): its genome only starts the search, and will not behave there as it did",
+        help="let --init-from start from a run of another [physics] (another timestep, integrator, "
+        "foot_condim or contact_timeconst): its genome only starts the search, and will not behave there as it did",
     )
     _config_args(p)
 

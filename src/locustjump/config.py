@@ -34,6 +34,7 @@ MAX_SUBSTEPS = 1024  # physics steps per control step: 1/122880 s
 MODEL_INTEGRATOR = "model"  # physics.integrator: keep the model file's own <option integrator>
 MODEL_CONDIM = 0  # physics.foot_condim: keep the model file's own condim
 FOOT_CONDIMS = (MODEL_CONDIM, 1, 3, 4, 6)  # MuJoCo's contact dimensionalities
+MODEL_TIMECONST = 0.0  # physics.contact_timeconst: keep the model file's own solref
 STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reproduce runs
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
 TURNING_STAGES = STAGES  # the stages that may train on turn commands (Config.stage_commands)
@@ -90,6 +91,12 @@ class PhysicsConfig:
     friction), 4 (and torsional: a planted foot resists spinning about the normal), 6
     (and rolling); 0 keeps the model file's own (3 in the packaged locust). A steering
     take-off's turn converges with 4 (docs/model.md, "Torsional friction at the feet")."""
+    contact_timeconst: float = MODEL_TIMECONST
+    """s: the time constant of every contact (solref's first value, on every geom),
+    set here over the model file's; 0 keeps the file's own (0.02 s in the packaged
+    locust, MuJoCo's default, under which the feet sink millimetres into the floor:
+    docs/model.md, "How deep the contacts go"). At least twice the timestep, below
+    which MuJoCo would raise it to that silently, and so differently at each step."""
 
 
 @dataclass(frozen=True)
@@ -796,6 +803,12 @@ def validate(cfg: Config) -> None:
     if cfg.physics.foot_condim not in FOOT_CONDIMS:
         known = ", ".join(map(str, FOOT_CONDIMS))
         raise ConfigError(f"physics.foot_condim must be one of {known}, got {cfg.physics.foot_condim}")
+    tc = cfg.physics.contact_timeconst
+    if tc != MODEL_TIMECONST and not tc >= 2 * cfg.physics.timestep:
+        raise ConfigError(
+            f"physics.contact_timeconst must be 0 (the model file's) or at least twice physics.timestep "
+            f"({2 * cfg.physics.timestep:.6g} s), got {tc:g}"
+        )
     w = cfg.worlds
     if (w.count - 1) * w.hind_start_offset > MAX_WORLD_OFFSET:
         raise ConfigError(

@@ -20,7 +20,15 @@ from importlib import resources
 import mujoco
 import numpy as np
 
-from locustjump.config import INTEGRATORS, MODEL_CONDIM, MODEL_INTEGRATOR, STEERING, PhysicsConfig, substeps_for
+from locustjump.config import (
+    INTEGRATORS,
+    MODEL_CONDIM,
+    MODEL_INTEGRATOR,
+    MODEL_TIMECONST,
+    STEERING,
+    PhysicsConfig,
+    substeps_for,
+)
 
 MODEL_FILE = "locust.xml"
 # The five driven joints, in the paper's order; each drives a left/right pair.
@@ -50,9 +58,11 @@ def load_model(
     xml_path: str | None = None,
     integrator: str = PhysicsConfig.integrator,
     foot_condim: int = PhysicsConfig.foot_condim,
+    contact_timeconst: float = PhysicsConfig.contact_timeconst,
 ) -> mujoco.MjModel:
     """Compile the locust; the timestep and integrator (and the feet's condim, unless
-    MODEL_CONDIM) come from the config, not the file."""
+    MODEL_CONDIM, and the contacts' time constant, unless MODEL_TIMECONST) come from
+    the config, not the file."""
     substeps_for(timestep)
     path = xml_path or model_path()
     try:
@@ -75,6 +85,9 @@ def load_model(
                 raise ModelError(f"physics.foot_condim: no foot geom named {', '.join(missing)}")
             for name in FOOT_GEOMS:
                 geoms[name].condim = foot_condim
+        if contact_timeconst != MODEL_TIMECONST:
+            for geom in spec.geoms:  # both sides of a contact, so that mixing them keeps it
+                geom.solref = [contact_timeconst, geom.solref[1]]
         model = spec.compile()
     except ValueError as err:
         raise ModelError(f"{path}: {err}") from None
@@ -97,7 +110,10 @@ def build(physics: PhysicsConfig) -> Creature:
         # leaves MUJOCO_LOG.TXT in the working folder before it fails.
         raise ModelError(f"physics.model_file: {path}: not an MJCF file (the name must end in .xml)")
     try:
-        return Creature.from_model(load_model(physics.timestep, path or None, physics.integrator, physics.foot_condim))
+        model = load_model(
+            physics.timestep, path or None, physics.integrator, physics.foot_condim, physics.contact_timeconst
+        )
+        return Creature.from_model(model)
     except (ValueError, KeyError) as err:
         msg = str(err).strip().replace("\n", " ")
         if isinstance(err, KeyError):  # compiled, but not a locust: a named part is missing
