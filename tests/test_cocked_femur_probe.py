@@ -45,3 +45,14 @@ def test_an_angle_outside_the_joint_is_a_one_line_error():
     out = subprocess.run([sys.executable, str(SCRIPT), "takeoff", "--phi1", "-45"], capture_output=True, text=True)
     assert out.returncode != 0
     assert out.stderr.strip().splitlines() == ["cocked_femur_probe.py: --phi1 must lie in the joint's range [-20, 80]"]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known: the contacts keep MuJoCo's default 0.02 s time constant, and the shipped "
+    "take-off's touchdown sinks the abdomen 6.5 mm into the floor (docs/model.md, 'How deep the contacts go')",
+)
+def test_no_contact_of_the_shipped_take_off_sinks_deeper_than_a_foots_radius(shipped):
+    cfg, genomes = shipped
+    foot_radius_mm = 1000.0 * probe.creature_mod.build(cfg.physics).model.geom("hind_foot_left").size[0]
+    assert probe.cocked_takeoff(cfg, genomes["takeoff"], 0.0)["deepest_mm"] < foot_radius_mm
