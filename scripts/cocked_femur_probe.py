@@ -2,6 +2,7 @@
 moved first: how far the same ANN jumps if it starts cocked.
 
 usage: python3 scripts/cocked_femur_probe.py RUN|takeoff|longest-takeoff [--phi1 DEG,DEG,...]
+                                            [--set KEY=VALUE ...]
 
 Every landing evolved here (the shipped one included) leaves phi1 at its lower
 limit, -20 degrees, where the crouch has it at 0; so in a composed gait each take-off
@@ -9,8 +10,10 @@ after the first starts from there, a posture the take-off ANN never trained on. 
 replays the take-off stage (each of its turn commands, for a steerable one) from the
 reset state with phi1 set to each DEG, at the run's timestep over 1, 2 and 4. Nothing
 else moves: at the reset only the front feet touch the floor, so a turned femur
-starts clear of it. The crouch is the model's reset state (the paper's Fig. 3 is not
-available), not a config option, so the start is set here around the reference loop.
+starts clear of it. --set changes the replay's config as `locustjump train --set`
+does (e.g. physics.contact_timeconst=0.004: the same ANN on a stiffer floor). The
+crouch is the model's reset state (the paper's Fig. 3 is not available), not a config
+option, so the start is set here around the reference loop.
 """
 
 from __future__ import annotations
@@ -23,8 +26,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from locustjump import config, evaluate, experiments, fidelity
 from locustjump import creature as creature_mod
-from locustjump import evaluate, experiments, fidelity
 from locustjump.backends.reference import SinglePhysics
 from locustjump.metrics import jump_metrics
 from locustjump.rollout import run_loop
@@ -94,16 +97,31 @@ def load(name: str):
     return cfg, genomes["takeoff"]
 
 
+def with_overrides(cfg, overrides) -> config.Config:
+    """cfg with each `--set KEY=VALUE` applied and the result validated."""
+    data = config.to_dict(cfg)
+    for text in overrides:
+        data = config.merge(data, config.parse_override(text))
+    out = config.from_dict(data)
+    config.validate(out)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run")
     ap.add_argument("--phi1", default="0,-5,-10,-20", help="start angles of phi1, degrees")
+    ap.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="a config override")
     args = ap.parse_args()
     try:
         angles = [float(a) for a in args.phi1.split(",")]
     except ValueError:
         sys.exit(f"cocked_femur_probe.py: --phi1 must be degrees separated by commas, got {args.phi1!r}")
     cfg, genome = load(args.run)
+    try:
+        cfg = with_overrides(cfg, args.set)
+    except config.ConfigError as err:
+        sys.exit(f"cocked_femur_probe.py: {err}")
     cr = creature_mod.build(cfg.physics)
     low, high = np.degrees(cr.joint_low[PHI1]), np.degrees(cr.joint_high[PHI1])
     if any(not low <= a <= high for a in angles):

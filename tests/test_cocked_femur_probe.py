@@ -56,3 +56,28 @@ def test_no_contact_of_the_shipped_take_off_sinks_deeper_than_a_foots_radius(shi
     cfg, genomes = shipped
     foot_radius_mm = 1000.0 * probe.creature_mod.build(cfg.physics).model.geom("hind_foot_left").size[0]
     assert probe.cocked_takeoff(cfg, genomes["takeoff"], 0.0)["deepest_mm"] < foot_radius_mm
+
+
+def test_on_a_stiffer_floor_the_cocked_femur_no_longer_doubles_the_jump(shipped):
+    # the doubling of docs/model.md lives in the soft contact: the feet strike and sink
+    # 6-7 mm; with a 0.01 s time constant the same start jumps no further than the crouch
+    cfg, genomes = shipped
+    stiff = probe.with_overrides(cfg, ["physics.contact_timeconst=0.01"])
+    soft_crouch, soft_cocked = (probe.cocked_takeoff(cfg, genomes["takeoff"], a) for a in (0.0, -20.0))
+    stiff_crouch, stiff_cocked = (probe.cocked_takeoff(stiff, genomes["takeoff"], a) for a in (0.0, -20.0))
+    assert soft_cocked["first_jump_bl"] > 1.5 * soft_crouch["first_jump_bl"]
+    assert stiff_cocked["first_jump_bl"] < 1.2 * stiff_crouch["first_jump_bl"]
+    assert stiff_cocked["deepest_mm"] < soft_cocked["deepest_mm"]
+
+
+def test_a_bad_override_is_a_one_line_error():
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "takeoff", "--set", "physics.contact_timeconst=0.001"],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode != 0
+    assert out.stderr.strip().splitlines() == [
+        "cocked_femur_probe.py: physics.contact_timeconst must be 0 (the model file's) or at least twice "
+        "physics.timestep (0.00208333 s), got 0.001"
+    ]
