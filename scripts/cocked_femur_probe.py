@@ -97,16 +97,6 @@ def load(name: str):
     return cfg, genomes["takeoff"]
 
 
-def with_overrides(cfg, overrides) -> config.Config:
-    """cfg with each `--set KEY=VALUE` applied and the result validated."""
-    data = config.to_dict(cfg)
-    for text in overrides:
-        data = config.merge(data, config.parse_override(text))
-    out = config.from_dict(data)
-    config.validate(out)
-    return out
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run")
@@ -119,7 +109,7 @@ def main() -> None:
         sys.exit(f"cocked_femur_probe.py: --phi1 must be degrees separated by commas, got {args.phi1!r}")
     cfg, genome = load(args.run)
     try:
-        cfg = with_overrides(cfg, args.set)
+        cfg = config.with_overrides(cfg, args.set)
     except config.ConfigError as err:
         sys.exit(f"cocked_femur_probe.py: {err}")
     cr = creature_mod.build(cfg.physics)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from locustjump import evaluate, fidelity
+from locustjump import config, evaluate, fidelity
 
 SCRIPT = Path(__file__).parents[1] / "scripts" / "cocked_femur_probe.py"
 _spec = importlib.util.spec_from_file_location("cocked_femur_probe", SCRIPT)
@@ -62,7 +62,7 @@ def test_on_a_stiffer_floor_the_cocked_femur_no_longer_doubles_the_jump(shipped)
     # the doubling of docs/model.md lives in the soft contact: the feet strike and sink
     # 6-7 mm; with a 0.01 s time constant the same start jumps no further than the crouch
     cfg, genomes = shipped
-    stiff = probe.with_overrides(cfg, ["physics.contact_timeconst=0.01"])
+    stiff = config.with_overrides(cfg, ["physics.contact_timeconst=0.01"])
     soft_crouch, soft_cocked = (probe.cocked_takeoff(cfg, genomes["takeoff"], a) for a in (0.0, -20.0))
     stiff_crouch, stiff_cocked = (probe.cocked_takeoff(stiff, genomes["takeoff"], a) for a in (0.0, -20.0))
     assert soft_cocked["first_jump_bl"] > 1.5 * soft_crouch["first_jump_bl"]

@@ -137,3 +137,19 @@ def test_two_worlds_give_a_one_world_knife_edge_nothing(path):
         experiments.make(dataclasses.replace(cfg, worlds=config.load("robust").worlds), "takeoff"), g
     )[0]
     assert one[0] > 0.005 and two[0] == 0.0
+
+
+def test_the_fidelity_command_replays_in_a_changed_config():
+    from test_cli import assert_clean_error, cli
+
+    cfg, genomes, *_ = evaluate.load_named("takeoff")
+    args = ("fidelity", "--pretrained", "--stage", "takeoff", "--factors", "1", "2", "--json")
+    stiff = cli(*args, "--set", "physics.contact_timeconst=0.01")
+    assert stiff.returncode in (0, 1), stiff.stderr
+    (row,) = [r for r in json.loads(stiff.stdout) if r["name"] == "pretrained"]
+    # the rows are the replays of the changed config, not of the shipped one
+    want = fidelity.replays(config.with_overrides(cfg, ["physics.contact_timeconst=0.01"]), "takeoff", genomes, (1, 2))
+    shipped = fidelity.replays(cfg, "takeoff", genomes, (1, 2))
+    assert row["rows"]["1"]["first_jump_bl"] == want[1]["first_jump_bl"] != shipped[1]["first_jump_bl"]
+    assert_clean_error(cli(*args, "--set", "physics.contact_timeconst=0.001"), "physics.contact_timeconst")
+    assert_clean_error(cli(*args, "--set", "physics.nope=1"), "unknown config key 'physics.nope'")

@@ -24,6 +24,7 @@ from locustjump.config import (
     TASK_STAGES,
     ConfigError,
     substeps_for,
+    with_overrides,
 )
 
 EXIT_USAGE = 2
@@ -149,6 +150,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pretrained", action="store_true", help="the shipped controllers")
     p.add_argument("--stage", choices=ALL_STAGES, action="append", help="stage(s) to check (default: all there are)")
     p.add_argument("--factors", type=int, nargs="+", default=None, help="timestep divisors (default: 1 2 4)")
+    p.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        action="append",
+        default=[],
+        help="replay in a changed config, e.g. physics.contact_timeconst=0.004 (the same controllers on a stiffer "
+        "floor); the timestep it sets is the one divided by --factors",
+    )
     p.add_argument(
         "--engine",
         choices=["warp"],
@@ -526,6 +535,8 @@ def cmd_fidelity(args, argv) -> int:
                 sources.append((label, *evaluate.load_controllers(extra)[:2]))
     if not sources:
         raise ConfigError("fidelity needs a RUN, --controllers FILE.npz or --pretrained")
+    if args.set:  # every source's own config, changed, before the first replay
+        sources = [(name, with_overrides(cfg, args.set), genomes) for name, cfg, genomes in sources]
     for name, cfg, _ in sources:  # every source checked before the first replay
         if substeps_for(cfg.physics.timestep) * max(factors) > MAX_SUBSTEPS:
             raise ConfigError(

@@ -651,6 +651,14 @@ def parse_override(text: str) -> dict:
     return out
 
 
+def with_overrides(cfg: Config, overrides: typing.Sequence[str]) -> Config:
+    """cfg with each 'KEY=VALUE' override applied in turn (as --set), validated."""
+    data = to_dict(cfg)
+    for text in overrides:
+        data = merge(data, parse_override(text))
+    return from_dict(data)
+
+
 RANDOMIZE_AGGREGATES = ("mean", "min", "mean_worst")
 RANDOMIZE_SAMPLINGS = ("uniform", "stratified")
 MAX_START_PITCH_DEG = 5.0
