@@ -44,11 +44,11 @@ def main() -> None:
         if not path.exists():
             sys.exit(f"best_at_generation.py: {path}: no such file (not a run with a {args.stage} stage?)")
         try:
-            cfg, genomes = evaluate.load_run(run)
-            generation, genome = champion_at(train.load_champions(path, genomes[args.stage].size), args.generation)
+            cfg, genomes = evaluate.load_run(run)  # an unfinished stage has no genome here: its champions do
+            generation, genome = champion_at(train.load_champions(path, 0), args.generation)
+            rows = fidelity.replays(cfg, args.stage, {**genomes, args.stage: genome}, factors=FACTORS)
         except ValueError as err:
             sys.exit(f"best_at_generation.py: {run}: {err}")
-        rows = fidelity.replays(cfg, args.stage, {**genomes, args.stage: genome}, factors=FACTORS)
         cells = [
             f"{rows[f]['first_jump_bl']:.2f} / {rows[f]['takeoff_speed_mps']:.2f} / {rows[f]['min_up']:.2f}"
             for f in FACTORS

@@ -10,7 +10,10 @@ after the first starts from there, a posture the take-off ANN never trained on. 
 replays the take-off stage (each of its turn commands, for a steerable one) from the
 reset state with phi1 set to each DEG, at the run's timestep over 1, 2 and 4. Nothing
 else moves: at the reset only the front feet touch the floor, so a turned femur
-starts clear of it. --set changes the replay's config as `locustjump train --set`
+starts clear of it. The servo targets start at that posture too, as a composed gait
+carries them over from its landing; --targets-from-crouch starts them at 0, where the
+servo snaps the femur back unlimited by the ANN's rate limit (how the 23rd session
+measured it). --set changes the replay's config as `locustjump train --set`
 does (e.g. physics.contact_timeconst=0.004: the same ANN on a stiffer floor). The
 crouch is the model's reset state (the paper's Fig. 3 is not available), not a config
 option, so the start is set here around the reference loop.
@@ -32,8 +35,8 @@ from locustjump.backends.reference import SinglePhysics
 from locustjump.metrics import jump_metrics
 from locustjump.rollout import run_loop
 
-PHI1 = 3  # creature.JOINTS: the hind body-femur joint
-FACTORS = (1, 2, 4)
+PHI1 = creature_mod.JOINTS.index("phi1")  # the hind body-femur joint
+FACTORS = fidelity.FACTORS
 
 
 class CockedStart(SinglePhysics):
@@ -63,17 +66,26 @@ class CockedStart(SinglePhysics):
         return self._failed
 
 
-def cocked_takeoff(cfg, genome: np.ndarray, phi1_deg: float, command: float | None = None) -> dict:
+def cocked_takeoff(
+    cfg, genome: np.ndarray, phi1_deg: float, command: float | None = None, targets_from_crouch: bool = False
+) -> dict:
     """The take-off stage's trial from the crouch with phi1 at phi1_deg: its first
     jump's distance (BL), speed (m/s) and direction (deg), the torso's turn over the
-    trial (deg), min S_y, and the deepest any contact went into the floor (mm)."""
+    trial (deg), min S_y, and the deepest any contact went into the floor (mm). The
+    servo targets start where the joints are, as in a composed gait after a landing;
+    targets_from_crouch starts them at the crouch's 0 instead, so that the servo
+    snaps phi1 back to 0 at once, faster than the ANN's rate limit would let it."""
     exp = experiments.make(cfg, "takeoff", {})
     if command is not None:
         exp = dataclasses.replace(exp, commands=(float(command),))
     cr = creature_mod.build(cfg.physics)
     phys = CockedStart(cr, np.deg2rad(phi1_deg))
     phys.reset()
-    traj = run_loop(phys, cr, exp.policy(genome[None], np.zeros(1, dtype=np.intp)), 1, exp.steps)
+    start_targets = np.zeros(len(creature_mod.JOINTS))
+    if not targets_from_crouch:
+        start_targets[PHI1] = np.deg2rad(phi1_deg)
+    policy = exp.policy(genome[None], np.zeros(1, dtype=np.intp))
+    traj = run_loop(phys, cr, policy, 1, exp.steps, start_targets=start_targets)
     jumps = jump_metrics(traj, cr.body_length, gravity=cr.model.opt.gravity)["jumps"]
     first = jumps[0] if jumps else {}
     return {
@@ -102,21 +114,26 @@ def main() -> None:
     ap.add_argument("run")
     ap.add_argument("--phi1", default="0,-5,-10,-20", help="start angles of phi1, degrees")
     ap.add_argument("--set", metavar="KEY=VALUE", action="append", default=[], help="a config override")
+    ap.add_argument(
+        "--targets-from-crouch",
+        action="store_true",
+        help="start the servo targets at the crouch's 0, not at the moved posture (the 23rd session's start)",
+    )
     args = ap.parse_args()
     try:
         angles = [float(a) for a in args.phi1.split(",")]
     except ValueError:
         sys.exit(f"cocked_femur_probe.py: --phi1 must be degrees separated by commas, got {args.phi1!r}")
-    cfg, genome = load(args.run)
     try:
+        cfg, genome = load(args.run)
         cfg = config.with_overrides(cfg, args.set)
-    except config.ConfigError as err:
+        cr = creature_mod.build(cfg.physics)
+    except ValueError as err:  # a missing run, a bad override, a model that does not build
         sys.exit(f"cocked_femur_probe.py: {err}")
-    cr = creature_mod.build(cfg.physics)
     low, high = np.degrees(cr.joint_low[PHI1]), np.degrees(cr.joint_high[PHI1])
     if any(not low <= a <= high for a in angles):
         sys.exit(f"cocked_femur_probe.py: --phi1 must lie in the joint's range [{low:g}, {high:g}]")
-    commands = cfg.takeoff.turn_commands or (None,)
+    commands = cfg.stage_commands("takeoff") or (None,)
     print(
         f"{args.run}: first jump (BL) / take-off speed (m/s) / direction, turn (deg) / min S_y / deepest contact (mm)"
     )
@@ -127,7 +144,7 @@ def main() -> None:
         for a in angles:
             cells = []
             for f in FACTORS:
-                r = cocked_takeoff(fidelity.at_factor(cfg, f), genome, a, u)
+                r = cocked_takeoff(fidelity.at_factor(cfg, f), genome, a, u, args.targets_from_crouch)
                 cells.append(
                     f"{r['first_jump_bl']:.2f} / {r['takeoff_speed_mps']:.2f} / "
                     f"{r['direction_deg']:+.1f}, {r['turn_deg']:+.1f} / {r['min_up']:.2f} / {r['deepest_mm']:.1f}"

@@ -5,18 +5,21 @@
 # contact's time constant at TIMECONST (default 0.004 s: 0.018 mm at rest) in the
 # randomized preset, CMA-ES (IPOP restarts, the preset's) and the RCGA (no restarts),
 # seeds 1-3 at 100 generations (the preset's 150 cut to fit a session: state it). Two
-# runs side by side, one core each, about 12 minutes a pair on this machine. Each run
-# resumes from its last checkpoint, so after an interruption run this again and it goes
-# on where it stopped; finished runs are skipped. Then the gate of every finished run.
+# runs side by side, one core each, about 20 minutes a pair on this machine beside other
+# jobs. Each run resumes from its last checkpoint, so after an interruption run this
+# again and it goes on where it stopped; finished runs are skipped, whatever TIMECONST
+# they had, so give each time constant its own FOLDER. Then the gate of every finished
+# run; the script exits 0 whether the gate passes them or not (the table says), and
+# nonzero if a run or the gate could not run.
 #
 # usage: bash scripts/stiff_floor_study.sh [FOLDER] [SEEDS] [TIMECONST]
-#        (default: runs/stiff-floor, seeds "1 2 3", 0.004)
+#        (default: runs/stiff-floor-TIMECONST, seeds "1 2 3", 0.004)
 set -euo pipefail
 # shellcheck source=scripts/resumable.sh
 source "$(dirname "$0")/resumable.sh"
-out=${1:-runs/stiff-floor}
-seeds=${2:-1 2 3}
 timeconst=${3:-0.004}
+out=${1:-runs/stiff-floor-$timeconst}
+seeds=${2:-1 2 3}
 mkdir -p "$out"
 # one run: KIND SEED (exported for xargs, which keeps two going at a time)
 stiff_run() {

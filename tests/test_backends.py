@@ -215,3 +215,22 @@ def test_an_error_in_a_pooled_rollout_reaches_every_member_in_it(cfg, creature):
         t.join(timeout=60)
     assert not any(t.is_alive() for t in threads)  # nobody left waiting
     assert errors[0] == errors[1] and "takeoff genomes" in errors[0]
+
+
+def test_servo_targets_can_start_off_the_crouch(cfg, creature):
+    """start_targets: zeros are the default start; others change the first step's
+    servo targets (the rate limit counts from them); a wrong shape is refused."""
+    exp = experiments.make(cfg, "takeoff")
+    policy = exp.policy(_genomes(exp, cfg, 2, 3))
+
+    def loop(**kw):
+        phys = BatchPhysics(creature, 2, 1)
+        phys.reset()
+        return run_loop(phys, creature, policy, 2, 5, **kw)
+
+    zero = np.zeros(5)
+    assert np.array_equal(loop().angles, loop(start_targets=zero).angles)
+    moved = loop(start_targets=np.array([0.0, 0.0, 0.0, -0.2, 0.0]))
+    assert not np.array_equal(loop().angles[:, 1:], moved.angles[:, 1:])
+    with pytest.raises(ValueError, match="start_targets: expected one angle per joint"):
+        loop(start_targets=np.zeros(3))

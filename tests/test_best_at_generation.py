@@ -31,3 +31,15 @@ def test_a_folder_without_champions_is_a_one_line_error(tmp_path):
     assert out.stderr.strip().splitlines() == [
         f"best_at_generation.py: {tmp_path}/takeoff/champions.npy: no such file (not a run with a takeoff stage?)"
     ]
+
+
+def test_an_unfinished_run_is_replayed_from_its_champions():
+    # results/takeoff-study's CMA-ES seed 2 holds a checkpoint and champions, no best genome
+    run = Path(__file__).parents[1] / "results" / "takeoff-study" / "full-cmaes-takeoff-s2"
+    assert not (run / "takeoff" / "result.json").exists()
+    out = subprocess.run([sys.executable, str(SCRIPT), str(run), "--generation", "50"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    (row,) = [line for line in out.stdout.splitlines() if line.startswith(f"| {run} |")]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert int(cells[1]) <= 50
+    assert all(float(c.split(" / ")[0]) > 0 for c in cells[2:])  # a take-off that jumps, at dt and dt/4

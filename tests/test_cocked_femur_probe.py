@@ -63,8 +63,9 @@ def test_on_a_stiffer_floor_the_cocked_femur_no_longer_doubles_the_jump(shipped)
     # 6-7 mm; with a 0.01 s time constant the same start jumps no further than the crouch
     cfg, genomes = shipped
     stiff = config.with_overrides(cfg, ["physics.contact_timeconst=0.01"])
-    soft_crouch, soft_cocked = (probe.cocked_takeoff(cfg, genomes["takeoff"], a) for a in (0.0, -20.0))
-    stiff_crouch, stiff_cocked = (probe.cocked_takeoff(stiff, genomes["takeoff"], a) for a in (0.0, -20.0))
+    snap = dict(targets_from_crouch=True)  # the servo snaps phi1 back: the doubling's start
+    soft_crouch, soft_cocked = (probe.cocked_takeoff(cfg, genomes["takeoff"], a, **snap) for a in (0.0, -20.0))
+    stiff_crouch, stiff_cocked = (probe.cocked_takeoff(stiff, genomes["takeoff"], a, **snap) for a in (0.0, -20.0))
     assert soft_cocked["first_jump_bl"] > 1.5 * soft_crouch["first_jump_bl"]
     assert stiff_cocked["first_jump_bl"] < 1.2 * stiff_crouch["first_jump_bl"]
     assert stiff_cocked["deepest_mm"] < soft_cocked["deepest_mm"]
@@ -81,3 +82,15 @@ def test_a_bad_override_is_a_one_line_error():
         "cocked_femur_probe.py: physics.contact_timeconst must be 0 (the model file's) or at least twice "
         "physics.timestep (0.00208333 s), got 0.001"
     ]
+
+
+def test_the_doubling_is_the_servo_snapping_the_femur_back(shipped):
+    # targets at the crouch's 0: the servo pulls phi1 from -20 degrees to 0 at once, past
+    # the ANN's rate limit; targets at the posture, as after a landing, jump far less
+    cfg, genomes = shipped
+    snapped = probe.cocked_takeoff(cfg, genomes["takeoff"], -20.0, targets_from_crouch=True)
+    carried = probe.cocked_takeoff(cfg, genomes["takeoff"], -20.0)
+    crouch = probe.cocked_takeoff(cfg, genomes["takeoff"], 0.0)
+    assert snapped["start_phi1_deg"] == pytest.approx(carried["start_phi1_deg"])
+    assert snapped["first_jump_bl"] > 1.5 * crouch["first_jump_bl"]
+    assert carried["first_jump_bl"] < crouch["first_jump_bl"] < snapped["first_jump_bl"]

@@ -447,3 +447,13 @@ def test_a_final_selection_out_of_place_is_named(overrides, message):
         config.load("tiny", overrides=overrides)
     assert config.load("tiny", overrides=["randomize.draws=2", "compose.select_worlds=8"]).compose.select_worlds == 8
     assert config.load("tiny", overrides=["randomize.draws=2", "takeoff.select_worlds=8"]).takeoff.select_worlds == 8
+
+
+def test_overrides_change_a_loaded_config_and_are_validated():
+    cfg = config.load("randomized")
+    stiff = config.with_overrides(cfg, ["physics.contact_timeconst=0.004", "ga.generations=7"])
+    assert stiff.physics.contact_timeconst == 0.004 and stiff.ga.generations == 7
+    assert config.with_overrides(cfg, []) == cfg
+    assert cfg.physics.contact_timeconst == 0.0  # the source is untouched
+    with pytest.raises(config.ConfigError, match="contact_timeconst"):
+        config.with_overrides(cfg, ["physics.contact_timeconst=0.001"])

@@ -653,10 +653,14 @@ def parse_override(text: str) -> dict:
 
 def with_overrides(cfg: Config, overrides: typing.Sequence[str]) -> Config:
     """cfg with each 'KEY=VALUE' override applied in turn (as --set), validated."""
-    data = to_dict(cfg)
+    return from_dict(merge_overrides(to_dict(cfg), overrides))
+
+
+def merge_overrides(data: dict, overrides: typing.Sequence[str]) -> dict:
+    """data with each 'KEY=VALUE' override merged over it in turn."""
     for text in overrides:
         data = merge(data, parse_override(text))
-    return from_dict(data)
+    return data
 
 
 RANDOMIZE_AGGREGATES = ("mean", "min", "mean_worst")
@@ -788,8 +792,7 @@ def load(preset: str = "paper", path: str | None = None, overrides: typing.Seque
             data = merge(data, tomllib.loads(read_text(path)))
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: not valid TOML: {err}") from None
-    for text in overrides:
-        data = merge(data, parse_override(text))
+    data = merge_overrides(data, overrides)
     try:
         return from_dict(data)
     except ConfigError as err:

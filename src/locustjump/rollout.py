@@ -14,7 +14,7 @@ import numpy as np
 from locustjump import controllers as ctl
 from locustjump import kernels, tasks
 from locustjump.config import CONTROL_DT
-from locustjump.creature import N_OBS, Creature
+from locustjump.creature import JOINTS, N_OBS, Creature
 from locustjump.metrics import Trajectory
 
 # Set by the CLI's SIGINT handler: every running control loop stops at its next
@@ -90,7 +90,9 @@ def move_start(qpos: np.ndarray, cr: Creature, start, pitch) -> bool:
     return moved
 
 
-def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None, pitch=None) -> Trajectory:
+def run_loop(
+    phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None, pitch=None, start_targets=None
+) -> Trajectory:
     """Drive n simulations for `steps` control steps with `policy`; their trajectory.
 
     phys has live arrays qpos, qvel, ctrl, sensordata (n rows), forward(), step(ids) which
@@ -102,6 +104,9 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     set `stop` event (threading.Event), or INTERRUPT, ends the loop early. start
     (n,), if given, moves each simulation's hind joints (phi1, phi2, both sides)
     that far from the reset state (rad) before the first sample: its world.
+    start_targets (len(JOINTS),), if given, are the servo targets (rad, per joint)
+    the first control step starts from, as a composed gait carries them over from
+    the skill before; by default the crouch's, all 0.
     """
     max_delta = np.asarray(policy.max_delta, dtype=float)
     if max_delta.ndim != 1:
@@ -133,6 +138,11 @@ def run_loop(phys, cr: Creature, policy, n: int, steps: int, stop=None, start=No
     out = np.empty((n, len(drive)))
     record(traj, 0, cr, qpos, qvel, sens, tilt)
     cmd = np.zeros((n, len(drive)))  # zero is the crouch: every joint starts at 0
+    if start_targets is not None:
+        start_targets = np.asarray(start_targets, dtype=float)
+        if start_targets.shape != (len(JOINTS),):
+            raise ValueError(f"start_targets: expected one angle per joint ({len(JOINTS)}), got {start_targets.shape}")
+        cmd[:] = start_targets[drive.joint]
     choice = np.zeros(n, dtype=np.int8)
     net = None
     obs = np.empty((n, n_obs))
