@@ -16,6 +16,12 @@ the solver brings an integrator exploit back unnoticed.
                      fails them on the turn alone, and with torsional friction at
                      the feet (physics.foot_condim = 4) the same genome's turn
                      converges (docs/model.md, "Torsional friction at the feet").
+  stiff-floor-*.npz  take-offs evolved with every contact's time constant at 0.004 s
+                     (scripts/stiff_floor_study.sh; CMA-ES and RCGA): they pass the
+                     gate in their own physics and sink less than a foot's radius.
+  grazing-stiff-floor-*.npz  the one of them that the gate fails: its launch holds,
+                     but a foot grazes the floor in flight at dt/2 and dt/4 and ends
+                     the flight early; kept so the gate keeps catching it.
   old-exploit-*.npz  CMA-ES take-offs evolved in the old physics (implicitfast at
                      1/480 s) that jump far only through integration error: the gate
                      must catch them there, and today's physics must not reward them.
@@ -153,3 +159,35 @@ def test_the_fidelity_command_replays_in_a_changed_config():
     assert row["rows"]["1"]["first_jump_bl"] == want[1]["first_jump_bl"] != shipped[1]["first_jump_bl"]
     assert_clean_error(cli(*args, "--set", "physics.contact_timeconst=0.001"), "physics.contact_timeconst")
     assert_clean_error(cli(*args, "--set", "physics.nope=1"), "unknown config key 'physics.nope'")
+
+
+def _deepest_and_foot_radius_mm(cfg, genomes) -> tuple[float, float]:
+    import importlib.util
+
+    script = Path(__file__).parents[1] / "scripts" / "cocked_femur_probe.py"
+    spec = importlib.util.spec_from_file_location("cocked_femur_probe", script)
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    radius = probe.creature_mod.build(cfg.physics).model.geom("hind_foot_left").size[0]
+    return probe.cocked_takeoff(cfg, genomes["takeoff"], 0.0)["deepest_mm"], 1000.0 * radius
+
+
+@pytest.mark.parametrize("path", _files("stiff-floor-"), ids=lambda p: p.stem)
+def test_take_offs_of_a_stiff_floor_pass_the_gate_and_stay_shallow(path):
+    cfg, genomes, provenance = evaluate.load_controllers(path)
+    assert cfg.physics.contact_timeconst == 0.004, provenance
+    rows = fidelity.replays(cfg, "takeoff", genomes)
+    assert fidelity.failures("takeoff", rows) == [], rows
+    assert rows[1]["first_jump_bl"] > 0.5 and rows[1]["min_up"] > 0.5
+    deepest, foot_radius = _deepest_and_foot_radius_mm(cfg, genomes)
+    assert deepest < foot_radius
+
+
+@pytest.mark.parametrize("path", _files("grazing-stiff-floor-"), ids=lambda p: p.stem)
+def test_a_flight_cut_short_by_a_grazing_foot_is_caught(path):
+    cfg, genomes, _ = evaluate.load_controllers(path)
+    rows = fidelity.replays(cfg, "takeoff", genomes)
+    failures = fidelity.failures("takeoff", rows)
+    assert failures and all(f.startswith("first_jump_bl") for f in failures), failures
+    speed = [rows[f]["takeoff_speed_mps"] for f in (1, 2, 4)]
+    assert max(speed) < 1.02 * min(speed)  # the launch holds: only the flight's end moves
