@@ -223,14 +223,20 @@ def test_servo_targets_can_start_off_the_crouch(cfg, creature):
     exp = experiments.make(cfg, "takeoff")
     policy = exp.policy(_genomes(exp, cfg, 2, 3))
 
-    def loop(**kw):
+    def loop(steps=5, **kw):
         phys = BatchPhysics(creature, 2, 1)
         phys.reset()
-        return run_loop(phys, creature, policy, 2, 5, **kw)
+        return phys, run_loop(phys, creature, policy, 2, steps, **kw)
 
     zero = np.zeros(5)
-    assert np.array_equal(loop().angles, loop(start_targets=zero).angles)
-    moved = loop(start_targets=np.array([0.0, 0.0, 0.0, -0.2, 0.0]))
-    assert not np.array_equal(loop().angles[:, 1:], moved.angles[:, 1:])
+    assert np.array_equal(loop()[1].angles, loop(start_targets=zero)[1].angles)
+    start = np.array([0.0, 0.0, 0.0, -0.3, 0.0])  # phi1 only, more than one step (0.17 rad) from 0
+    phys, moved = loop(start_targets=start, steps=1)
+    assert not np.array_equal(loop()[1].angles[:, 1:], loop(start_targets=start)[1].angles[:, 1:])
+    # after one step each actuator's target is its own joint's start plus at most one rate-limited step
+    drive = creature.drive_of(len(policy.max_delta))
+    for c, joint in enumerate(drive.joint):
+        for actuator in drive.ctrl[c]:
+            assert np.all(np.abs(phys.ctrl[:, actuator] - start[joint]) <= policy.max_delta[c] + 1e-12), joint
     with pytest.raises(ValueError, match="start_targets: expected one angle per joint"):
         loop(start_targets=np.zeros(3))

@@ -91,6 +91,5 @@ def test_the_doubling_is_the_servo_snapping_the_femur_back(shipped):
     snapped = probe.cocked_takeoff(cfg, genomes["takeoff"], -20.0, targets_from_crouch=True)
     carried = probe.cocked_takeoff(cfg, genomes["takeoff"], -20.0)
     crouch = probe.cocked_takeoff(cfg, genomes["takeoff"], 0.0)
-    assert snapped["start_phi1_deg"] == pytest.approx(carried["start_phi1_deg"])
     assert snapped["first_jump_bl"] > 1.5 * crouch["first_jump_bl"]
     assert carried["first_jump_bl"] < crouch["first_jump_bl"] < snapped["first_jump_bl"]

@@ -48,6 +48,7 @@ def test_there_are_fixtures_from_both_optimisers():
     names = [p.name for p in _files("adversary-")]
     assert any("cmaes" in n for n in names) and any("rcga" in n for n in names), names
     assert len(_files("old-exploit-")) >= 1
+    assert len(_files("stiff-floor-")) >= 2 and len(_files("grazing-stiff-floor-")) >= 1
 
 
 @pytest.mark.parametrize("path", _files("adversary-"), ids=lambda p: p.stem)
@@ -185,7 +186,8 @@ def test_take_offs_of_a_stiff_floor_pass_the_gate_and_stay_shallow(path):
 
 @pytest.mark.parametrize("path", _files("grazing-stiff-floor-"), ids=lambda p: p.stem)
 def test_a_flight_cut_short_by_a_grazing_foot_is_caught(path):
-    cfg, genomes, _ = evaluate.load_controllers(path)
+    cfg, genomes, provenance = evaluate.load_controllers(path)
+    assert cfg.physics.contact_timeconst == 0.004, provenance
     rows = fidelity.replays(cfg, "takeoff", genomes)
     failures = fidelity.failures("takeoff", rows)
     assert failures and all(f.startswith("first_jump_bl") for f in failures), failures
