@@ -1,6 +1,7 @@
 """scripts/best_at_generation.py: a run's best so far at one generation."""
 
 import importlib.util
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -33,13 +34,16 @@ def test_a_folder_without_champions_is_a_one_line_error(tmp_path):
     ]
 
 
-def test_an_unfinished_run_is_replayed_from_its_champions():
-    # results/takeoff-study's CMA-ES seed 2 holds a checkpoint and champions, no best genome
-    run = Path(__file__).parents[1] / "results" / "takeoff-study" / "full-cmaes-takeoff-s2"
-    assert not (run / "takeoff" / "result.json").exists()
-    out = subprocess.run([sys.executable, str(SCRIPT), str(run), "--generation", "50"], capture_output=True, text=True)
+def test_an_unfinished_run_is_replayed_from_its_champions(tmp_path):
+    # a kept run's config and champions, without the best genome and result of a finished stage
+    kept = Path(__file__).parents[1] / "results" / "stiff-floor" / "rcga-takeoff-s1"
+    run = tmp_path / "unfinished"
+    (run / "takeoff").mkdir(parents=True)
+    for name in ("config.toml", "run.json", "takeoff/champions.npy"):
+        shutil.copy(kept / name, run / name)
+    out = subprocess.run([sys.executable, str(SCRIPT), str(run), "--generation", "15"], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     (row,) = [line for line in out.stdout.splitlines() if line.startswith(f"| {run} |")]
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert int(cells[1]) <= 50
+    assert int(cells[1]) <= 15
     assert all(float(c.split(" / ")[0]) > 0 for c in cells[2:])  # a take-off that jumps, at dt and dt/4
