@@ -60,7 +60,8 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 @pytest.mark.xfail(
     strict=True,
     reason="the shipped take-off jumps 0.86 BL at dt and at dt/4, short of 1 BL; the longest converged one "
-    "(study-r7 seed 1, shipped beside it as longest-takeoff) jumps 1.016 at dt and 0.988 at dt/4 (docs/results.md)",
+    "(the take-off study's CMA-ES seed 2, shipped beside it as longest-takeoff) jumps 1.002 at dt and 0.998 at dt/4 "
+    "(docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
     assert fidelity.shipped_shortfalls("takeoff", replays["takeoff"]) == []
@@ -178,8 +179,9 @@ def test_the_longest_takeoff_goes_further_than_the_pipelines_at_every_timestep(l
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the longest converged take-off found (study-r7 seed 1) jumps 1.016 / 1.024 / 0.988 BL at dt, dt/2 "
-    "and dt/4: just short of 1 BL at a quarter of the timestep (docs/results.md)",
+    reason="the longest converged take-off found (the take-off study's CMA-ES seed 2, 1000 generations) jumps "
+    "1.002 / 0.998 / 0.998 BL at dt, dt/2 and dt/4: 0.2% short of 1 BL at half and a quarter of the timestep "
+    "(docs/results.md)",
 )
 def test_the_longest_takeoff_jumps_one_body_length(longest):
     *_, rows = longest
