@@ -83,21 +83,23 @@ def test_an_individual_on_warp_does_not_depend_on_its_batch(cfg, warp):
 
 
 def test_randomised_worlds_on_warp_are_c_mujocos():
-    """Per-world friction, payload, strength, start posture and slope
+    """Per-world friction, payload, strength, start posture, slope and raised femur
     (creature.world_fields) and the constants derived from them reach every world, not
-    only the first: the shipped take-off, a real jump, in five worlds."""
+    only the first: the shipped take-off, a real jump, in six worlds (the femur's on
+    the host loop, which starts its servo targets raised)."""
     pcfg, genomes, _ = evaluate.load_pretrained()
     cr = build(pcfg.physics)
     exp = experiments.make(pcfg, "takeoff")
-    n = 5
+    n = 6
     policy = exp.policy(np.repeat(genomes["takeoff"][None], n, axis=0))
     worlds = Worlds(
-        friction=np.array([1.0, 0.6, 1.0, 1.0, 1.0]),
-        payload=np.array([0.0, 0.0, 0.3, 0.0, 0.0]),
-        strength=np.array([1.0, 1.0, 1.0, 0.8, 1.0]),
-        start_posture=np.array([0.0, 0.0, 0.0, 0.0, 0.01]),
+        friction=np.array([1.0, 0.6, 1.0, 1.0, 1.0, 1.0]),
+        payload=np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]),
+        strength=np.array([1.0, 1.0, 1.0, 0.8, 1.0, 1.0]),
+        start_posture=np.array([0.0, 0.0, 0.0, 0.0, 0.01, 0.0]),
         start_pitch=np.zeros(n),
-        slope=np.deg2rad([0.0, 0.0, 0.0, 0.0, 5.0]),
+        slope=np.deg2rad([0.0, 0.0, 0.0, 0.0, 5.0, 0.0]),
+        start_femur=np.deg2rad([0.0, 0.0, 0.0, 0.0, 0.0, -15.0]),
     )
     tb = BatchBackend(cr, nthread=1).rollout(policy, n, exp.steps, None, worlds)
     tw = WarpBackend(cr, device=DEVICE).rollout(policy, n, exp.steps, None, worlds)
@@ -146,6 +148,7 @@ def _nominal(n):
         "start_posture": np.zeros(n),
         "start_pitch": np.zeros(n),
         "slope": np.zeros(n),
+        "start_femur": np.zeros(n),
     }
 
 

@@ -195,8 +195,78 @@ def test_a_pitched_start_tilts_the_torso_and_buries_nothing(pretrained, deg):
         (["randomize.payload=[-1.0, 0.1]"], r"randomize.payload must be \[low, high\] with -1.0 < low"),
         (["randomize.start_pitch_deg=45"], r"randomize.start_pitch_deg must lie in \[0, 5.0\]"),
         (["randomize.slope_deg=-2"], r"randomize.slope_deg must lie in \[0, 20.0\]"),
+        (["randomize.draws=2", "randomize.start_femur_deg=25"], r"randomize.start_femur_deg must lie in \[0, 20.0\]"),
+        (["randomize.start_femur_deg=10"], r"randomize.start_femur_deg draws a start per world: set randomize.draws"),
     ],
 )
 def test_bad_randomize_settings_are_named(overrides, message):
     with pytest.raises(config.ConfigError, match=message):
         config.load("tiny", overrides=overrides)
+
+
+# ----- a raised femur's start (randomize.start_femur_deg): the posture a landing leaves ----
+
+
+def test_the_femurs_bound_is_phi1s_lower_limit_in_the_model():
+    cr = creature.build(config.PhysicsConfig())
+    phi1 = creature.JOINTS.index("phi1")
+    assert np.rad2deg(-cr.joint_low[phi1]) == pytest.approx(config.MAX_START_FEMUR_DEG, abs=1e-9)
+
+
+def test_femur_draws_lie_in_range_and_leave_every_other_draw_as_it_was():
+    plain = config.load("tiny", overrides=RANGES).randomize
+    raised = config.load("tiny", overrides=RANGES + ["randomize.start_femur_deg=20"]).randomize
+    for generation in range(3):
+        a, b = worlds.draw(plain, 3, "takeoff", generation), worlds.draw(raised, 3, "takeoff", generation)
+        for f in worlds.FIELDS:
+            if f != "start_femur":
+                np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+        assert not np.any(a.start_femur)
+        assert np.all((b.start_femur <= 0) & (b.start_femur >= -np.deg2rad(20.0))) and np.any(b.start_femur)
+    assert not dataclasses.replace(worlds.nominal(1), start_femur=np.array([-0.1])).is_nominal()
+
+
+def _raised(deg: float, n: int = 1) -> worlds.Worlds:
+    return dataclasses.replace(worlds.nominal(n), start_femur=np.full(n, np.deg2rad(deg)))
+
+
+def test_a_raised_femur_starts_there_and_its_servo_holds_it(pretrained):
+    """The servo targets start at the raised femur, so its first control step moves it
+    no further than the ANN's rate limit lets a target move; nothing snaps back."""
+    cfg, genomes = pretrained
+    exp = experiments.make(cfg, "takeoff")
+    phi1 = creature.JOINTS.index("phi1")
+    _, traj = _first_jump(cfg, genomes["takeoff"], _raised(-20.0))
+    assert np.rad2deg(traj.angles[0, 0, phi1]) == pytest.approx(-20.0, abs=1e-9)
+    rate = exp.policy(genomes["takeoff"][None]).max_delta[phi1]
+    assert abs(traj.angles[0, 1, phi1] - traj.angles[0, 0, phi1]) <= rate + np.deg2rad(1.0)
+    _, crouch = _first_jump(cfg, genomes["takeoff"], worlds.nominal(1))
+    assert not np.array_equal(traj.pos, crouch.pos)
+
+
+def test_a_raised_femurs_world_is_the_probes_start_on_every_backend(pretrained):
+    """The same start three ways: the batch backend's world, the reference backend's,
+    and scripts/cocked_femur_probe.py's own (phi1 set in the reset, the targets given to
+    run_loop): one trajectory, bit for bit."""
+    import importlib.util
+    from pathlib import Path
+
+    cfg, genomes = pretrained
+    spec = importlib.util.spec_from_file_location(
+        "probe", Path(__file__).parents[1] / "scripts" / "cocked_femur_probe.py"
+    )
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    cr = creature.build(cfg.physics)
+    exp = dataclasses.replace(experiments.make(cfg, "takeoff"), draws=_raised(-12.0, 2))
+    g = np.repeat(genomes["takeoff"][None], 1, axis=0)
+    fb, tb = BatchBackend(cr, nthread=2).evaluate(exp, g)
+    fr, tr = ReferenceBackend(cr).evaluate(exp, g)
+    np.testing.assert_array_equal(tb.pos, tr.pos)
+    np.testing.assert_array_equal(fb, fr)
+    from locustjump.metrics import jump_metrics
+
+    first = jump_metrics(tb.take(0), cr.body_length, gravity=cr.model.opt.gravity)["jumps"][0]
+    probed = probe.cocked_takeoff(cfg, genomes["takeoff"], -12.0)
+    assert first["distance_bl"] == probed["first_jump_bl"]
+    assert first["takeoff_speed_mps"] == probed["takeoff_speed_mps"]

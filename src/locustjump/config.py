@@ -378,6 +378,11 @@ class RandomizeConfig:
     start_pitch_deg: float = 0.0
     """degrees: the torso starts pitched by a uniform draw from [-x, x], lifted clear
     of the floor."""
+    start_femur_deg: float = 0.0
+    """degrees: the hind femur joints (phi1, both sides) start raised by a uniform draw
+    from [0, x], with their servo targets there too: the posture a landing leaves for
+    the next take-off of a composed gait (phi1 at its lower limit, -20 degrees, after
+    every landing evolved here). Not a small perturbation: another start."""
     slope_deg: float = 0.0
     """degrees: the ground slopes along the jump direction by a uniform draw from
     [-x, x] (gravity tilted; positive is downhill)."""
@@ -666,6 +671,7 @@ def merge_overrides(data: dict, overrides: typing.Sequence[str]) -> dict:
 RANDOMIZE_AGGREGATES = ("mean", "min", "mean_worst")
 RANDOMIZE_SAMPLINGS = ("uniform", "stratified")
 MAX_START_PITCH_DEG = 5.0
+MAX_START_FEMUR_DEG = 20.0  # phi1's lower limit in locust.xml (test_worlds checks they agree)
 MAX_SLOPE_DEG = 20.0
 
 
@@ -761,10 +767,13 @@ def validate_randomize(cfg: Config) -> None:
     for name, top in (
         ("start_posture", MAX_WORLD_OFFSET),
         ("start_pitch_deg", MAX_START_PITCH_DEG),
+        ("start_femur_deg", MAX_START_FEMUR_DEG),
         ("slope_deg", MAX_SLOPE_DEG),
     ):
         if not 0.0 <= getattr(r, name) <= top:
             raise ConfigError(f"randomize.{name} must lie in [0, {top}], got {getattr(r, name)}")
+    if r.start_femur_deg and not r.draws:
+        raise ConfigError("randomize.start_femur_deg draws a start per world: set randomize.draws >= 1 with it")
 
 
 def read_text(path) -> str:

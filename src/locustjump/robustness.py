@@ -297,6 +297,7 @@ def world_label(w: worlds.Worlds, i: int) -> str:
         f"friction x{w.friction[i]:.2f}, payload +{100 * w.payload[i]:.0f}%, strength x{w.strength[i]:.2f}, "
         f"start posture {w.start_posture[i]:.4f} rad, pitch {np.rad2deg(w.start_pitch[i]):+.2f} deg, "
         f"slope {np.rad2deg(w.slope[i]):+.2f} deg"
+        + (f", femur {np.rad2deg(w.start_femur[i]):+.1f} deg" if w.start_femur[i] else "")
     )
 
 

@@ -17,6 +17,8 @@ from locustjump.config import CONTROL_DT
 from locustjump.creature import JOINTS, N_OBS, Creature
 from locustjump.metrics import Trajectory
 
+PHI1 = JOINTS.index("phi1")  # the hind femur joint a landing leaves raised
+
 # Set by the CLI's SIGINT handler: every running control loop stops at its next
 # step, and the caller then raises KeyboardInterrupt in its own thread. So Ctrl-C
 # never lands in the middle of MuJoCo or of a worker thread.
@@ -55,13 +57,14 @@ def check_start(start, n: int):
 
 
 def start_state(start, worlds, idx):
-    """(hind-joint offsets, torso pitches) of the simulations idx, from the fixed
-    worlds' offsets (start) and the randomised worlds (worlds); None where none."""
+    """(hind-joint offsets, torso pitches, hind femur angles) of the simulations idx,
+    from the fixed worlds' offsets (start) and the randomised worlds (worlds); None
+    where none."""
     offsets = None if start is None else np.asarray(start, dtype=float)[idx]
     if worlds is None:
-        return offsets, None
+        return offsets, None, None
     drawn = worlds.start_posture[idx]
-    return (drawn if offsets is None else offsets + drawn), worlds.start_pitch[idx]
+    return (drawn if offsets is None else offsets + drawn), worlds.start_pitch[idx], worlds.start_femur[idx]
 
 
 def pitch_quaternions(quat: np.ndarray, pitch: np.ndarray) -> np.ndarray:
@@ -73,13 +76,17 @@ def pitch_quaternions(quat: np.ndarray, pitch: np.ndarray) -> np.ndarray:
     return np.stack([c * w - s * y, c * x + s * z, c * y + s * w, c * z - s * x], axis=1)
 
 
-def move_start(qpos: np.ndarray, cr: Creature, start, pitch) -> bool:
+def move_start(qpos: np.ndarray, cr: Creature, start, pitch, femur=None) -> bool:
     """Move the reset states qpos (n, nq) into their worlds: hind joints by start (n,)
-    rad, torso pitched by pitch (n,) rad; True if anything moved."""
+    rad, hind femurs (phi1) by femur (n,) rad more, torso pitched by pitch (n,) rad;
+    True if anything moved."""
     moved = False
     if start is not None and start.any():
         hind = cr.hind_qpos.ravel()
         qpos[:, hind] += start[:, None]
+        moved = True
+    if femur is not None and femur.any():
+        qpos[:, cr.qpos_joint[PHI1]] += femur[:, None]
         moved = True
     if pitch is not None and pitch.any():
         qpos[:, 3:7] = pitch_quaternions(qpos[:, 3:7], pitch)
@@ -91,7 +98,7 @@ def move_start(qpos: np.ndarray, cr: Creature, start, pitch) -> bool:
 
 
 def run_loop(
-    phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None, pitch=None, start_targets=None
+    phys, cr: Creature, policy, n: int, steps: int, stop=None, start=None, pitch=None, start_targets=None, femur=None
 ) -> Trajectory:
     """Drive n simulations for `steps` control steps with `policy`; their trajectory.
 
@@ -106,7 +113,9 @@ def run_loop(
     that far from the reset state (rad) before the first sample: its world.
     start_targets (len(JOINTS),), if given, are the servo targets (rad, per joint)
     the first control step starts from, as a composed gait carries them over from
-    the skill before; by default the crouch's, all 0.
+    the skill before; by default the crouch's, all 0. femur (n,), if given, raises
+    each simulation's hind femurs (phi1) that far (rad) and starts their servo
+    targets there with them (a landed posture, not a servo snapping back).
     """
     max_delta = np.asarray(policy.max_delta, dtype=float)
     if max_delta.ndim != 1:
@@ -131,7 +140,8 @@ def run_loop(
     hind_qpos = cr.hind_qpos
     traj = Trajectory.empty(n, steps, CONTROL_DT, sensor_lag=cr.model.opt.timestep)
     qpos, qvel, ctrl, sens = phys.qpos, phys.qvel, phys.ctrl, phys.sensordata
-    if move_start(qpos, cr, check_start(start, n), check_start(pitch, n)):
+    femur = check_start(femur, n)
+    if move_start(qpos, cr, check_start(start, n), check_start(pitch, n), femur):
         phys.forward()  # contacts and sensors of the moved posture, for the first sample
     tilt = np.empty((n, 3))
     hidden = np.empty((n, policy.nets[0].w1.shape[2]))  # every lower net has the same layout
@@ -143,6 +153,8 @@ def run_loop(
         if start_targets.shape != (len(JOINTS),):
             raise ValueError(f"start_targets: expected one angle per joint ({len(JOINTS)}), got {start_targets.shape}")
         cmd[:] = start_targets[drive.joint]
+    if femur is not None:
+        cmd[:, drive.joint == PHI1] += femur[:, None]
     choice = np.zeros(n, dtype=np.int8)
     net = None
     obs = np.empty((n, n_obs))

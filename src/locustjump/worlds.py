@@ -14,15 +14,16 @@ import numpy as np
 
 from locustjump.config import ALL_STAGES, RandomizeConfig
 
-FIELDS = ("friction", "payload", "strength", "start_posture", "start_pitch", "slope")
+FIELDS = ("friction", "payload", "strength", "start_posture", "start_pitch", "slope", "start_femur")
 
 
 @dataclasses.dataclass(frozen=True)
 class Worlds:
     """(K,) arrays, one value per world: factors of ground friction and actuator
     strength, payload as a fraction of the torso's mass, the hind joints' start
-    offset (rad), the torso's start pitch (rad) and the ground's slope (rad,
-    positive downhill along +x)."""
+    offset (rad), the torso's start pitch (rad), the ground's slope (rad,
+    positive downhill along +x) and the hind femurs' (phi1's) start angle, with their
+    servo targets (rad, 0 or negative: raised)."""
 
     friction: np.ndarray
     payload: np.ndarray
@@ -30,6 +31,7 @@ class Worlds:
     start_posture: np.ndarray
     start_pitch: np.ndarray
     slope: np.ndarray
+    start_femur: np.ndarray
 
     def __len__(self) -> int:
         return len(self.friction)
@@ -50,12 +52,13 @@ class Worlds:
             and not np.any(self.start_posture)
             and not np.any(self.start_pitch)
             and not np.any(self.slope)
+            and not np.any(self.start_femur)
         )
 
 
 def nominal(k: int) -> Worlds:
     one, zero = np.ones(k), np.zeros(k)
-    return Worlds(one, zero, one.copy(), zero.copy(), zero.copy(), zero.copy())
+    return Worlds(one, zero, one.copy(), zero.copy(), zero.copy(), zero.copy(), zero.copy())
 
 
 def stratified(rng: np.random.Generator, k: int) -> np.ndarray:
@@ -88,6 +91,8 @@ def draw(r: RandomizeConfig, seed: int, stage: str, generation: int, stream: int
         start_posture=within(0.0, r.start_posture),  # the crouch folds phi2 to its limit: only outward
         start_pitch=np.deg2rad(within(-r.start_pitch_deg, r.start_pitch_deg)),
         slope=np.deg2rad(within(-r.slope_deg, r.slope_deg)),
+        # drawn last, so that every other field's draws are those of runs before it
+        start_femur=-np.deg2rad(within(0.0, r.start_femur_deg)),
     )
 
 

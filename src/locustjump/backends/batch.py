@@ -97,8 +97,8 @@ class BatchBackend(Backend):
                     phys.set_worlds({name: v[idx] for name, v in fields.items()})
                 phys.reset()
                 part = policy if len(sizes) == 1 else policy.take(idx)
-                part_start, pitch = start_state(start, worlds, idx)
-                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, stop, part_start, pitch)
+                part_start, pitch, femur = start_state(start, worlds, idx)
+                results[k] = run_loop(phys, self.creature, part, sizes[k], steps, stop, part_start, pitch, femur=femur)
             except BaseException as err:  # re-raised in the caller's thread
                 errors.append(err)
 

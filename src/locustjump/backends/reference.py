@@ -59,8 +59,8 @@ class ReferenceBackend(Backend):
                 phys = SinglePhysics(self.creature, model)
                 mujoco.mj_setConst(model, phys.data)
             phys.reset()
-            s, pitch = start_state(start, worlds, [i])
-            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, start=s, pitch=pitch))
+            s, pitch, femur = start_state(start, worlds, [i])
+            parts.append(run_loop(phys, self.creature, policy.take([i]), 1, steps, start=s, pitch=pitch, femur=femur))
         return Trajectory.concat(parts)
 
 

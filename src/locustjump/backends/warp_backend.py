@@ -238,12 +238,15 @@ class WarpBackend(Backend):
         if worlds is not None:
             phys.set_worlds(world_fields(self.creature, worlds))
         phys.reset()
-        offsets, pitch = start_state(start, worlds, np.arange(n))
-        if self.control == "device":
+        offsets, pitch, femur = start_state(start, worlds, np.arange(n))
+        # the device loop starts every servo target at the crouch: a raised femur's
+        # start (targets there too) runs on the host
+        raised = femur is not None and femur.any()
+        if self.control == "device" and not raised:
             from locustjump.backends import warp_loop
 
             if warp_loop.supports(policy, self.creature):
                 if move_start(phys.qpos, self.creature, offsets, pitch):
                     phys.forward()
                 return warp_loop.run_device_loop(phys, self.creature, policy, n, steps)
-        return run_loop(phys, self.creature, policy, n, steps, None, offsets, pitch)
+        return run_loop(phys, self.creature, policy, n, steps, None, offsets, pitch, femur=femur)
