@@ -45,8 +45,8 @@ def settled_qpos(model: mujoco.MjModel) -> np.ndarray:
     return _settled[key]
 
 
-def moved_start(qpos, cr, offsets, pitch):
-    moved = _move_start(qpos, cr, offsets, pitch)
+def moved_start(qpos, cr, offsets, pitch, femur=None):
+    moved = _move_start(qpos, cr, offsets, pitch, femur)
     if start["settled"]:
         qpos[:] = settled_qpos(cr.model)[None]
         return True

@@ -6,6 +6,7 @@ every time. Short trials and small batches: Warp on the CPU is for tests, not sp
 LOCUSTJUMP_WARP_TEST_DEVICE=cuda:0 runs them on a GPU instead (scripts/gpu_check.sh).
 """
 
+import dataclasses
 import json
 import os
 
@@ -83,23 +84,22 @@ def test_an_individual_on_warp_does_not_depend_on_its_batch(cfg, warp):
 
 
 def test_randomised_worlds_on_warp_are_c_mujocos():
-    """Per-world friction, payload, strength, start posture, slope and raised femur
+    """Per-world friction, payload, strength, start posture and slope
     (creature.world_fields) and the constants derived from them reach every world, not
-    only the first: the shipped take-off, a real jump, in six worlds (the femur's on
-    the host loop, which starts its servo targets raised)."""
+    only the first: the shipped take-off, a real jump, in five worlds, on the device loop."""
     pcfg, genomes, _ = evaluate.load_pretrained()
     cr = build(pcfg.physics)
     exp = experiments.make(pcfg, "takeoff")
-    n = 6
+    n = 5
     policy = exp.policy(np.repeat(genomes["takeoff"][None], n, axis=0))
     worlds = Worlds(
-        friction=np.array([1.0, 0.6, 1.0, 1.0, 1.0, 1.0]),
-        payload=np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]),
-        strength=np.array([1.0, 1.0, 1.0, 0.8, 1.0, 1.0]),
-        start_posture=np.array([0.0, 0.0, 0.0, 0.0, 0.01, 0.0]),
+        friction=np.array([1.0, 0.6, 1.0, 1.0, 1.0]),
+        payload=np.array([0.0, 0.0, 0.3, 0.0, 0.0]),
+        strength=np.array([1.0, 1.0, 1.0, 0.8, 1.0]),
+        start_posture=np.array([0.0, 0.0, 0.0, 0.0, 0.01]),
         start_pitch=np.zeros(n),
-        slope=np.deg2rad([0.0, 0.0, 0.0, 0.0, 5.0, 0.0]),
-        start_femur=np.deg2rad([0.0, 0.0, 0.0, 0.0, 0.0, -15.0]),
+        slope=np.deg2rad([0.0, 0.0, 0.0, 0.0, 5.0]),
+        start_femur=np.zeros(n),
     )
     tb = BatchBackend(cr, nthread=1).rollout(policy, n, exp.steps, None, worlds)
     tw = WarpBackend(cr, device=DEVICE).rollout(policy, n, exp.steps, None, worlds)
@@ -108,6 +108,25 @@ def test_randomised_worlds_on_warp_are_c_mujocos():
     # each changed world lands far from the nominal world 0, on both engines alike
     apart = np.abs(tw.pos - tw.pos[:1]).max(axis=(1, 2))[1:]
     assert np.all(apart > 10 * err.max())
+
+
+def test_a_raised_femur_on_warp_runs_on_the_host_loop_as_c_mujoco():
+    """A world whose femur starts raised (its servo targets there too, which the device
+    loop does not start from) runs on the host loop, and jumps as in C MuJoCo."""
+    pcfg, genomes, _ = evaluate.load_pretrained()
+    cr = build(pcfg.physics)
+    exp = experiments.make(pcfg, "takeoff")
+    policy = exp.policy(np.repeat(genomes["takeoff"][None], 2, axis=0))
+    w = Worlds(**{**_nominal(2), "start_femur": np.deg2rad([0.0, -15.0])})
+    tb = BatchBackend(cr, nthread=1).rollout(policy, 2, exp.steps, None, w)
+    tw = WarpBackend(cr, device=DEVICE).rollout(policy, 2, exp.steps, None, w)
+    assert np.abs(tw.pos - tb.pos).max() < POS_TOL_M
+    assert np.abs(tw.pos[1] - tw.pos[0]).max() > 10 * np.abs(tw.pos - tb.pos).max()
+    raised = dataclasses.replace(pcfg, randomize=dataclasses.replace(pcfg.randomize, draws=2, start_femur_deg=10.0))
+    on_warp = dataclasses.replace(raised, eval=dataclasses.replace(raised.eval, backend="warp", control="device"))
+    assert config.engine_of(on_warp)[-1] == "host"
+    plain = dataclasses.replace(on_warp, randomize=dataclasses.replace(on_warp.randomize, start_femur_deg=0.0))
+    assert config.engine_of(plain)[-1] == "device"
 
 
 def test_an_unstable_world_on_warp_is_failed_and_the_others_untouched(cfg, creature):

@@ -214,8 +214,13 @@ def test_the_femurs_bound_is_phi1s_lower_limit_in_the_model():
 
 
 def test_femur_draws_lie_in_range_and_leave_every_other_draw_as_it_was():
-    plain = config.load("tiny", overrides=RANGES).randomize
-    raised = config.load("tiny", overrides=RANGES + ["randomize.start_femur_deg=20"]).randomize
+    for sampling in ("uniform", "stratified"):
+        _femur_draws_alone(RANGES + [f"randomize.sampling={sampling}"])
+
+
+def _femur_draws_alone(ranges):
+    plain = config.load("tiny", overrides=ranges).randomize
+    raised = config.load("tiny", overrides=ranges + ["randomize.start_femur_deg=20"]).randomize
     for generation in range(3):
         a, b = worlds.draw(plain, 3, "takeoff", generation), worlds.draw(raised, 3, "takeoff", generation)
         for f in worlds.FIELDS:
@@ -223,6 +228,9 @@ def test_femur_draws_lie_in_range_and_leave_every_other_draw_as_it_was():
                 np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
         assert not np.any(a.start_femur)
         assert np.all((b.start_femur <= 0) & (b.start_femur >= -np.deg2rad(20.0))) and np.any(b.start_femur)
+
+
+def test_a_raised_femur_is_not_the_nominal_world():
     assert not dataclasses.replace(worlds.nominal(1), start_femur=np.array([-0.1])).is_nominal()
 
 
@@ -270,3 +278,38 @@ def test_a_raised_femurs_world_is_the_probes_start_on_every_backend(pretrained):
     probed = probe.cocked_takeoff(cfg, genomes["takeoff"], -12.0)
     assert first["distance_bl"] == probed["first_jump_bl"]
     assert first["takeoff_speed_mps"] == probed["takeoff_speed_mps"]
+
+
+def test_the_steerable_locusts_two_femur_channels_both_start_raised():
+    """The split drive has a phi1 channel per side: after one control step each servo
+    target is within one rate-limited move of the raised femur, not of the crouch."""
+    from locustjump.backends.reference import SinglePhysics
+    from locustjump.rollout import run_loop
+
+    cfg = config.load("tiny", overrides=["controller.steering=split"])
+    cr = creature.build(cfg.physics)
+    exp = experiments.make(cfg, "takeoff")
+    genome = np.random.default_rng(5).uniform(-1.0, 1.0, (1, experiments.genome_size(cfg, "takeoff")))
+    policy = exp.policy(genome)
+    drive = cr.drive_of(len(policy.max_delta))
+    phys = SinglePhysics(cr)
+    phys.reset()
+    femur = np.deg2rad(-18.0)
+    run_loop(phys, cr, policy, 1, 1, femur=np.array([femur]))
+    phi1 = np.flatnonzero(drive.joint == creature.JOINTS.index("phi1"))
+    assert len(phi1) == 2
+    for c in phi1:
+        target = phys.ctrl[0, drive.ctrl[c]]
+        assert np.all(np.abs(target - femur) <= policy.max_delta[c] + 1e-12), (c, target)
+
+
+def test_a_femur_past_the_models_limit_is_named(tmp_path):
+    cr = creature.build(config.PhysicsConfig())
+    creature.check_fits(
+        cr, config.load("tiny", overrides=["randomize.draws=1", "randomize.start_femur_deg=20"]).randomize
+    )
+    narrow = dataclasses.replace(cr, joint_low=cr.joint_low * 0.5)  # a model whose phi1 reaches -10 degrees
+    with pytest.raises(creature.ModelError, match=r"start_femur_deg = 20 is past phi1's lower limit in the model \(10"):
+        creature.check_fits(
+            narrow, config.load("tiny", overrides=["randomize.draws=1", "randomize.start_femur_deg=20"]).randomize
+        )

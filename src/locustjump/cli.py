@@ -278,7 +278,7 @@ def cmd_train(args, argv) -> int:
         if args.init_from is None
         else train.check_warm_start(args.stage, args.init_from, cfg, any_physics=args.init_any_physics)
     )
-    creature.build(cfg.physics)
+    creature.check_fits(creature.build(cfg.physics), cfg.randomize)
     backends.check_reachable(cfg.eval)
     run = Path(args.out) if args.out else runs.default_run_dir(args.stage, cfg)
     runs.prepare_run_dir(run, args.force)
@@ -298,7 +298,7 @@ def cmd_reproduce(args, argv) -> int:
     from locustjump import backends, creature, runs, train
 
     cfg = _load_config(args)
-    creature.build(cfg.physics)  # a model that does not compile fails here, before any write
+    creature.check_fits(creature.build(cfg.physics), cfg.randomize)  # a model that does not compile fails here
     backends.check_reachable(cfg.eval)
     run = Path(args.out) if args.out else runs.default_run_dir(f"reproduce-{args.preset or 'paper'}", cfg)
     runs.prepare_run_dir(run, args.force)
@@ -430,6 +430,10 @@ def cmd_study(args, argv) -> int:
     plan = []
     for seed in seeds:  # every seed's folder checked before any seed's hours are spent
         cfg = _load_config(argparse.Namespace(**{**vars(args), "seed": seed}))
+        if not plan:
+            from locustjump import creature
+
+            creature.check_fits(creature.build(cfg.physics), cfg.randomize)
         run = study.seed_run(root, name, seed)
         study.check_same_config(cfg, run)
         if reuse is not None:

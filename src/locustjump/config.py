@@ -399,8 +399,8 @@ class EvalConfig:
     control: str = "device"
     """Where the warp backend runs the observation, the ANN and the rate limit: "device",
     in Warp kernels beside the physics (backends/warp_loop.py; the steerable locust's
-    policies run on the host all the same), or "host", rollout.run_loop over copies of
-    the state."""
+    policies, and starts with the femur raised, run on the host all the same), or
+    "host", rollout.run_loop over copies of the state."""
 
 
 CONTROLS = ("device", "host")
@@ -410,12 +410,14 @@ def engine_of(cfg: Config) -> tuple[str, ...]:
     """What computes a run's trials: ("mujoco",) for C MuJoCo in float64,
     whatever the backend and threads (bit-identical), or ("warp", eval.device, where
     the controller runs) for MuJoCo Warp in float32, whose results are its own. The
-    steerable locust's controller runs on the host whatever eval.control says; elsewhere
+    steerable locust's controller, and any run whose worlds raise the femur
+    (randomize.start_femur_deg), run on the host whatever eval.control says; elsewhere
     the two loops' controllers differ in their last bits (np.tanh against the C library's)."""
     ev = cfg.eval
     if ev.backend != "warp":
         return ("mujoco",)
-    return ("warp", ev.device, "host" if cfg.controller.steering != "none" else ev.control)
+    on_host = cfg.controller.steering != "none" or (cfg.randomize.draws and cfg.randomize.start_femur_deg)
+    return ("warp", ev.device, "host" if on_host else ev.control)
 
 
 def engine_label(cfg: Config) -> str:

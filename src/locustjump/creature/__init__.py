@@ -217,6 +217,17 @@ class Creature:
         raise ValueError(f"max_delta: expected one value per drive channel, {known}; got {n_outputs}")
 
 
+def check_fits(cr: Creature, randomize) -> None:
+    """ModelError if the config's worlds start a joint past the model's range: the
+    raised femur (randomize.start_femur_deg) against phi1's lower limit."""
+    low = -np.rad2deg(cr.joint_low[JOINTS.index("phi1")])
+    if randomize.start_femur_deg > low + 1e-9:
+        raise ModelError(
+            f"randomize.start_femur_deg = {randomize.start_femur_deg:g} is past phi1's lower limit in the model "
+            f"({low:g} degrees)"
+        )
+
+
 def body_length(model: mujoco.MjModel) -> float:
     """Length of the torso along its x axis, head tip to abdomen tip."""
     ends = []
