@@ -6,6 +6,7 @@ import json
 import shutil
 import socket
 import time
+from pathlib import Path
 
 import pytest
 from cli_helpers import assert_clean_error, cli
@@ -248,3 +249,20 @@ def test_a_model_file_not_named_xml_is_one_line_and_leaves_no_mujoco_log(tmp_pat
     assert_clean_error(res, "physics.model_file", str(notes), "not an MJCF file")
     assert "WARNING" not in res.stderr
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists() and not out.exists()
+
+
+def test_a_femur_start_past_the_models_phi1_limit_is_one_line_and_writes_no_run(tmp_path):
+    """randomize.start_femur_deg is bounded by the config at 20 degrees, the shipped
+    model's phi1 limit; a model of a narrower phi1 is checked before a run is written."""
+    from locustjump import creature
+
+    xml = Path(creature.model_path()).read_text()
+    narrow = xml.replace('range="-20 80"', 'range="-10 80"')
+    assert narrow.count('range="-10 80"') == 2  # phi1, both sides
+    model = tmp_path / "narrow.xml"
+    model.write_text(narrow)
+    out = tmp_path / "never"
+    femur = ["--set", "randomize.draws=1", "--set", "randomize.start_femur_deg=15"]
+    res = cli("train", "takeoff", "--preset", "tiny", "--set", f'physics.model_file="{model}"', *femur, "--out", out)
+    assert_clean_error(res, "randomize.start_femur_deg = 15", "phi1's lower limit in the model (10 degrees)")
+    assert not out.exists()
