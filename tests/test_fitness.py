@@ -287,6 +287,21 @@ def test_landing_upside_down_at_rest_paper_vs_robust():
     assert robust[1] == pytest.approx(-40.0, **EXACT)
 
 
+def test_landing_robust_posture_weight_prices_ending_away_from_the_crouch():
+    """Two landings at rest and upright: one back in the crouch but still sliding
+    0.2 m/s, one still with phi1 at the -20-degree limit (0.349 rad). At weight 1 the
+    raised femur costs more than the slide only by its own 0.349; at 4, four times it."""
+    tr = grounded(2, 10)
+    tr.vel[0, -3:, 0] = 0.2
+    tr.angles[1, -3:, 3] = np.deg2rad(-20.0)
+    one = fitness.landing_robust(tr, 3)
+    assert one[0] == pytest.approx(-0.2, **EXACT) and one[1] == pytest.approx(-np.deg2rad(20.0), **EXACT)
+    np.testing.assert_array_equal(fitness.landing_robust(tr, 3, posture_weight=1.0), one)  # the default, bit for bit
+    four = fitness.landing_robust(tr, 3, posture_weight=4.0)
+    assert four[0] == one[0] and four[1] == pytest.approx(-4 * np.deg2rad(20.0), **EXACT)
+    assert fitness.landing_robust(tr, 3, posture_weight=0.0)[1] == pytest.approx(0.0, abs=1e-15)
+
+
 def test_landing_robust_averages_the_rest_window():
     tr = grounded(1, 10)
     tr.vel[0, -3:, 0] = [0.3, 0.2, 0.1]
@@ -612,3 +627,17 @@ def test_a_settled_robust_fitness_is_the_fitness_of_any_continuation():
         assert fitness.takeoff_robust(tr.held(k))[0] == fitness.takeoff_robust(tr)[0] == 0.0
         assert fitness.compose_robust(tr.held(k), 3)[1] == fitness.compose_robust(tr, 3)[1]
     assert fitness.compose_robust(tr.held(6), 3)[2] != fitness.compose_robust(tr, 3)[2]  # not settled: it can change
+
+
+@pytest.mark.parametrize(
+    "bad, message",
+    [
+        ("-1.0", "landing.posture_weight must be a finite number >= 0"),
+        ("inf", "landing.posture_weight: must be finite"),
+    ],
+)
+def test_a_bad_landing_posture_weight_is_named(bad, message):
+    from locustjump import config
+
+    with pytest.raises(config.ConfigError, match=message):
+        config.load("tiny", overrides=[f"landing.posture_weight={bad}"])

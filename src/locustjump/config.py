@@ -223,6 +223,11 @@ class LandingConfig:
     fitness: str = "paper"
     rest_window: int = 30
     """Robust fitness: control steps at the end over which rest is averaged."""
+    posture_weight: float = 1.0
+    """Robust fitness: the weight of the joints' distance from the crouch in the rest
+    cost. Every landing evolved at 1 ends with phi1 at its -20-degree limit, from where a
+    steering take-off overturns (docs/results.md, issue 16); above 1 it pays more to end
+    back in the crouch."""
     turn_commands: tuple[float, ...] = ()
     """The steerable locust: every genome's trial runs once per command u in [-1, 1],
     which the frozen take-off reads (its turning jumps), and scores (their mean + the
@@ -926,6 +931,8 @@ def validate(cfg: Config) -> None:
             f"landing.steps ({cfg.landing.steps}) must exceed takeoff.steps ({cfg.takeoff.steps}): "
             "the landing ANN acts after the take-off"
         )
+    if not 0.0 <= cfg.landing.posture_weight < float("inf"):
+        raise ConfigError(f"landing.posture_weight must be a finite number >= 0, got {cfg.landing.posture_weight}")
     if not 1 <= cfg.landing.rest_window <= cfg.landing.steps - cfg.takeoff.steps:
         raise ConfigError(
             f"landing.rest_window must lie in [1, landing.steps - takeoff.steps], got {cfg.landing.rest_window}"

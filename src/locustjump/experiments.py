@@ -85,7 +85,9 @@ REGISTRY: dict[str, Stage] = {
         policy=lambda exp, net, frozen: ctl.Sequence(frozen["takeoff"], net, exp.handover_step, exp.max_delta),
         fitness={
             "paper": lambda cfg: fit.landing_paper,
-            "robust": lambda cfg: functools.partial(fit.landing_robust, rest_window=cfg.landing.rest_window),
+            "robust": lambda cfg: functools.partial(
+                fit.landing_robust, rest_window=cfg.landing.rest_window, posture_weight=cfg.landing.posture_weight
+            ),
         },
         steps=lambda cfg: cfg.landing.steps,
     ),

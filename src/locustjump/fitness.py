@@ -162,11 +162,11 @@ def takeoff_robust_settled(traj: Trajectory) -> np.ndarray:
 # ----- landing ---------------------------------------------------------------------------
 
 
-def _rest_cost(traj: Trajectory, sl) -> np.ndarray:
-    """(|v_x| + |v_z|) + sum_j |angle_j - initial angle_j| at the samples sl."""
+def _rest_cost(traj: Trajectory, sl, posture_weight: float = 1.0) -> np.ndarray:
+    """(|v_x| + |v_z|) + posture_weight sum_j |angle_j - initial angle_j| at the samples sl."""
     v = np.abs(traj.vel[:, sl, 0]) + np.abs(traj.vel[:, sl, 2])
     posture = np.abs(traj.angles[:, sl, :] - traj.angles[:, :1, :]).sum(axis=-1)
-    return v + posture
+    return v + posture_weight * posture  # x 1.0 is exact: the default changes no bit
 
 
 def landing_paper(traj: Trajectory) -> np.ndarray:
@@ -175,17 +175,18 @@ def landing_paper(traj: Trajectory) -> np.ndarray:
     return _finish(-cost / np.maximum(np.abs(traj.up[:, -1]), _TINY), traj)
 
 
-def landing_robust(traj: Trajectory, rest_window: int) -> np.ndarray:
+def landing_robust(traj: Trajectory, rest_window: int, posture_weight: float = 1.0) -> np.ndarray:
     """As the paper, but averaged over the last rest_window steps, with a tilt term
     (1 - S_y) added to the cost, and divided by max(S_y, 0.05) rather than |S_y|:
     resting upside down, even perfectly still, costs 2 / 0.05 = 40. Every sample
     from the first overturn on (overturned_since) is costed as lying on the back,
-    however upright it is again."""
+    however upright it is again. posture_weight scales the joints' distance from
+    the start (the crouch), where a composed gait's next take-off begins."""
     sl = slice(-rest_window, None)
     up = traj.up[:, sl]
     over = overturned_since(traj.up)[:, sl]
     tilt = np.where(over, UPSIDE_DOWN_TILT, 1.0 - up)
-    cost = (_rest_cost(traj, sl) + tilt) / np.where(over, 0.05, np.maximum(up, 0.05))
+    cost = (_rest_cost(traj, sl, posture_weight) + tilt) / np.where(over, 0.05, np.maximum(up, 0.05))
     return _finish(-cost.mean(axis=1), traj)
 
 
