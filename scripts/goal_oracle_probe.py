@@ -3,7 +3,7 @@ steering rule stands in for the seeking ANN's turn command, before hours of goal
 evolution are spent on them.
 
 usage: python3 scripts/goal_oracle_probe.py COMPOSE_RUN [--gain DEG] [--max-command C]
-           [--constant U,U,...] [--dt-divisors 1,2,4]
+           [--constant U,U,...] [--dt-divisors 1,2,4] [--restore-steps R]
 COMPOSE_RUN: a steerable compose run with a checkpoint (its best so far, or its
 finished genome) and its frozen take-off and landing. The compose upper ANN picks
 take-off or landing, as in the compose; the rule sets the turn command to
@@ -13,7 +13,8 @@ stops there. It prints evaluate.task_lines on the goal's 20 evaluation targets a
 the run's timestep divided by each divisor. With --constant, the compose instead
 runs one trial per command U held throughout (the goal's trial length), and prints
 whether it overturned, after how many take-offs, and how far the torso's heading
-turned.
+turned. --restore-steps sets controller.restore_steps, the scripted stand-up between
+a landing and the next take-off.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def rule_policy(kind, cfg, skills: dict, upper: np.ndarray, n: int):
     exp = experiments.make(cfg, "goal", skills)
     seeking = controllers.seeking_from_upper(upper, cfg.controller.hidden, "split")
     p = exp.policy(np.repeat(seeking[None], n, axis=0), np.arange(n) % len(exp.targets))
-    policy = kind(*p.nets, p.upper, p.switch_every, p.max_delta, p.targets)
+    policy = kind(*p.nets[:2], p.upper, p.switch_every, p.max_delta, p.targets, p.restore_steps)
     policy.mirror = p.mirror
     return exp, policy
 
@@ -95,7 +96,8 @@ def constant_line(cfg, skills: dict, upper: np.ndarray, commands) -> str:
     for i in range(len(u)):
         below = np.flatnonzero(traj.up[i] < 0.0)
         end = int(below[0]) if below.size else traj.steps
-        takeoffs = int(np.sum(np.flatnonzero(np.diff(traj.choice[i].astype(int)) == -1) < end))
+        ch = traj.choice[i]
+        takeoffs = int(np.sum(np.flatnonzero((ch[:-1] == controllers.LANDING) & (ch[1:] != controllers.LANDING)) < end))
         yaw = np.degrees(np.unwrap(traj.yaw[i]))
         state = f"over after {takeoffs}" if below.size else f"upright, {takeoffs}"
         cells.append(f"u={u[i]:+g}: {state} take-offs, heading {yaw[end] - yaw[0]:+.0f} deg")
@@ -109,8 +111,13 @@ def main() -> None:
     ap.add_argument("--max-command", type=float, default=1.0)
     ap.add_argument("--constant", default="")
     ap.add_argument("--dt-divisors", default="1,2,4")
+    ap.add_argument("--restore-steps", type=int, default=None, help="controller.restore_steps (default: the run's)")
     args = ap.parse_args()
     cfg, genomes = evaluate.load_run(args.run)
+    if args.restore_steps is not None:
+        if args.restore_steps < 0:
+            raise SystemExit("goal_oracle_probe.py: --restore-steps must be >= 0")
+        cfg = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, restore_steps=args.restore_steps))
     skills = {s: genomes[s] for s in ("takeoff", "landing")}
     upper = upper_genome(args.run, cfg)
     for k in [int(d) for d in args.dt_divisors.split(",")]:

@@ -3,7 +3,8 @@ again upright? Issue 16's turning compose overturns on its second take-off, whic
 starts from the landed posture (phi1 at -20 degrees). This replays a scripted
 schedule of one run's frozen skills at one turn command: the take-off ANN for the
 take-off stage's steps, the landing ANN for L steps, then R steps in which every servo
-target moves back toward the crouch (0) at the ANN's rate limit, then the take-off ANN
+target moves back toward the crouch (0) at the ANN's rate limit (controllers.Restore,
+what controller.restore_steps runs in a composed gait), then the take-off ANN
 again, then the landing ANN. R = 0 is the landed posture as it is. At the run's
 timestep over 1, 2 and 4: the second jump's distance (BL), min S_y over the whole
 trial, and whether it overturned.
@@ -21,25 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from locustjump import controllers, evaluate, experiments, fidelity, runs
 from locustjump import creature as creature_mod
-from locustjump import evaluate, experiments, fidelity, runs
 from locustjump.backends.reference import SinglePhysics
 from locustjump.metrics import jump_metrics
 from locustjump.rollout import run_loop
-
-N_JOINTS = len(creature_mod.JOINTS)
-
-
-class Restore:
-    """A stand-in lower net: each channel's target moves toward 0 by at most its rate
-    limit a step (the observation's first inputs are the joint angles)."""
-
-    def __init__(self, joint: np.ndarray, max_delta: np.ndarray):
-        self.joint, self.max_delta = joint, max_delta
-
-    def output_tanh(self, x, hidden, out):
-        out[:] = np.clip(-x[:, self.joint] / self.max_delta, -1.0, 1.0)
-        return out
 
 
 class Schedule:
@@ -48,7 +35,7 @@ class Schedule:
 
     targets = None
 
-    def __init__(self, seq, restore: Restore, takeoff_steps: int, landing_steps: int, restore_steps: int):
+    def __init__(self, seq, restore: controllers.Restore, takeoff_steps: int, landing_steps: int, restore_steps: int):
         self.nets = (*seq.nets, restore)
         self.max_delta, self.command, self.mirror = seq.max_delta, seq.command, seq.mirror
         a = takeoff_steps + landing_steps
@@ -66,10 +53,7 @@ def replay(cfg, genomes: dict, command: float, landing_steps: int, restore_steps
         exp = dataclasses.replace(exp, commands=(float(command),))
     cr = creature_mod.build(cfg.physics)
     seq = exp.policy(genomes["landing"][None], np.zeros(1, dtype=np.intp) if exp.commands else None)
-    drive = cr.drive_of(len(seq.max_delta))
-    policy = Schedule(
-        seq, Restore(drive.joint, np.asarray(seq.max_delta)), cfg.takeoff.steps, landing_steps, restore_steps
-    )
+    policy = Schedule(seq, controllers.Restore(seq.max_delta), cfg.takeoff.steps, landing_steps, restore_steps)
     phys = SinglePhysics(cr)
     phys.reset()
     steps = policy.bounds[3] + landing_steps

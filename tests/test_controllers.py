@@ -335,3 +335,106 @@ def test_policy_take_slices_every_network():
         assert np.array_equal(C.active_net(sub, full[[i]])(obs[[i]]), C.active_net(pol, full)(obs)[[i]])
     seq = C.Sequence(lower_nets(n, 1), lower_nets(n, 2), 42, MAX_DELTA).take([2, 3])
     assert seq.handover_step == 42 and len(seq.nets[0]) == len(seq.nets[1]) == 2
+
+
+# ----- the stand-up between a landing and a take-off (controller.restore_steps) --------------
+
+
+def sign_upper(n):
+    """Upper nets that pick the landing where the first input is positive, the take-off
+    elsewhere: one hidden unit reads x0, and the outputs are sigmoid(+-(10 h - 5))."""
+    lay = C.upper_layout()
+    a, h, o = lay.n_in * lay.n_hidden, lay.n_hidden, lay.n_out
+    g = np.zeros((n, lay.size))
+    g[:, 0] = 5.0  # input 0 -> hidden 0
+    g[:, a + 0 * o + 0], g[:, a + 0 * o + 1] = -10.0, 10.0  # hidden 0 -> take-off, landing
+    g[:, a + h * o + 0], g[:, a + h * o + 1] = 5.0, -5.0
+    g[:, -1] = 1.0
+    return C.MLP.from_genomes(g, lay)
+
+
+def test_restore_moves_each_target_toward_the_crouch_by_its_joints_angle_at_most_the_rate_limit():
+    restore = C.Restore(MAX_DELTA)
+    obs = np.zeros((2, 12))
+    obs[0, :5] = np.deg2rad([1.0, -3.0, 0.0, -20.0, 4.0])
+    obs[1, :5] = np.deg2rad([-0.5, 2.0, 2.0, 25.0, -10.0])
+    out = restore.output_tanh(obs, None, np.empty((2, 5)))
+    # -angle / max_delta, clipped: degrees over (2, 2, 2, 10, 10)
+    np.testing.assert_allclose(out, [[-0.5, 1.0, 0.0, 1.0, -0.4], [0.25, -1.0, -1.0, -1.0, 1.0]])
+    assert np.array_equal(obs[0, :5], np.deg2rad([1.0, -3.0, 0.0, -20.0, 4.0]))  # its input unchanged
+
+
+def test_restore_of_the_steerable_locust_reads_each_sides_angle():
+    """Channels theta1-3, phi1 left, right, phi2 left, right (creature.drive_channels);
+    a side's angle is the joint's mean plus (left) or minus (right) its asymmetry,
+    inputs 11 and 12 (kernels.observe_steering)."""
+    max_delta = C.channel_limits([2.0, 2.0, 2.0, 10.0, 10.0], "split")
+    restore = C.Restore(max_delta)
+    obs = np.zeros((1, 15))
+    obs[0, :5] = np.deg2rad([0.0, 0.0, 1.0, -15.0, 6.0])
+    obs[0, 11], obs[0, 12] = np.deg2rad(-5.0), np.deg2rad(2.0)  # phi1 left -20, right -10; phi2 left 8, right 4
+    obs[0, 13] = 1.0  # a turn command, which the stand-up ignores
+    out = restore.output_tanh(obs, None, np.empty((1, 7)))
+    np.testing.assert_allclose(out, [[0.0, 0.0, -0.5, 1.0, 1.0, -0.8, -0.4]], atol=1e-12)
+    # mirror-symmetric: the mirror image of the posture gets the mirror image of the action
+    mirrored = obs.copy()
+    mirrored[:, C.MIRROR_OBS] *= -1.0
+    out_m = restore.output_tanh(mirrored, None, np.empty((1, 7)))
+    np.testing.assert_allclose(out_m[:, C.MIRROR_OUT], out, atol=1e-12)
+
+
+def test_restore_refuses_a_drive_it_does_not_know():
+    with pytest.raises(ValueError, match="6 rate limits"):
+        C.Restore(np.ones(6))
+    with pytest.raises(ValueError, match="expected 12 inputs"):
+        C.Restore(MAX_DELTA).output_tanh(np.zeros((1, 15)), None, np.empty((1, 5)))
+
+
+def test_the_restore_schedule_stands_up_between_a_landing_and_the_take_off():
+    T, L, R = C.TAKEOFF, C.LANDING, C.RESTORE
+    picks = [T, T, L, L, T, T, T, T, T, L, T, L, L]
+    left = np.zeros(1, dtype=np.int64)
+    prev, got = np.zeros(1, dtype=np.int8), []
+    for p in picks:
+        prev = C.restore_schedule(np.array([p], dtype=np.int8), prev, left, 3)
+        got.append(int(prev[0]))
+    # after each landing, 3 steps of stand-up, then the take-off; a landing cuts it short
+    assert got == [T, T, L, L, R, R, R, T, T, L, R, L, L]
+
+
+def test_composed_stands_up_for_restore_steps_when_it_hands_over_to_the_take_off():
+    n, steps = 2, 30
+    pol = C.Composed(lower_nets(n, 1), lower_nets(n, 2), sign_upper(n), 5, MAX_DELTA, restore_steps=7)
+    assert len(pol.nets) == 3 and isinstance(pol.nets[C.RESTORE], C.Restore)
+    obs = np.zeros((n, 12))
+    prev, got = np.zeros(n, dtype=np.int8), []
+    for k in range(steps):
+        obs[:, 0] = [1.0 if 5 <= k < 15 else -1.0, -1.0]  # individual 0 lands for steps 5-14
+        prev = pol.choose(k, obs, prev)
+        got.append(prev.copy())
+    got = np.array(got)
+    assert list(got[:, 0]) == [0] * 5 + [1] * 10 + [2] * 7 + [0] * 8
+    assert not got[:, 1].any()  # never landed: no stand-up
+    again = pol.choose(0, obs, np.full(n, C.LANDING, dtype=np.int8))  # a new trial starts afresh
+    assert list(again) == [0, 0]
+    plain = C.Composed(lower_nets(n, 1), lower_nets(n, 2), sign_upper(n), 5, MAX_DELTA)
+    assert len(plain.nets) == 2 and plain.restore_steps == 0
+    sub = pol.take([0])
+    assert sub.restore_steps == 7 and len(sub.nets) == 3 and len(sub.nets[0]) == 1
+    pooled = C.concat([pol, pol])
+    assert pooled.restore_steps == 7 and len(pooled.nets[0]) == 2 * n
+    with pytest.raises(ValueError, match="restore_steps"):
+        C.concat([pol, plain])
+
+
+def test_active_net_runs_the_restore_on_the_rows_that_stand_up():
+    n = 4
+    t, land = lower_nets(n, 1), lower_nets(n, 2)
+    pol = C.Composed(t, land, sign_upper(n), 5, MAX_DELTA, restore_steps=3)
+    obs = np.random.default_rng(3).normal(size=(n, 12)) * 0.05
+    choice = np.array([0, 2, 1, 2], dtype=np.int8)
+    out = C.active_net(pol, choice).output_tanh(obs, np.empty((n, 15)), np.empty((n, 5)))
+    want_t, want_l = t.output_tanh(obs, np.empty((n, 15)), np.empty((n, 5))), land(obs) * 2.0 - 1.0
+    assert np.array_equal(out[0], want_t[0])
+    np.testing.assert_allclose(out[2], want_l[2], atol=1e-12)
+    np.testing.assert_array_equal(out[[1, 3]], np.clip(-obs[[1, 3], :5] / MAX_DELTA, -1.0, 1.0))

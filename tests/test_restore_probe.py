@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from locustjump import evaluate
+from locustjump import controllers, evaluate
 
 SCRIPT = Path(__file__).parents[1] / "scripts" / "restore_probe.py"
 _spec = importlib.util.spec_from_file_location("restore_probe", SCRIPT)
@@ -16,18 +16,11 @@ probe = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(probe)
 
 
-def test_the_restore_net_moves_each_target_toward_zero_by_at_most_its_rate_limit():
-    restore = probe.Restore(np.array([0, 3, 3]), np.array([0.1, 0.2, 0.2]))
-    obs = np.array([[0.05, 0.0, 0.0, -0.5, 0.0, 1.0], [-0.3, 0.0, 0.0, 0.01, 0.0, 1.0]])
-    out = restore.output_tanh(obs, None, np.empty((2, 3)))
-    np.testing.assert_allclose(out, [[-0.5, 1.0, 1.0], [1.0, -0.05, -0.05]])
-
-
 def test_the_schedule_runs_takeoff_landing_restore_takeoff_landing():
     class Seq:
         nets, max_delta, command, mirror = ("t", "l"), np.ones(5), None, "none"
 
-    s = probe.Schedule(Seq(), probe.Restore(np.arange(5), np.ones(5)), 3, 2, 1)
+    s = probe.Schedule(Seq(), controllers.Restore(np.ones(5)), 3, 2, 1)
     got = [int(s.choose(k, np.zeros((1, 12)), None)[0]) for k in range(10)]
     assert got == [0, 0, 0, 1, 1, 2, 0, 0, 0, 1]
 

@@ -123,6 +123,13 @@ class ControllerConfig:
     split: the steerable locust, each hind joint driven per side (7 outputs, each at
     its joint's rate limit) and 3 more inputs (the hind joints' left-right asymmetry
     and a turn command); docs/model.md."""
+    restore_steps: int = 0
+    """Composed gaits (compose and the goal-directed stages): when the upper ANN hands
+    over from the landing to the take-off, every servo target first moves back toward
+    the crouch for this many control steps, at its rate limit, from the joint's measured
+    angle (a scripted stand-up, no ANN; controllers.Restore), and the take-off ANN takes
+    over after it. The landings evolved here leave phi1 at its limit, a posture no
+    take-off was trained from. 0: the paper's, straight to the take-off ANN."""
 
 
 @dataclass(frozen=True)
@@ -404,7 +411,8 @@ class EvalConfig:
     control: str = "device"
     """Where the warp backend runs the observation, the ANN and the rate limit: "device",
     in Warp kernels beside the physics (backends/warp_loop.py; the steerable locust's
-    policies, and starts with the femur raised, run on the host all the same), or
+    policies, a composed stand-up, and starts with the femur raised, run on the host
+    all the same), or
     "host", rollout.run_loop over copies of the state."""
 
 
@@ -415,13 +423,18 @@ def engine_of(cfg: Config) -> tuple[str, ...]:
     """What computes a run's trials: ("mujoco",) for C MuJoCo in float64,
     whatever the backend and threads (bit-identical), or ("warp", eval.device, where
     the controller runs) for MuJoCo Warp in float32, whose results are its own. The
-    steerable locust's controller, and any run whose worlds raise the femur
-    (randomize.start_femur_deg), run on the host whatever eval.control says; elsewhere
+    steerable locust's controller, a composed stand-up (controller.restore_steps), and
+    any run whose worlds raise the femur (randomize.start_femur_deg), run on the host
+    whatever eval.control says; elsewhere
     the two loops' controllers differ in their last bits (np.tanh against the C library's)."""
     ev = cfg.eval
     if ev.backend != "warp":
         return ("mujoco",)
-    on_host = cfg.controller.steering != "none" or (cfg.randomize.draws and cfg.randomize.start_femur_deg)
+    on_host = (
+        cfg.controller.steering != "none"
+        or cfg.controller.restore_steps > 0
+        or bool(cfg.randomize.draws and cfg.randomize.start_femur_deg)
+    )
     return ("warp", ev.device, "host" if on_host else ev.control)
 
 
@@ -901,6 +914,8 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"controller.mirror_turns must be one of {', '.join(MIRROR_TURNS)}, got '{c.mirror_turns}'")
     if c.mirror_turns != "none" and c.steering == "none":
         raise ConfigError('controller.mirror_turns needs the steerable locust: set controller.steering = "split"')
+    if not 0 <= c.restore_steps <= MAX_STEPS:
+        raise ConfigError(f"controller.restore_steps must lie in [0, {MAX_STEPS}] (0: off), got {c.restore_steps}")
     if len(c.max_delta_deg) != 5 or any(v <= 0 for v in c.max_delta_deg):
         raise ConfigError(f"controller.max_delta_deg must be 5 positive values, got {list(c.max_delta_deg)}")
     if not 0 < c.init_bound <= c.weight_bound:

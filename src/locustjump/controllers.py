@@ -14,11 +14,12 @@ import dataclasses
 import numpy as np
 
 from locustjump import kernels
-from locustjump.creature import JOINTS, N_OBS, N_OBS_SPLIT, drive_channels, n_channels
+from locustjump.creature import HIND_JOINTS, JOINTS, N_OBS, N_OBS_SPLIT, SIDES, drive_channels, n_channels
 from locustjump.tasks import N_TARGET_INPUTS
 
 N_JOINTS = 5  # the paper's drive: one output per mirrored joint pair (creature.drive_channels)
 N_SELECT = 2  # the upper ANN's outputs: take-off, landing
+TAKEOFF, LANDING, RESTORE = 0, 1, 2  # a composed policy's choices (RESTORE: controller.restore_steps)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,6 +211,89 @@ def _mirrored(policy, like):
     return policy
 
 
+class Restore:
+    """The scripted stand-up of controller.restore_steps, in a lower ANN's place: each
+    drive channel's servo target moves toward the crouch (0) by the measured angle of
+    its joint (its side's, where the steerable locust drives a side alone), at most
+    its rate limit a step. Mirror-symmetric: the mirror image of a posture gets the
+    mirror image of the action."""
+
+    def __init__(self, max_delta: np.ndarray):
+        max_delta = np.asarray(max_delta, dtype=float)
+        steering = "split" if max_delta.size != N_JOINTS else "none"
+        channels = drive_channels(steering)
+        if len(channels) != max_delta.size:
+            raise ValueError(f"Restore: {max_delta.size} rate limits drive no locust")
+        n_obs = n_inputs(steering)
+        self.max_delta = max_delta
+        self.joint = np.array([JOINTS.index(j) for _, j, _ in channels])
+        # the steerable locust's observation: each hind joint's (left - right) / 2 just
+        # before the turn command and the bias (kernels.observe_steering); a left
+        # channel's angle is the mean + that, a right's the mean - that
+        self.asym = np.full(len(channels), -1)
+        self.sign = np.zeros(len(channels))
+        for c, (_, j, sides) in enumerate(channels):
+            if sides[0] == sides[1]:  # one side's channel
+                self.asym[c] = n_obs - 2 - len(HIND_JOINTS) + HIND_JOINTS.index(j)
+                self.sign[c] = 1.0 if sides[0] == SIDES[0] else -1.0
+        self.n_obs = n_obs
+
+    def output_tanh(self, x: np.ndarray, hidden, out: np.ndarray) -> np.ndarray:
+        """out (N, C) <- the action in the ANN's tanh units: -angle / max_delta, clipped
+        to [-1, 1] (hidden, the ANN's scratch space, is unused)."""
+        if x.shape[1] != self.n_obs:
+            raise ValueError(f"Restore: expected {self.n_obs} inputs, got {x.shape[1]}")
+        angle = x[:, self.joint]
+        side = self.asym >= 0
+        if side.any():
+            angle[:, side] += self.sign[side] * x[:, self.asym[side]]
+        np.clip(-angle / self.max_delta, -1.0, 1.0, out=out)
+        return out
+
+
+def restore_schedule(pick: np.ndarray, prev: np.ndarray, left: np.ndarray, restore_steps: int) -> np.ndarray:
+    """A composed policy's choice this step with the stand-up of controller.restore_steps.
+
+    pick (N,): TAKEOFF or LANDING, what the upper ANN wants now; prev (N,): last step's
+    choice; left (N,): stand-up steps still to run, updated in place. A hand-over from
+    the landing to the take-off starts restore_steps of RESTORE, which then hands over
+    to the take-off; a landing chosen meanwhile ends it."""
+    start = (pick == TAKEOFF) & (prev == LANDING)
+    left[start] = restore_steps
+    left[pick == LANDING] = 0
+    restoring = left > 0
+    left[restoring] -= 1
+    return np.where(restoring, np.int8(RESTORE), pick).astype(np.int8)
+
+
+class _Switching:
+    """What Composed and Seeking share: the upper ANN's choice every switch_every
+    steps, and the stand-up between a landing and a take-off (restore_steps)."""
+
+    def _init_switching(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta, restore_steps):
+        if restore_steps < 0:
+            raise ValueError(f"restore_steps must be >= 0, got {restore_steps}")
+        self.nets = (takeoff, landing) + ((Restore(max_delta),) if restore_steps else ())
+        self.upper = upper
+        self.switch_every = switch_every
+        self.max_delta = max_delta
+        self.restore_steps = restore_steps
+        self._left = None
+
+    def _scheduled(self, step, pick, prev):
+        """pick, the upper ANN's choice (a switching step) or None (hold it), as
+        this step's choice."""
+        if pick is None:
+            pick = np.where(prev == RESTORE, np.int8(TAKEOFF), prev)
+        if not self.restore_steps:
+            return pick
+        if step == 0 or self._left is None or len(self._left) != len(pick):
+            self._left = np.zeros(len(pick), dtype=np.int64)
+        if step == 0:  # a trial starts in the crouch: nothing to stand up from
+            return pick
+        return restore_schedule(pick, prev, self._left, self.restore_steps)
+
+
 class Single:
     """One lower ANN for the whole trial."""
 
@@ -250,7 +334,7 @@ class Sequence:
         return _mirrored(Sequence(*nets, self.handover_step, self.max_delta, _taken(self.command, idx)), self)
 
 
-class Composed:
+class Composed(_Switching):
     """Behavior Composed: every `switch_every` steps the upper ANN's larger output
     picks take-off (0) or landing (1) for the next `switch_every` steps."""
 
@@ -258,24 +342,23 @@ class Composed:
     targets = None
     mirror = "none"
 
-    def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray):
-        self.nets = (takeoff, landing)
-        self.upper = upper
-        self.switch_every = switch_every
-        self.max_delta = max_delta
+    def __init__(
+        self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray, restore_steps: int = 0
+    ):
+        self._init_switching(takeoff, landing, upper, switch_every, max_delta, restore_steps)
 
     def choose(self, step, obs, prev):
         if step % self.switch_every:
-            return prev
+            return self._scheduled(step, None, prev) if self.restore_steps else prev
         out = self.upper(obs)
-        return (out[:, 1] > out[:, 0]).astype(np.int8)  # a tie picks take-off
+        return self._scheduled(step, (out[:, 1] > out[:, 0]).astype(np.int8), prev)  # a tie picks take-off
 
     def take(self, idx):
-        nets = [net.take(idx) for net in (*self.nets, self.upper)]
-        return _mirrored(Composed(*nets, self.switch_every, self.max_delta), self)
+        nets = [net.take(idx) for net in (*self.nets[:2], self.upper)]
+        return _mirrored(Composed(*nets, self.switch_every, self.max_delta, self.restore_steps), self)
 
 
-class Seeking:
+class Seeking(_Switching):
     """Behavior Composed toward a target: every `switch_every` steps the upper ANN
     reads the observation and the target (`sensed`, tasks.target_inputs, which the
     control loop sets from `targets` before each choice), picks take-off (0) or
@@ -284,28 +367,34 @@ class Seeking:
 
     mirror = "none"
 
-    def __init__(self, takeoff: MLP, landing: MLP, upper: MLP, switch_every: int, max_delta: np.ndarray, targets=None):
-        self.nets = (takeoff, landing)
-        self.upper = upper
-        self.switch_every = switch_every
-        self.max_delta = max_delta
+    def __init__(
+        self,
+        takeoff: MLP,
+        landing: MLP,
+        upper: MLP,
+        switch_every: int,
+        max_delta: np.ndarray,
+        targets=None,
+        restore_steps: int = 0,
+    ):
+        self._init_switching(takeoff, landing, upper, switch_every, max_delta, restore_steps)
         self.targets = targets  # tasks.Targets, one per individual
         self.command = np.zeros(len(upper))
         self.sensed = None
 
     def choose(self, step, obs, prev):
         if step % self.switch_every:
-            return prev
+            return self._scheduled(step, None, prev) if self.restore_steps else prev
         if self.sensed is None:
             raise ValueError("a seeking policy needs targets (policy.targets) to sense")
         out = self.upper(np.concatenate([obs, self.sensed], axis=1))
         self.command = 2.0 * out[:, 2] - 1.0
-        return (out[:, 1] > out[:, 0]).astype(np.int8)
+        return self._scheduled(step, (out[:, 1] > out[:, 0]).astype(np.int8), prev)
 
     def take(self, idx):
-        nets = [net.take(idx) for net in (*self.nets, self.upper)]
+        nets = [net.take(idx) for net in (*self.nets[:2], self.upper)]
         targets = None if self.targets is None else self.targets.take(idx)
-        return _mirrored(Seeking(*nets, self.switch_every, self.max_delta, targets), self)
+        return _mirrored(Seeking(*nets, self.switch_every, self.max_delta, targets, self.restore_steps), self)
 
 
 def concat(policies: list):
@@ -316,13 +405,14 @@ def concat(policies: list):
     if len(policies) == 1:
         return first
     kind = type(first)
-    same = ("switch_every", "handover_step", "mirror")
+    same = ("switch_every", "handover_step", "mirror", "restore_steps")
     for p in policies[1:]:
         if type(p) is not kind or not np.array_equal(p.max_delta, first.max_delta):
             raise ValueError("policies of different kinds or output scalings cannot share a batch")
         if any(getattr(p, a, None) != getattr(first, a, None) for a in same):
             raise ValueError(f"{kind.__name__} policies that differ in {', '.join(same)} cannot share a batch")
-    nets = [MLP.concat([p.nets[i] for p in policies]) for i in range(len(first.nets))]
+    n_nets = 2 if kind is Composed else len(first.nets)  # a Restore is rebuilt, not pooled
+    nets = [MLP.concat([p.nets[i] for p in policies]) for i in range(n_nets)]
     commands = [p.command for p in policies]
     command = (
         None
@@ -336,7 +426,9 @@ def concat(policies: list):
     elif kind is Sequence:
         out = Sequence(*nets, first.handover_step, first.max_delta, command)
     elif kind is Composed:
-        out = Composed(*nets, MLP.concat([p.upper for p in policies]), first.switch_every, first.max_delta)
+        out = Composed(
+            *nets, MLP.concat([p.upper for p in policies]), first.switch_every, first.max_delta, first.restore_steps
+        )
     else:
         raise ValueError(f"{kind.__name__} policies are not pooled into one batch")
     return _mirrored(out, first)
@@ -350,4 +442,19 @@ def active_net(policy, choice: np.ndarray) -> MLP:
     first = int(choice[0])
     if len(policy.nets) == 1 or np.all(choice == first):
         return policy.nets[first]
-    return policy.nets[0].select(choice == 1, policy.nets[1])
+    net = policy.nets[0].select(choice == LANDING, policy.nets[1])
+    restoring = choice == RESTORE
+    return Overlay(net, policy.nets[RESTORE], restoring) if restoring.any() else net
+
+
+class Overlay:
+    """An ANN's outputs, with another lower net's (a Restore's) on the rows `rows`."""
+
+    def __init__(self, net: MLP, over, rows: np.ndarray):
+        self.net, self.over, self.rows = net, over, np.flatnonzero(rows)
+
+    def output_tanh(self, x: np.ndarray, hidden: np.ndarray, out: np.ndarray) -> np.ndarray:
+        self.net.output_tanh(x, hidden, out)
+        part = np.empty((len(self.rows), out.shape[1]))
+        out[self.rows] = self.over.output_tanh(x[self.rows], None, part)
+        return out

@@ -148,7 +148,8 @@ def replay(
         fitness, traj = backend.evaluate(exp, genomes[stage][None])
     out = {"stage": stage, "fitness": float(fitness[0]), "fitness_kind": getattr(cfg, stage).fitness}
     out.update(jump_metrics(traj, creature.body_length, gravity=creature.model.opt.gravity))
-    out["switches_to_takeoff"] = int(((traj.choice[0, 1:] == 0) & (traj.choice[0, :-1] == 1)).sum())
+    # from the landing to the take-off, or to the stand-up before it (controller.restore_steps)
+    out["switches_to_takeoff"] = int(((traj.choice[0, 1:] != 1) & (traj.choice[0, :-1] == 1)).sum())
     if cfg.controller.steering != "none":
         out["command"] = float(traj.command[0, 0]) if traj.steps else 0.0
     if with_qpos:

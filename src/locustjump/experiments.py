@@ -95,7 +95,7 @@ REGISTRY: dict[str, Stage] = {
         needs=("takeoff", "landing"),
         layout=ctl.upper_layout,
         policy=lambda exp, net, frozen: ctl.Composed(
-            frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta
+            frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta, exp.restore_steps
         ),
         fitness={
             "paper": lambda cfg: fit.compose_paper,
@@ -119,7 +119,7 @@ def _task_stage(name: str, robust, approach) -> Stage:
         needs=("takeoff", "landing"),
         layout=ctl.seeking_layout,
         policy=lambda exp, net, frozen: ctl.Seeking(
-            frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta
+            frozen["takeoff"], frozen["landing"], net, exp.switch_every, exp.max_delta, restore_steps=exp.restore_steps
         ),
         fitness={"approach": approach, "robust": robust},
         steps=lambda cfg: getattr(cfg, name).steps,
@@ -183,6 +183,7 @@ class Experiment:
     commands: tuple[float, ...] = ()  # turn commands: every genome runs once per command (Backend.evaluate)
     targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
     mirror: str = "none"  # controller.mirror_turns
+    restore_steps: int = 0  # controller.restore_steps: the stand-up before a composed take-off
 
     @property
     def worlds(self) -> int:
@@ -272,6 +273,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         start_offsets=tuple(k * cfg.worlds.hind_start_offset for k in range(cfg.worlds.count)),
         commands=cfg.stage_commands(stage),
         mirror=cfg.controller.mirror_turns,
+        restore_steps=cfg.controller.restore_steps,
         # replays seek the fixed evaluation targets; training draws its own (for_generation)
         targets=tasks.eval_targets(getattr(cfg, stage), ALL_STAGES.index(stage)) if stage in TASK_STAGES else None,
     )

@@ -40,7 +40,7 @@ SYNC_EVERY = 64
 
 def supports(policy, creature: Creature) -> bool:
     """Whether the device loop runs policy: the paper's locust (5 channels, 12 inputs),
-    no turn command, no target to sense."""
+    no turn command, no target to sense, no stand-up (controller.restore_steps)."""
     net = policy.nets[0]
     return (
         type(policy) in (ctl.Single, ctl.Sequence, ctl.Composed)
@@ -48,6 +48,7 @@ def supports(policy, creature: Creature) -> bool:
         and np.asarray(policy.max_delta).size == ctl.N_JOINTS
         and policy.targets is None
         and policy.mirror == "none"
+        and not getattr(policy, "restore_steps", 0)
     )
 
 
