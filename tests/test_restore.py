@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from locustjump import config, evaluate, experiments
+from locustjump import config, evaluate, experiments, runs, train
 from locustjump import controllers as C
 from locustjump import creature as creature_mod
 from locustjump.backends import warp_loop
@@ -78,3 +78,14 @@ def test_restore_steps_is_validated_and_runs_on_the_host_loop(cfg, shipped):
     policy = exp.policy(shipped[1]["compose"][None])
     assert policy.restore_steps == 10
     assert not warp_loop.supports(policy, None)
+
+
+def test_skills_trained_without_a_stand_up_compose_with_one(tmp_path):
+    """restore_steps is the composed gait's: a skill run's config without it is
+    compatible; any other [controller] difference is still refused."""
+    skills = config.load("tiny")
+    composed = config.load("tiny", overrides=["controller.restore_steps=40"])
+    train.check_compatible(skills, composed, tmp_path)
+    other = config.load("tiny", overrides=["controller.restore_steps=40", "controller.hidden=14"])
+    with pytest.raises(runs.RunError, match=r"its \[controller\] differs"):
+        train.check_compatible(skills, other, tmp_path)

@@ -356,6 +356,10 @@ def import_frozen(run: Path, found: dict) -> dict:
 
 
 def check_compatible(other: Config, cfg: Config, where: Path) -> None:
+    # the stand-up is the composed gait's, not a skill's: skills trained without it compose with it
+    other = dataclasses.replace(
+        other, controller=dataclasses.replace(other.controller, restore_steps=cfg.controller.restore_steps)
+    )
     for key in ("physics", "controller"):
         if getattr(other, key) != getattr(cfg, key):
             raise runs.RunError(f"{where}: its [{key}] differs from this run's; the genomes would not mean the same")
