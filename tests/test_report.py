@@ -17,6 +17,9 @@ from locustjump.config import CONTROL_DT
 from locustjump.metrics import Trajectory, jump_metrics
 from locustjump.report import build, plots, render
 
+# one worker builds the reproduced run every test here reads (conftest.py)
+pytestmark = pytest.mark.xdist_group("reported_run")
+
 STAGES = ("takeoff", "landing", "compose")
 
 ARTIFACTS = Path(os.environ.get("LOCUSTJUMP_ARTIFACTS", Path(__file__).resolve().parents[1] / "test-artifacts"))
