@@ -438,3 +438,27 @@ def test_active_net_runs_the_restore_on_the_rows_that_stand_up():
     assert np.array_equal(out[0], want_t[0])
     np.testing.assert_allclose(out[2], want_l[2], atol=1e-12)
     np.testing.assert_array_equal(out[[1, 3]], np.clip(-obs[[1, 3], :5] / MAX_DELTA, -1.0, 1.0))
+
+
+def test_seeking_stands_up_between_a_landing_and_the_take_off_as_composed_does():
+    """The goal-directed upper ANN's choice goes through the same schedule; its turn
+    command is still set at every choice."""
+    lay = C.seeking_layout()
+    a, h, o = lay.n_in * lay.n_hidden, lay.n_hidden, lay.n_out
+    g = np.zeros((1, lay.size))
+    g[0, C.n_inputs("split") * h] = 5.0  # the target's first input (sin bearing) -> hidden 0
+    g[0, a + 0], g[0, a + 1] = -10.0, 10.0  # hidden 0 -> take-off, landing
+    g[0, a + h * o + 0], g[0, a + h * o + 1] = 5.0, -5.0
+    g[0, -1] = 1.0
+    upper = C.MLP.from_genomes(g, lay)
+    split = C.lower_layout(steering="split")
+    lower = [C.MLP.from_genomes(genomes(split, 1, seed=s), split) for s in (1, 2)]
+    max_delta = C.channel_limits([2.0, 2.0, 2.0, 10.0, 10.0], "split")
+    pol = C.Seeking(*lower, upper, 2, max_delta, restore_steps=3)
+    obs, prev, got = np.zeros((1, 15)), np.zeros(1, dtype=np.int8), []
+    for k in range(12):
+        pol.sensed = np.array([[1.0 if 2 <= k < 4 else -1.0, 0.0, 0.5]])  # wants the landing at steps 2-3
+        prev = pol.choose(k, obs, prev)
+        got.append(int(prev[0]))
+    assert got == [0, 0, 1, 1, 2, 2, 2, 0, 0, 0, 0, 0]
+    assert pol.command.shape == (1,) and pol.take([0]).restore_steps == 3
