@@ -412,8 +412,7 @@ class EvalConfig:
     """Where the warp backend runs the observation, the ANN and the rate limit: "device",
     in Warp kernels beside the physics (backends/warp_loop.py; the steerable locust's
     policies, a composed stand-up, and starts with the femur raised, run on the host
-    all the same), or
-    "host", rollout.run_loop over copies of the state."""
+    all the same), or "host", rollout.run_loop over copies of the state."""
 
 
 CONTROLS = ("device", "host")
@@ -425,8 +424,8 @@ def engine_of(cfg: Config) -> tuple[str, ...]:
     the controller runs) for MuJoCo Warp in float32, whose results are its own. The
     steerable locust's controller, a composed stand-up (controller.restore_steps), and
     any run whose worlds raise the femur (randomize.start_femur_deg), run on the host
-    whatever eval.control says; elsewhere
-    the two loops' controllers differ in their last bits (np.tanh against the C library's)."""
+    whatever eval.control says; elsewhere the two loops' controllers differ in their
+    last bits (np.tanh against the C library's)."""
     ev = cfg.eval
     if ev.backend != "warp":
         return ("mujoco",)
