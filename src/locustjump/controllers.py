@@ -287,9 +287,8 @@ class _Switching:
             pick = np.where(prev == RESTORE, np.int8(TAKEOFF), prev)
         if not self.restore_steps:
             return pick
-        if step == 0 or self._left is None or len(self._left) != len(pick):
-            self._left = np.zeros(len(pick), dtype=np.int64)
         if step == 0:  # a trial starts in the crouch: nothing to stand up from
+            self._left = np.zeros(len(pick), dtype=np.int64)
             return pick
         return restore_schedule(pick, prev, self._left, self.restore_steps)
 
@@ -452,9 +451,9 @@ class Overlay:
 
     def __init__(self, net: MLP, over, rows: np.ndarray):
         self.net, self.over, self.rows = net, over, np.flatnonzero(rows)
+        self._part = np.empty((len(self.rows), net.w2.shape[2]))  # built when choices change, not every step
 
     def output_tanh(self, x: np.ndarray, hidden: np.ndarray, out: np.ndarray) -> np.ndarray:
         self.net.output_tanh(x, hidden, out)
-        part = np.empty((len(self.rows), out.shape[1]))
-        out[self.rows] = self.over.output_tanh(x[self.rows], None, part)
+        out[self.rows] = self.over.output_tanh(x[self.rows], None, self._part)
         return out
