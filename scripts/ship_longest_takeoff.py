@@ -6,7 +6,9 @@ never overturned) at all three; the longest is the one whose shortest first jump
 the three timesteps is longest. The paper's symmetric locust in the default physics only:
 it is the take-off the shipped pipeline's bar is about (issue 13).
 
-usage: python3 scripts/ship_longest_takeoff.py RUN [RUN ...] [--out FILE.npz] [--dry-run]
+usage: python3 scripts/ship_longest_takeoff.py [RUN ...] [--under DIR ...] [--out FILE.npz] [--dry-run]
+       (--under DIR: every run below DIR with a finished take-off of the paper's locust in
+       the default physics; others below it are passed over, not refused)
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import sys
 from pathlib import Path
 
 from locustjump import evaluate, fidelity, runs
-from locustjump.config import LONGEST_FILE, PhysicsConfig
+from locustjump.config import LONGEST_FILE, ConfigError, PhysicsConfig
 from locustjump.fitness import TAKEOFF_UPRIGHT
 
 
@@ -45,16 +47,40 @@ def longest(candidates: list[tuple[str, dict[int, dict]]]) -> tuple[str, dict[in
     return max(kept, key=lambda c: reach(c[1]))
 
 
+def eligible(cfg, genomes, run: Path) -> str | None:
+    """Why a run's take-off cannot be shipped here, or None if it can."""
+    if "takeoff" not in genomes or not runs.stage_done(run, "takeoff"):
+        return f"{run}: no finished take-off stage"
+    if cfg.controller.steering != "none" or cfg.physics != PhysicsConfig():
+        return f"{run}: not the paper's symmetric locust in the default physics"
+    return None
+
+
+def found_under(root: Path) -> list[Path]:
+    """Every run below `root` whose take-off could be shipped, in sorted order."""
+    if not root.is_dir():
+        raise runs.RunError(f"{root}: not a folder")
+    found = []
+    for result in sorted(root.rglob("takeoff/result.json")):
+        run = result.parent.parent
+        try:
+            cfg, genomes = evaluate.load_run(run)
+        except (runs.RunError, ConfigError, OSError):
+            continue  # a folder that is not a readable run is not a candidate
+        if eligible(cfg, genomes, run) is None:
+            found.append(run)
+    return found
+
+
 def main(paths: list[Path], out: Path | None, dry_run: bool) -> None:
     if not paths:
         raise runs.RunError("give at least one run with a finished take-off")
     loaded, candidates = {}, []
     for run in paths:
         cfg, genomes = evaluate.load_run(run)
-        if "takeoff" not in genomes or not runs.stage_done(run, "takeoff"):
-            raise runs.RunError(f"{run}: no finished take-off stage")
-        if cfg.controller.steering != "none" or cfg.physics != PhysicsConfig():
-            raise runs.RunError(f"{run}: not the paper's symmetric locust in the default physics")
+        why = eligible(cfg, genomes, run)
+        if why:
+            raise runs.RunError(why)
         rows = fidelity.replays(cfg, "takeoff", {"takeoff": genomes["takeoff"]})
         loaded[str(run)] = (cfg, genomes["takeoff"])
         candidates.append((str(run), rows))
@@ -83,11 +109,13 @@ def main(paths: list[Path], out: Path | None, dry_run: bool) -> None:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("runs", nargs="*", type=Path)
+    parser.add_argument("--under", type=Path, action="append", default=[], help="also every eligible run below DIR")
     parser.add_argument("--out", type=Path, help="the file to write (default: the package's)")
     parser.add_argument("--dry-run", action="store_true", help="rank the take-offs, write nothing")
     args = parser.parse_args()
     try:
-        main(args.runs, args.out, args.dry_run)
+        under = [run for root in args.under for run in found_under(root)]
+        main(list(dict.fromkeys([*args.runs, *under])), args.out, args.dry_run)
     except (runs.RunError, OSError) as err:
         sys.exit(f"ship_longest_takeoff: {err}")

@@ -60,7 +60,7 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 @pytest.mark.xfail(
     strict=True,
     reason="the shipped take-off jumps 0.86 BL at dt and at dt/4, short of 1 BL; the longest converged one "
-    "(the take-off study's CMA-ES seed 2, shipped beside it as longest-takeoff) jumps 1.002 at dt and 0.998 at dt/4 "
+    "(the take-off study's CMA-ES seed 4, shipped beside it as longest-takeoff) jumps 1.023 at dt and 1.029 at dt/4 "
     "(docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
@@ -177,12 +177,8 @@ def test_the_longest_takeoff_goes_further_than_the_pipelines_at_every_timestep(l
         assert row["first_jump_bl"] == pytest.approx(provenance["first_jump_bl"][f"dt/{f}"], rel=1e-9)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the longest converged take-off found (the take-off study's CMA-ES seed 2, 1000 generations) jumps "
-    "1.002 / 0.998 / 0.998 BL at dt, dt/2 and dt/4: 0.2% short of 1 BL at half and a quarter of the timestep "
-    "(docs/results.md)",
-)
 def test_the_longest_takeoff_jumps_one_body_length(longest):
+    """The take-off study's CMA-ES seed 4 (1000 generations): 1.023 / 1.035 / 1.029 BL
+    at dt, dt/2 and dt/4 (docs/results.md)."""
     *_, rows = longest
     assert fidelity.shipped_shortfalls("takeoff", rows) == []

@@ -1,6 +1,7 @@
 """scripts/ship_longest_takeoff.py: the longest converged take-off, chosen and shipped."""
 
 import importlib.util
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -115,3 +116,26 @@ def test_a_run_without_a_take_off_or_of_another_locust_is_refused_in_one_line(ti
     res = run_script(steer, "--out", tmp_path / "x.npz")
     assert res.returncode == 1 and "not the paper's symmetric locust" in res.stderr, res.stderr
     assert not (tmp_path / "x.npz").exists()
+
+
+def test_under_a_folder_it_takes_every_eligible_run_and_passes_over_the_rest(tiny_takeoffs, tmp_path):
+    """--under DIR: the paper locust's finished take-offs below DIR, nested or not; a
+    steerable one, one in other physics and a folder that is no run are passed over."""
+    root = tmp_path / "results"
+    for name, extra in (
+        ("steer", ("--set", "controller.steering='split'")),
+        ("stiff", ("--set", "physics.contact_timeconst=0.004")),
+    ):
+        made = cli("train", "takeoff", "--preset", "tiny", *extra, "--out", root / name, "--quiet")
+        assert made.returncode == 0, made.stderr
+    (root / "junk" / "takeoff").mkdir(parents=True)
+    (root / "junk" / "takeoff" / "result.json").write_text("not json")
+    nested = root / "study" / "s1"
+    shutil.copytree(tiny_takeoffs / "s1", nested)
+    assert ship.found_under(root) == [nested]
+    res = run_script("--under", root, tiny_takeoffs / "s2", "--dry-run")
+    assert res.returncode == 0, res.stderr
+    assert f"{nested}: first jump" in res.stdout and f"{tiny_takeoffs / 's2'}: first jump" in res.stdout
+    assert "steer" not in res.stdout and "stiff" not in res.stdout
+    res = run_script("--under", tmp_path / "nowhere")
+    assert res.returncode == 1 and "not a folder" in res.stderr and "Traceback" not in res.stderr, res.stderr
