@@ -4,7 +4,9 @@ replayed at the training timestep, half and a quarter of it (fidelity.replays). 
 take-off is a candidate only if it passes the fidelity gate and stays upright (S_y >= 0.5,
 never overturned) at all three; the longest is the one whose shortest first jump over
 the three timesteps is longest. The paper's symmetric locust in the default physics only:
-it is the take-off the shipped pipeline's bar is about (issue 13).
+it is the take-off the shipped pipeline's bar is about (issue 13). A landing and compose
+shipped beside the take-off (scripts/ship_pretrained.py --longest) stay if the take-off
+chosen is the same genome, and are dropped if it is not.
 
 usage: python3 scripts/ship_longest_takeoff.py [RUN ...] [--under DIR ...] [--out FILE.npz] [--dry-run]
        (--under DIR: every run below DIR with a finished take-off of the paper's locust in
@@ -16,6 +18,8 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from locustjump import evaluate, fidelity, runs
 from locustjump.config import LONGEST_FILE, ConfigError, PhysicsConfig
@@ -103,7 +107,16 @@ def main(paths: list[Path], out: Path | None, dry_run: bool) -> None:
         "first_jump_bl": {f"dt/{f}": rows[f]["first_jump_bl"] for f in sorted(rows)},
     }
     path = out or evaluate.pretrained_path(LONGEST_FILE)
-    evaluate.save_controllers(path, cfg, {"takeoff": genome}, provenance)
+    genomes = {"takeoff": genome}
+    if path.exists():  # a landing and compose shipped beside the same take-off stay (ship_pretrained.py --longest)
+        old_cfg, old, old_provenance = evaluate.load_controllers(path)
+        pipeline = old_provenance.get("pipeline")
+        if pipeline and np.array_equal(old["takeoff"], genome):
+            cfg, genomes, provenance["pipeline"] = old_cfg, old, pipeline
+            print(f"kept the landing and compose shipped beside it ({pipeline['run']})")
+        elif pipeline:
+            print(f"dropped the landing and compose of {pipeline['run']}: they were built on another take-off")
+    evaluate.save_controllers(path, cfg, genomes, provenance)
     print(f"wrote {path} from {name}")
 
 

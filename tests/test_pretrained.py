@@ -3,7 +3,8 @@ bar (the fidelity gate, and the shipped bar of fidelity.py, at the training
 timestep, half and a quarter of it) and issue 14's (study.judge, as a study's
 seed). Where the shipped controllers fall short of the bar, the test says so as a
 strict xfail, with the measured figure in docs/results.md: if a later controller
-clears it, the xfail turns into a failure that asks for the marker to go."""
+clears it, the xfail turns into a failure that asks for the marker to go. The longest
+take-off's pipeline (config.LONGEST_FILE), shipped beside it, is held to the same bars."""
 
 import dataclasses
 
@@ -60,8 +61,8 @@ def test_the_shipped_compose_clears_the_shipped_bar(replays):
 @pytest.mark.xfail(
     strict=True,
     reason="the shipped take-off jumps 0.86 BL at dt and at dt/4, short of 1 BL; the longest converged one "
-    "(the take-off study's CMA-ES seed 4, shipped beside it as longest-takeoff) jumps 1.023 at dt and 1.029 at dt/4 "
-    "(docs/results.md)",
+    "(the take-off study's CMA-ES seed 4, shipped beside it with its own pipeline as longest-takeoff, -landing "
+    "and -compose) jumps 1.023 at dt and 1.029 at dt/4 (docs/results.md)",
 )
 def test_the_shipped_takeoff_jumps_one_body_length(replays):
     assert fidelity.shipped_shortfalls("takeoff", replays["takeoff"]) == []
@@ -147,32 +148,46 @@ def test_the_jumps_fitness_of_the_shipped_compose_pays_each_jump_at_most_the_cap
     assert out["fitness"] <= cap * out["n_jumps"]  # no jump earns more than the cap
 
 
-# ----- the longest converged take-off (config.LONGEST_FILE) ------------------------------
+# ----- the longest converged take-off and its pipeline (config.LONGEST_FILE) -------------
 
 
 @pytest.fixture(scope="module")
 def longest():
     cfg, genomes, provenance, _ = evaluate.load_named("longest-takeoff")
-    return cfg, genomes, provenance, fidelity.replays(cfg, "takeoff", genomes)
+    return cfg, genomes, provenance, {stage: fidelity.replays(cfg, stage, genomes) for stage in config.STAGES}
 
 
-def test_the_longest_takeoff_is_the_paper_locust_in_the_default_physics(longest):
+def test_the_longest_pipeline_is_a_seed_of_the_recommended_preset_on_the_longest_takeoff(longest):
+    """Its take-off was chosen from many runs (scripts/ship_longest_takeoff.py); its
+    landing and compose are a randomized-gated study's on that take-off, with 1000
+    take-off generations (the take-off's own budget) and 30 compose generations."""
     cfg, genomes, provenance, _ = longest
     assert cfg.physics == config.PhysicsConfig() and cfg.controller.steering == "none", provenance
-    assert list(genomes) == ["takeoff"] and provenance["chosen_from"] > 1
+    assert list(genomes) == ["takeoff", "landing", "compose"] and provenance["chosen_from"] > 1
+    preset = config.load(
+        "randomized-gated", overrides=[f"seed={cfg.seed}", "takeoff.generations=1000", "compose.generations=30"]
+    )
+    tasks = {s: getattr(preset, s) for s in config.TASK_STAGES}
+    assert dataclasses.replace(cfg, eval=preset.eval, **tasks) == preset, provenance
+    assert provenance["pipeline"]["command"][:2] == ["locustjump", "study"], provenance
 
 
-def test_the_longest_takeoff_passes_the_gate_and_stays_upright_at_every_timestep(longest):
+@pytest.mark.parametrize("stage", ["takeoff", "landing", "compose"])
+def test_the_longest_pipeline_passes_the_gate(longest, stage):
     *_, rows = longest
-    assert fidelity.failures("takeoff", rows) == [], rows
-    assert all(r["n_jumps"] >= 1 and r["min_up"] >= 0.5 and not r["overturned"] for r in rows.values()), rows
+    assert fidelity.failures(stage, rows[stage]) == [], rows[stage]
+
+
+def test_the_longest_takeoff_stays_upright_at_every_timestep(longest):
+    *_, rows = longest
+    assert all(r["n_jumps"] >= 1 and r["min_up"] >= 0.5 and not r["overturned"] for r in rows["takeoff"].values())
 
 
 def test_the_longest_takeoff_goes_further_than_the_pipelines_at_every_timestep(longest, replays):
     """It is shipped for its distance: at dt, dt/2 and dt/4 its first jump is longer
     than that of the pipeline's own take-off, and its figures are those it was chosen by."""
     *_, provenance, rows = longest
-    for f, row in rows.items():
+    for f, row in rows["takeoff"].items():
         assert row["first_jump_bl"] > replays["takeoff"][f]["first_jump_bl"], (f, row)
         assert row["first_jump_bl"] == pytest.approx(provenance["first_jump_bl"][f"dt/{f}"], rel=1e-9)
 
@@ -181,4 +196,18 @@ def test_the_longest_takeoff_jumps_one_body_length(longest):
     """The take-off study's CMA-ES seed 4 (1000 generations): 1.023 / 1.035 / 1.029 BL
     at dt, dt/2 and dt/4 (docs/results.md)."""
     *_, rows = longest
-    assert fidelity.shipped_shortfalls("takeoff", rows) == []
+    assert fidelity.shipped_shortfalls("takeoff", rows["takeoff"]) == []
+
+
+def test_the_longest_compose_clears_the_shipped_bar_at_every_timestep(longest):
+    """At least 15 jumps in 3000 steps, never overturned, last three jumps at least half
+    as long as the first three (measured: 26 jumps at dt, dt/2 and dt/4, min S_y 0.53)."""
+    *_, rows = longest
+    assert fidelity.shipped_shortfalls("compose", rows["compose"]) == []
+    assert not any(row["overturned"] for row in rows["compose"].values()), rows["compose"]
+
+
+def test_the_longest_pipeline_passes_the_studys_bar(longest):
+    cfg, genomes, *_ = longest
+    verdict = study.judge(cfg, genomes, "pretrained longest", sampled=0)
+    assert verdict["failures"] == [] and verdict["passes"], verdict["failures"]

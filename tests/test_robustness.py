@@ -285,3 +285,4 @@ def test_the_longest_shipped_takeoff_replays_by_its_name(tmp_path):
     nominal = {n: next(r for r in runs_of[n]["rows"] if r["nominal"]) for n in runs_of}
     assert nominal["longest-takeoff"]["first_jump_bl"] > nominal["takeoff"]["first_jump_bl"]
     assert_clean_error(cli("robustness", "--pretrained", "longest-takeoff", "--stage", "compose"), "different stages")
+    assert_clean_error(cli("robustness", "--pretrained", "longest-compose", "--stage", "takeoff"), "different stages")

@@ -139,3 +139,51 @@ def test_under_a_folder_it_takes_every_eligible_run_and_passes_over_the_rest(tin
     assert "steer" not in res.stdout and "stiff" not in res.stdout
     res = run_script("--under", tmp_path / "nowhere")
     assert res.returncode == 1 and "not a folder" in res.stderr and "Traceback" not in res.stderr, res.stderr
+
+
+PIPELINE_SCRIPT = SCRIPT.parent / "ship_pretrained.py"
+
+
+def test_a_pipeline_ships_beside_its_own_take_off_and_stays_only_while_that_take_off_does(tmp_path):
+    """ship_pretrained.py --longest puts a run's landing and compose beside the shipped
+    longest take-off, only if the run's take-off is that genome; ship_longest_takeoff.py
+    keeps them while it chooses the same take-off and drops them when it chooses another.
+    Real tiny runs: seeds 1 and 4 pass the take-off gate, seed 4 goes further."""
+    for seed in (1, 4):
+        res = cli("train", "takeoff", "--preset", "tiny", "--seed", seed, "--out", tmp_path / f"s{seed}", "--quiet")
+        assert res.returncode == 0, res.stderr
+    s1, s4, out = tmp_path / "s1", tmp_path / "s4", tmp_path / "longest.npz"
+    land, pipe = tmp_path / "land", tmp_path / "pipe"
+    assert cli("train", "landing", "--preset", "tiny", "--takeoff", s1, "--out", land, "--quiet").returncode == 0
+    made = cli("train", "compose", "--preset", "tiny", "--takeoff", s1, "--landing", land, "--out", pipe, "--quiet")
+    assert made.returncode == 0, made.stderr
+    assert run_script(s1, "--out", out).returncode == 0
+
+    def ship_pipeline(*args):
+        return subprocess.run(
+            [sys.executable, str(PIPELINE_SCRIPT), "--longest", str(pipe), "--out", str(out), *args],
+            capture_output=True,
+            text=True,
+        )
+
+    res = ship_pipeline()
+    assert res.returncode == 0, res.stderr
+    _, genomes, provenance = evaluate.load_controllers(out)
+    _, run_genomes = evaluate.load_run(pipe)
+    assert list(genomes) == ["takeoff", "landing", "compose"] and provenance["run"] == "s1"
+    assert provenance["pipeline"]["run"] == "pipe" and provenance["chosen_from"] == 1
+    assert all((genomes[s] == run_genomes[s]).all() for s in genomes)
+    shipped = out.read_bytes()
+    res = run_script(s1, tmp_path / "s2-missing", "--out", out)  # a bad run: refused, the file untouched
+    assert res.returncode == 1 and "Traceback" not in res.stderr and out.read_bytes() == shipped
+    res = run_script(s1, "--out", out)  # the same take-off again: the pipeline stays
+    assert res.returncode == 0 and "kept the landing and compose" in res.stdout, res.stderr
+    assert list(evaluate.load_controllers(out)[1]) == ["takeoff", "landing", "compose"]
+    res = run_script(s1, s4, "--out", out)  # a longer take-off: the pipeline built on s1 goes
+    assert res.returncode == 0 and "dropped the landing and compose of pipe" in res.stdout, res.stderr
+    _, genomes, provenance = evaluate.load_controllers(out)
+    assert list(genomes) == ["takeoff"] and provenance["run"] == "s4" and "pipeline" not in provenance
+    before = out.read_bytes()
+    res = ship_pipeline()  # s1's pipeline beside s4's take-off: refused in one line, nothing written
+    assert res.returncode == 1 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert "its take-off is not the shipped longest take-off (s4)" in res.stderr and out.read_bytes() == before

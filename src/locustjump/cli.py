@@ -178,7 +178,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--pretrained",
         metavar="NAME",
-        help="a shipped controller instead of a run: takeoff, landing, compose or longest-takeoff",
+        help="a shipped controller instead of a run: takeoff, landing, compose, or longest-takeoff, -landing, -compose",
     )
     p.add_argument(
         "--out", metavar="DIR", help="output folder (default: RUN/robustness, or robustness-pretrained-NAME)"
@@ -533,7 +533,7 @@ def cmd_fidelity(args, argv) -> int:
     sources += [(str(c), *evaluate.load_controllers(Path(c))[:2]) for c in args.controllers]
     if args.pretrained:
         sources.append(("pretrained", *evaluate.load_pretrained()[:2]))
-        for label, file in (("pretrained longest take-off", LONGEST_FILE), ("pretrained steering", STEERING_FILE)):
+        for label, file in (("pretrained longest", LONGEST_FILE), ("pretrained steering", STEERING_FILE)):
             extra = evaluate.pretrained_path(file)
             if extra.exists():  # and the other shipped files'
                 sources.append((label, *evaluate.load_controllers(extra)[:2]))

@@ -44,13 +44,15 @@ ALL_STAGES = STAGES + TASK_STAGES  # appended: a stage's index seeds its generat
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
 PRETRAINED_FILE = "pretrained.npz"  # package data: the paper's pipeline, as shipped
 STEERING_FILE = "pretrained_steering.npz"  # package data: the steerable locust's skills and seeking controllers
-LONGEST_FILE = "pretrained_longest.npz"  # package data: the longest converged take-off found (issue 13)
+LONGEST_FILE = "pretrained_longest.npz"  # package data: the longest converged take-off found, and its pipeline
 # --pretrained NAME: the file, and the stage of it
 PRETRAINED_NAMES = {
     "takeoff": (PRETRAINED_FILE, "takeoff"),
     "landing": (PRETRAINED_FILE, "landing"),
     "compose": (PRETRAINED_FILE, "compose"),
     "longest-takeoff": (LONGEST_FILE, "takeoff"),
+    "longest-landing": (LONGEST_FILE, "landing"),
+    "longest-compose": (LONGEST_FILE, "compose"),
     "turn": (STEERING_FILE, "takeoff"),
     "goal": (STEERING_FILE, "goal"),
     "light": (STEERING_FILE, "light"),
