@@ -3,7 +3,8 @@ steering rule stands in for the seeking ANN's turn command, before hours of goal
 evolution are spent on them.
 
 usage: python3 scripts/goal_oracle_probe.py COMPOSE_RUN [--gain DEG] [--max-command C]
-           [--constant U,U,...] [--dt-divisors 1,2,4] [--restore-steps R]
+           [--constant U,U,...] [--dt-divisors 1,2,4] [--restore-steps R] [--schedule T,L]
+           [--set KEY=VALUE ...]
 COMPOSE_RUN: a steerable compose run with a checkpoint (its best so far, or its
 finished genome) and its frozen take-off and landing. The compose upper ANN picks
 take-off or landing, as in the compose; the rule sets the turn command to
@@ -14,7 +15,10 @@ the run's timestep divided by each divisor. With --constant, the compose instead
 runs one trial per command U held throughout (the goal's trial length), and prints
 whether it overturned, after how many take-offs, and how far the torso's heading
 turned. --restore-steps sets controller.restore_steps, the scripted stand-up between
-a landing and the next take-off.
+a landing and the next take-off. --schedule T,L replaces the upper ANN's choice too: a
+fixed cycle of T control steps of take-off, L of landing, then the stand-up (if any)
+and the next take-off, its command set by the rule at each hand-over (a settled
+landing before every turn, whatever the upper ANN would do).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from locustjump import controllers, evaluate, experiments, runs
+from locustjump import config, controllers, evaluate, experiments, runs
 from locustjump import creature as creature_mod
 from locustjump.backends.batch import BatchBackend
 
@@ -46,6 +50,29 @@ class SteeringRule(controllers.Seeking):
         return np.where(self.sensed[:, 2] >= self.stop_proximity, np.int8(1), choice).astype(np.int8)
 
 
+class ScheduledRule(SteeringRule):
+    """The rule's command and stop, on a fixed take-off / landing cycle instead of the
+    upper ANN's choice: `takeoff_steps` of take-off, then `landing_steps` of landing,
+    then the stand-up (restore_steps, run by the hand-over) and the next take-off."""
+
+    takeoff_steps = 50
+    landing_steps = 100
+
+    def choose(self, step, obs, prev):
+        cycle = self.takeoff_steps + self.landing_steps + self.restore_steps
+        at = step % cycle
+        pick = np.full(len(prev), controllers.LANDING if self.takeoff_steps <= at else controllers.TAKEOFF, np.int8)
+        if at >= self.takeoff_steps + self.landing_steps:
+            pick[:] = controllers.TAKEOFF  # the stand-up, then the take-off (restore_schedule)
+        if at == self.takeoff_steps + self.landing_steps or step == 0:  # a hand-over: aim anew
+            bearing = np.arctan2(self.sensed[:, 0], self.sensed[:, 1])
+            self.command = self.max_command * np.clip(bearing / self.gain, -1.0, 1.0)
+        stop = self.sensed[:, 2] >= self.stop_proximity
+        self.stopped = stop if step == 0 else (self.stopped | stop)
+        pick = np.where(self.stopped, np.int8(controllers.LANDING), pick).astype(np.int8)
+        return self._scheduled(step, pick, prev)
+
+
 def upper_genome(run: Path, cfg) -> np.ndarray:
     if runs.stage_done(run, "compose"):
         return runs.stage_genome(run, "compose", experiments.genome_size(cfg, "compose"))
@@ -63,9 +90,11 @@ def rule_policy(kind, cfg, skills: dict, upper: np.ndarray, n: int):
     return exp, policy
 
 
-def report(cfg, skills: dict, upper: np.ndarray, gain_deg: float, max_command: float = 1.0) -> list[str]:
+def report(cfg, skills: dict, upper: np.ndarray, gain_deg: float, max_command: float = 1.0, schedule=None) -> list[str]:
     n = cfg.goal.eval_targets
-    exp, rule = rule_policy(SteeringRule, cfg, skills, upper, n)
+    exp, rule = rule_policy(SteeringRule if schedule is None else ScheduledRule, cfg, skills, upper, n)
+    if schedule is not None:
+        rule.takeoff_steps, rule.landing_steps = schedule
     rule.gain = np.deg2rad(gain_deg)
     rule.max_command = max_command
     rule.stop_proximity = 1.0 / (cfg.goal.reach_bl + 1.0)  # tasks.target_inputs' proximity at reach_bl
@@ -112,8 +141,14 @@ def main() -> None:
     ap.add_argument("--constant", default="")
     ap.add_argument("--dt-divisors", default="1,2,4")
     ap.add_argument("--restore-steps", type=int, default=None, help="controller.restore_steps (default: the run's)")
+    ap.add_argument("--schedule", default="", help="T,L: a fixed cycle of T take-off and L landing steps")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a change to the run's config")
     args = ap.parse_args()
+    schedule = tuple(int(x) for x in args.schedule.split(",")) if args.schedule else None
+    if schedule is not None and (len(schedule) != 2 or min(schedule) < 1):
+        raise SystemExit("goal_oracle_probe.py: --schedule needs T,L, both >= 1")
     cfg, genomes = evaluate.load_run(args.run)
+    cfg = config.with_overrides(cfg, args.set) if args.set else cfg
     if args.restore_steps is not None:
         if args.restore_steps < 0:
             raise SystemExit("goal_oracle_probe.py: --restore-steps must be >= 0")
@@ -126,7 +161,7 @@ def main() -> None:
             print(f"dt/{k}: " + constant_line(c, skills, upper, [float(u) for u in args.constant.split(",")]))
             continue
         print(f"## timestep / {k}: command {args.max_command:g} x clip(bearing / {args.gain:g} degrees, -1, 1)")
-        print("\n".join(report(c, skills, upper, args.gain, args.max_command)))
+        print("\n".join(report(c, skills, upper, args.gain, args.max_command, schedule)))
         print()
 
 
