@@ -641,3 +641,46 @@ def test_a_bad_landing_posture_weight_is_named(bad, message):
 
     with pytest.raises(config.ConfigError, match=message):
         config.load("tiny", overrides=[f"landing.posture_weight={bad}"])
+
+
+# ----- landings of several cycles (landing.cycles) ---------------------------------------
+
+
+def test_a_landing_of_several_cycles_is_the_mean_rest_of_its_landings():
+    """Three landings ending at samples 9, 19 and 29 (rest window 3): the first rests
+    still, the second slides 0.3 m/s in its window, the third rests with phi1 raised
+    0.2 rad; the mean of landing_robust at each end, and the middle of the trial's
+    samples (the jumps between) is read by no window."""
+    tr = grounded(1, 29)
+    tr.vel[0, 17:20, 0] = 0.3
+    tr.angles[0, 27:30, 3] = 0.2
+    tr.vel[0, 10:17, 0] = 2.0  # the next jump, outside every window
+    got = fitness.landing_cycles(tr, rest_window=3, posture_weight=1.0, ends=(9, 19, 29))
+    assert got[0] == pytest.approx(-(0.0 + 0.3 + 0.2) / 3, **EXACT)
+    one = fitness.landing_cycles(tr, rest_window=3, posture_weight=1.0, ends=(29,))
+    np.testing.assert_array_equal(one, fitness.landing_robust(tr, 3))  # one cycle: the robust landing, bit for bit
+
+
+def test_an_overturn_in_a_later_cycle_costs_that_landing_and_every_one_after():
+    tr = grounded(2, 29)
+    tr.up[1, 15:] = -1.0  # on its back from the second cycle's jump on, still
+    got = fitness.landing_cycles(tr, rest_window=3, posture_weight=1.0, ends=(9, 19, 29))
+    assert got[0] == pytest.approx(0.0, abs=1e-15)
+    assert got[1] == pytest.approx(-(0.0 + 40.0 + 40.0) / 3, **EXACT)
+    tr.up[1, 15:] = 1.0
+    tr.up[1, 15] = -0.1  # a moment on its back, upright again by the second landing: still costed
+    assert fitness.landing_cycles(tr, rest_window=3, posture_weight=1.0, ends=(9, 19, 29))[1] < -20.0
+
+
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["landing.fitness=robust", "landing.cycles=0"], "landing.cycles must be at least 1"),
+        (["landing.cycles=3"], "landing.cycles above 1 is the robust landing's"),
+    ],
+)
+def test_bad_landing_cycles_are_named(overrides, message):
+    from locustjump import config
+
+    with pytest.raises(config.ConfigError, match=message):
+        config.load("tiny", overrides=overrides)

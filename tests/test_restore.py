@@ -89,3 +89,57 @@ def test_skills_trained_without_a_stand_up_compose_with_one(tmp_path):
     other = config.load("tiny", overrides=["controller.restore_steps=40", "controller.hidden=14"])
     with pytest.raises(runs.RunError, match=r"its \[controller\] differs"):
         train.check_compatible(skills, other, tmp_path)
+
+
+# ----- landings of several cycles (landing.cycles) ---------------------------------------
+
+
+def test_a_sequence_of_cycles_stands_up_then_jumps_and_lands_again():
+    """sequence_choice: take-off to the hand-over, landing to cycle_steps, then per cycle
+    restore_steps of stand-up and the first cycle's schedule again; without cycles, the
+    paper's."""
+    got = [int(C.sequence_choice(k, 2, 4, 1)) for k in range(14)]
+    T, L, R = C.TAKEOFF, C.LANDING, C.RESTORE
+    assert got == [T, T, L, L] + [R, T, T, L, L] + [R, T, T, L, L][:5]
+    assert [int(C.sequence_choice(k, 2, 4)) for k in range(9)] == [T, T, L, L, T, T, L, L, T]
+    assert [int(C.sequence_choice(k, 2)) for k in range(6)] == [T, T, L, L, L, L]
+    with pytest.raises(ValueError, match="must exceed handover_step"):
+        C.Sequence(None, None, 5, np.ones(C.N_JOINTS), cycle_steps=5)
+    with pytest.raises(ValueError, match="needs cycle_steps"):
+        C.Sequence(None, None, 5, np.ones(C.N_JOINTS), restore_steps=3)
+
+
+def test_a_landing_of_three_cycles_is_the_plain_landing_then_two_more_jumps(shipped):
+    """The shipped skills, landing.cycles = 3 after 40-step stand-ups: the trial runs
+    landing.steps + 2 x (40 + landing.steps) steps, bit for bit the plain landing up to
+    its last step, then stand-up, take-off and landing twice more, in which the locust
+    leaves the ground again; its fitness is the mean of the three landings' rests. It
+    runs on the host loop, and pools and splits as one policy."""
+    from locustjump import fitness
+
+    cfg, genomes = shipped
+    cycles = dataclasses.replace(cfg.landing, fitness="robust", cycles=3)
+    cfg = dataclasses.replace(with_restore(cfg, 40), landing=cycles)
+    plain_cfg = dataclasses.replace(cfg, landing=dataclasses.replace(cfg.landing, cycles=1))
+    exp, plain = (experiments.make(c, "landing", genomes) for c in (cfg, plain_cfg))
+    n = cfg.landing.steps
+    assert exp.steps == n + 2 * (40 + n) and experiments.landing_ends(cfg) == (n, 2 * n + 40, 3 * n + 80)
+    assert plain.steps == n and plain.cycle_steps is None and exp.cycle_steps == n
+    creature = creature_mod.build(cfg.physics)
+    g = genomes["landing"][None]
+    (f,), traj = BatchBackend(creature, nthread=1).evaluate(exp, g)
+    (f_plain,), traj_plain = BatchBackend(creature, nthread=1).evaluate(plain, g)
+    assert np.array_equal(traj.pos[:, : n + 1], traj_plain.pos)
+    choice = traj.choice[0]
+    second = n + 40  # the second take-off's first step
+    assert (choice[n:second] == C.RESTORE).all() and (choice[second : second + cfg.takeoff.steps] == C.TAKEOFF).all()
+    assert (choice[second + cfg.takeoff.steps : 2 * n + 40] == C.LANDING).all()
+    assert (traj.contacts[0, second:] == 0).any()  # it jumps again
+    rests = [fitness.landing_robust(traj, cfg.landing.rest_window, end=e)[0] for e in experiments.landing_ends(cfg)]
+    assert f == pytest.approx(np.mean(rests), rel=1e-12) and rests[0] == pytest.approx(f_plain, rel=1e-12)
+    policy = exp.policy(np.stack([g[0], g[0]]))
+    assert not warp_loop.supports(policy, None)
+    pooled = C.concat([policy.take([0]), policy.take([1])])
+    assert (pooled.cycle_steps, pooled.restore_steps, len(pooled.nets)) == (n, 40, 3)
+    warp = config.with_overrides(cfg, ['eval.backend="warp"', "controller.restore_steps=0"])
+    assert config.engine_of(warp)[-1] == "host"

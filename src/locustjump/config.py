@@ -242,6 +242,13 @@ class LandingConfig:
     which the frozen take-off reads (its turning jumps), and scores (their mean + the
     worst) / 2, so that this stage is fitted to the take-off's turns as well. Empty:
     command 0 alone."""
+    cycles: int = 1
+    """Robust fitness: take-off / landing cycles per trial. After each landing of
+    landing.steps, the stand-up (controller.restore_steps) and the frozen take-off run
+    again, then this landing ANN, as in a composed gait's string of jumps; the fitness is
+    the mean rest over every landing's last rest_window steps (fitness.landing_cycles),
+    so a landing that leaves a posture the next jump tips from pays for it. 1: the
+    paper's one jump."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -424,16 +431,18 @@ def engine_of(cfg: Config) -> tuple[str, ...]:
     """What computes a run's trials: ("mujoco",) for C MuJoCo in float64,
     whatever the backend and threads (bit-identical), or ("warp", eval.device, where
     the controller runs) for MuJoCo Warp in float32, whose results are its own. The
-    steerable locust's controller, a composed stand-up (controller.restore_steps), and
-    any run whose worlds raise the femur (randomize.start_femur_deg), run on the host
-    whatever eval.control says; elsewhere the two loops' controllers differ in their
-    last bits (np.tanh against the C library's)."""
+    steerable locust's controller, a composed stand-up (controller.restore_steps),
+    landings of several cycles (landing.cycles), and any run whose worlds raise the
+    femur (randomize.start_femur_deg), run on the host whatever eval.control says;
+    elsewhere the two loops' controllers differ in their last bits (np.tanh against the
+    C library's)."""
     ev = cfg.eval
     if ev.backend != "warp":
         return ("mujoco",)
     on_host = (
         cfg.controller.steering != "none"
         or cfg.controller.restore_steps > 0
+        or cfg.landing.cycles > 1
         or bool(cfg.randomize.draws and cfg.randomize.start_femur_deg)
     )
     return ("warp", ev.device, "host" if on_host else ev.control)
@@ -949,6 +958,10 @@ def validate(cfg: Config) -> None:
         )
     if not 0.0 <= cfg.landing.posture_weight < float("inf"):
         raise ConfigError(f"landing.posture_weight must be a finite number >= 0, got {cfg.landing.posture_weight}")
+    if cfg.landing.cycles < 1:
+        raise ConfigError(f"landing.cycles must be at least 1, got {cfg.landing.cycles}")
+    if cfg.landing.cycles > 1 and cfg.landing.fitness != "robust":
+        raise ConfigError('landing.cycles above 1 is the robust landing\'s: set landing.fitness = "robust"')
     if not 1 <= cfg.landing.rest_window <= cfg.landing.steps - cfg.takeoff.steps:
         raise ConfigError(
             f"landing.rest_window must lie in [1, landing.steps - takeoff.steps], got {cfg.landing.rest_window}"

@@ -312,25 +312,53 @@ class Single:
 
 
 class Sequence:
-    """Take-off ANN before handover_step, landing ANN from it on."""
+    """Take-off ANN before handover_step, landing ANN from it on. With cycle_steps, the
+    landing's cycle repeats after each cycle_steps: restore_steps of stand-up (Restore),
+    then take-off and landing as before (landing.cycles)."""
 
     targets = None
     mirror = "none"
 
     def __init__(
-        self, takeoff: MLP, landing: MLP, handover_step: int, max_delta: np.ndarray, command: np.ndarray | None = None
+        self,
+        takeoff: MLP,
+        landing: MLP,
+        handover_step: int,
+        max_delta: np.ndarray,
+        command: np.ndarray | None = None,
+        cycle_steps: int | None = None,
+        restore_steps: int = 0,
     ):
-        self.nets = (takeoff, landing)
+        if cycle_steps is not None and cycle_steps <= handover_step:
+            raise ValueError(f"cycle_steps ({cycle_steps}) must exceed handover_step ({handover_step})")
+        if restore_steps < 0 or (restore_steps and cycle_steps is None):
+            raise ValueError(f"restore_steps ({restore_steps}) must be >= 0, and needs cycle_steps")
+        self.nets = (takeoff, landing) + ((Restore(max_delta),) if restore_steps else ())
         self.handover_step = handover_step
         self.max_delta = max_delta
         self.command = command
+        self.cycle_steps = cycle_steps
+        self.restore_steps = restore_steps
 
     def choose(self, step, obs, prev):
-        return np.full(obs.shape[0], 0 if step < self.handover_step else 1, dtype=np.int8)
+        return np.full(obs.shape[0], sequence_choice(step, self.handover_step, self.cycle_steps, self.restore_steps))
 
     def take(self, idx):
-        nets = [net.take(idx) for net in self.nets]
-        return _mirrored(Sequence(*nets, self.handover_step, self.max_delta, _taken(self.command, idx)), self)
+        nets = [net.take(idx) for net in self.nets[:2]]
+        command = _taken(self.command, idx)
+        taken = Sequence(*nets, self.handover_step, self.max_delta, command, self.cycle_steps, self.restore_steps)
+        return _mirrored(taken, self)
+
+
+def sequence_choice(step: int, handover_step: int, cycle_steps: int | None = None, restore_steps: int = 0):
+    """A Sequence's choice at a control step (an int8): TAKEOFF before handover_step,
+    then LANDING; with cycle_steps, from then on each cycle of restore_steps + cycle_steps
+    is RESTORE for restore_steps, then the first cycle's schedule again."""
+    if cycle_steps is not None and step >= cycle_steps:
+        step = (step - cycle_steps) % (restore_steps + cycle_steps) - restore_steps
+        if step < 0:
+            return np.int8(RESTORE)
+    return np.int8(TAKEOFF if step < handover_step else LANDING)
 
 
 class Composed(_Switching):
@@ -404,13 +432,13 @@ def concat(policies: list):
     if len(policies) == 1:
         return first
     kind = type(first)
-    same = ("switch_every", "handover_step", "mirror", "restore_steps")
+    same = ("switch_every", "handover_step", "mirror", "restore_steps", "cycle_steps")
     for p in policies[1:]:
         if type(p) is not kind or not np.array_equal(p.max_delta, first.max_delta):
             raise ValueError("policies of different kinds or output scalings cannot share a batch")
         if any(getattr(p, a, None) != getattr(first, a, None) for a in same):
             raise ValueError(f"{kind.__name__} policies that differ in {', '.join(same)} cannot share a batch")
-    n_nets = 2 if kind is Composed else len(first.nets)  # a Restore is rebuilt, not pooled
+    n_nets = 2 if kind in (Composed, Sequence) else len(first.nets)  # a Restore is rebuilt, not pooled
     nets = [MLP.concat([p.nets[i] for p in policies]) for i in range(n_nets)]
     commands = [p.command for p in policies]
     command = (
@@ -423,7 +451,7 @@ def concat(policies: list):
     if kind is Single:
         out = Single(nets[0], first.max_delta, command)
     elif kind is Sequence:
-        out = Sequence(*nets, first.handover_step, first.max_delta, command)
+        out = Sequence(*nets, first.handover_step, first.max_delta, command, first.cycle_steps, first.restore_steps)
     elif kind is Composed:
         out = Composed(
             *nets, MLP.concat([p.upper for p in policies]), first.switch_every, first.max_delta, first.restore_steps

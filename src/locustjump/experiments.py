@@ -82,14 +82,30 @@ REGISTRY: dict[str, Stage] = {
     "landing": Stage(
         needs=("takeoff",),
         layout=ctl.lower_layout,
-        policy=lambda exp, net, frozen: ctl.Sequence(frozen["takeoff"], net, exp.handover_step, exp.max_delta),
+        policy=lambda exp, net, frozen: ctl.Sequence(
+            frozen["takeoff"],
+            net,
+            exp.handover_step,
+            exp.max_delta,
+            cycle_steps=exp.cycle_steps,
+            restore_steps=exp.restore_steps if exp.cycle_steps is not None else 0,
+        ),
         fitness={
             "paper": lambda cfg: fit.landing_paper,
-            "robust": lambda cfg: functools.partial(
-                fit.landing_robust, rest_window=cfg.landing.rest_window, posture_weight=cfg.landing.posture_weight
+            "robust": lambda cfg: (
+                functools.partial(
+                    fit.landing_cycles,
+                    rest_window=cfg.landing.rest_window,
+                    posture_weight=cfg.landing.posture_weight,
+                    ends=landing_ends(cfg),
+                )
+                if cfg.landing.cycles > 1
+                else functools.partial(
+                    fit.landing_robust, rest_window=cfg.landing.rest_window, posture_weight=cfg.landing.posture_weight
+                )
             ),
         },
-        steps=lambda cfg: cfg.landing.steps,
+        steps=lambda cfg: landing_ends(cfg)[-1],
     ),
     "compose": Stage(
         needs=("takeoff", "landing"),
@@ -111,6 +127,13 @@ REGISTRY: dict[str, Stage] = {
         settled={"robust": fit.compose_robust_settled, "jumps": fit.compose_robust_settled},
     ),
 }
+
+
+def landing_ends(cfg: Config) -> tuple[int, ...]:
+    """The last sample of each landing of a landing trial (landing.cycles of them: the
+    first ends at landing.steps, each later one a stand-up and landing.steps on)."""
+    period = cfg.controller.restore_steps + cfg.landing.steps
+    return tuple(cfg.landing.steps + c * period for c in range(cfg.landing.cycles))
 
 
 def _task_stage(name: str, robust, approach) -> Stage:
@@ -184,6 +207,7 @@ class Experiment:
     targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
     mirror: str = "none"  # controller.mirror_turns
     restore_steps: int = 0  # controller.restore_steps: the stand-up before a composed take-off
+    cycle_steps: int | None = None  # landing.cycles > 1: a landing trial's cycle repeats after this many steps
 
     @property
     def worlds(self) -> int:
@@ -274,6 +298,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         commands=cfg.stage_commands(stage),
         mirror=cfg.controller.mirror_turns,
         restore_steps=cfg.controller.restore_steps,
+        cycle_steps=cfg.landing.steps if stage == "landing" and cfg.landing.cycles > 1 else None,
         # replays seek the fixed evaluation targets; training draws its own (for_generation)
         targets=tasks.eval_targets(getattr(cfg, stage), ALL_STAGES.index(stage)) if stage in TASK_STAGES else None,
     )

@@ -175,19 +175,29 @@ def landing_paper(traj: Trajectory) -> np.ndarray:
     return _finish(-cost / np.maximum(np.abs(traj.up[:, -1]), _TINY), traj)
 
 
-def landing_robust(traj: Trajectory, rest_window: int, posture_weight: float = 1.0) -> np.ndarray:
+def landing_robust(
+    traj: Trajectory, rest_window: int, posture_weight: float = 1.0, end: int | None = None
+) -> np.ndarray:
     """As the paper, but averaged over the last rest_window steps, with a tilt term
     (1 - S_y) added to the cost, and divided by max(S_y, 0.05) rather than |S_y|:
     resting upside down, even perfectly still, costs 2 / 0.05 = 40. Every sample
     from the first overturn on (overturned_since) is costed as lying on the back,
     however upright it is again. posture_weight scales the joints' distance from
-    the start (the crouch), where a composed gait's next take-off begins."""
-    sl = slice(-rest_window, None)
+    the start (the crouch), where a composed gait's next take-off begins. end: the
+    sample the window ends at (None: the trial's last)."""
+    sl = slice(-rest_window, None) if end is None else slice(end + 1 - rest_window, end + 1)
     up = traj.up[:, sl]
     over = overturned_since(traj.up)[:, sl]
     tilt = np.where(over, UPSIDE_DOWN_TILT, 1.0 - up)
     cost = (_rest_cost(traj, sl, posture_weight) + tilt) / np.where(over, 0.05, np.maximum(up, 0.05))
     return _finish(-cost.mean(axis=1), traj)
+
+
+def landing_cycles(traj: Trajectory, rest_window: int, posture_weight: float, ends: tuple[int, ...]) -> np.ndarray:
+    """landing_robust of each landing of a trial of several take-off / landing cycles
+    (landing.cycles), its window ending at that landing's last sample (ends), averaged:
+    an overturn in one cycle costs its window and every later one as lying on the back."""
+    return np.mean([landing_robust(traj, rest_window, posture_weight, end=e) for e in ends], axis=0)
 
 
 # ----- continuous jumping ----------------------------------------------------------------

@@ -40,7 +40,8 @@ SYNC_EVERY = 64
 
 def supports(policy, creature: Creature) -> bool:
     """Whether the device loop runs policy: the paper's locust (5 channels, 12 inputs),
-    no turn command, no target to sense, no stand-up (controller.restore_steps)."""
+    no turn command, no target to sense, no stand-up (controller.restore_steps), one
+    landing cycle (landing.cycles)."""
     net = policy.nets[0]
     return (
         type(policy) in (ctl.Single, ctl.Sequence, ctl.Composed)
@@ -49,6 +50,7 @@ def supports(policy, creature: Creature) -> bool:
         and policy.targets is None
         and policy.mirror == "none"
         and not getattr(policy, "restore_steps", 0)
+        and getattr(policy, "cycle_steps", None) is None
     )
 
 
