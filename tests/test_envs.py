@@ -212,6 +212,7 @@ def test_a_finished_episode_must_be_reset():
         ({"start_noise": float("nan")}, "start_noise must be finite"),
         ({"stage": "hop"}, "unknown stage 'hop'"),
         ({"overrides": "takeoff.steps=0"}, r"takeoff.steps must lie in \[1, "),
+        ({"overrides": ["landing.fitness=robust", "landing.cycles=2"]}, r"one landing \(landing.cycles = 1\), got 2"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):
