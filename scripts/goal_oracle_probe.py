@@ -41,12 +41,16 @@ class SteeringRule(controllers.Seeking):
     max_command = 1.0
     stop_proximity = 1.0  # set from goal.reach_bl
 
+    def aim(self) -> None:
+        """The turn command from the target's bearing: max_command x clip(bearing / gain)."""
+        bearing = np.arctan2(self.sensed[:, 0], self.sensed[:, 1])
+        self.command = self.max_command * np.clip(bearing / self.gain, -1.0, 1.0)
+
     def choose(self, step, obs, prev):
         choice = super().choose(step, obs, prev)
         if step % self.switch_every:
             return choice
-        bearing = np.arctan2(self.sensed[:, 0], self.sensed[:, 1])
-        self.command = self.max_command * np.clip(bearing / self.gain, -1.0, 1.0)
+        self.aim()
         return np.where(self.sensed[:, 2] >= self.stop_proximity, np.int8(1), choice).astype(np.int8)
 
 
@@ -59,14 +63,12 @@ class ScheduledRule(SteeringRule):
     landing_steps = 100
 
     def choose(self, step, obs, prev):
-        cycle = self.takeoff_steps + self.landing_steps + self.restore_steps
-        at = step % cycle
-        pick = np.full(len(prev), controllers.LANDING if self.takeoff_steps <= at else controllers.TAKEOFF, np.int8)
-        if at >= self.takeoff_steps + self.landing_steps:
-            pick[:] = controllers.TAKEOFF  # the stand-up, then the take-off (restore_schedule)
-        if at == self.takeoff_steps + self.landing_steps or step == 0:  # a hand-over: aim anew
-            bearing = np.arctan2(self.sensed[:, 0], self.sensed[:, 1])
-            self.command = self.max_command * np.clip(bearing / self.gain, -1.0, 1.0)
+        handover = self.takeoff_steps + self.landing_steps  # to the stand-up, then the take-off (restore_schedule)
+        at = step % (handover + self.restore_steps)
+        landing = self.takeoff_steps <= at < handover
+        pick = np.full(len(prev), controllers.LANDING if landing else controllers.TAKEOFF, np.int8)
+        if at == handover or step == 0:  # aim anew for the next take-off
+            self.aim()
         stop = self.sensed[:, 2] >= self.stop_proximity
         self.stopped = stop if step == 0 else (self.stopped | stop)
         pick = np.where(self.stopped, np.int8(controllers.LANDING), pick).astype(np.int8)
