@@ -4,7 +4,7 @@ evolution are spent on them.
 
 usage: python3 scripts/goal_oracle_probe.py COMPOSE_RUN [--gain DEG] [--max-command C]
            [--constant U,U,...] [--dt-divisors 1,2,4] [--restore-steps R] [--schedule T,L]
-           [--set KEY=VALUE ...]
+           [--set KEY=VALUE ...] [--deadband DEG] [--takeoff RUN] [--landing RUN]
 COMPOSE_RUN: a steerable compose run with a checkpoint (its best so far, or its
 finished genome) and its frozen take-off and landing. The compose upper ANN picks
 take-off or landing, as in the compose; the rule sets the turn command to
@@ -18,7 +18,10 @@ turned. --restore-steps sets controller.restore_steps, the scripted stand-up bet
 a landing and the next take-off. --schedule T,L replaces the upper ANN's choice too: a
 fixed cycle of T control steps of take-off, L of landing, then the stand-up (if any)
 and the next take-off, its command set by the rule at each hand-over (a settled
-landing before every turn, whatever the upper ANN would do).
+landing before every turn, whatever the upper ANN would do). --deadband DEG makes the
+rule bang-bang: the command is +-C beyond DEG of bearing and 0 within it (for a
+take-off whose turning command pivots on the spot and whose command 0 jumps straight).
+--takeoff RUN and --landing RUN replay those runs' skills in place of COMPOSE_RUN's.
 """
 
 from __future__ import annotations
@@ -39,12 +42,17 @@ class SteeringRule(controllers.Seeking):
 
     gain = np.deg2rad(30.0)
     max_command = 1.0
+    deadband = None  # radians: bang-bang, +-max_command beyond it and 0 within it
     stop_proximity = 1.0  # set from goal.reach_bl
 
     def aim(self) -> None:
-        """The turn command from the target's bearing: max_command x clip(bearing / gain)."""
+        """The turn command from the target's bearing: max_command x clip(bearing / gain),
+        or with a deadband max_command x sign(bearing) beyond it and 0 within it."""
         bearing = np.arctan2(self.sensed[:, 0], self.sensed[:, 1])
-        self.command = self.max_command * np.clip(bearing / self.gain, -1.0, 1.0)
+        if self.deadband is None:
+            self.command = self.max_command * np.clip(bearing / self.gain, -1.0, 1.0)
+        else:
+            self.command = self.max_command * np.sign(bearing) * (np.abs(bearing) > self.deadband)
 
     def choose(self, step, obs, prev):
         choice = super().choose(step, obs, prev)
@@ -92,13 +100,16 @@ def rule_policy(kind, cfg, skills: dict, upper: np.ndarray, n: int):
     return exp, policy
 
 
-def report(cfg, skills: dict, upper: np.ndarray, gain_deg: float, max_command: float = 1.0, schedule=None) -> list[str]:
+def report(
+    cfg, skills: dict, upper: np.ndarray, gain_deg: float, max_command: float = 1.0, schedule=None, deadband_deg=None
+) -> list[str]:
     n = cfg.goal.eval_targets
     exp, rule = rule_policy(SteeringRule if schedule is None else ScheduledRule, cfg, skills, upper, n)
     if schedule is not None:
         rule.takeoff_steps, rule.landing_steps = schedule
     rule.gain = np.deg2rad(gain_deg)
     rule.max_command = max_command
+    rule.deadband = None if deadband_deg is None else np.deg2rad(deadband_deg)
     rule.stop_proximity = 1.0 / (cfg.goal.reach_bl + 1.0)  # tasks.target_inputs' proximity at reach_bl
     creature = creature_mod.build(cfg.physics)
     traj = BatchBackend(creature, nthread=1).rollout(rule, n, exp.steps)
@@ -145,6 +156,9 @@ def main() -> None:
     ap.add_argument("--restore-steps", type=int, default=None, help="controller.restore_steps (default: the run's)")
     ap.add_argument("--schedule", default="", help="T,L: a fixed cycle of T take-off and L landing steps")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a change to the run's config")
+    ap.add_argument("--deadband", type=float, default=None, help="DEG: a bang-bang command, 0 within DEG of bearing")
+    ap.add_argument("--takeoff", type=Path, default=None, help="a run whose take-off replaces COMPOSE_RUN's")
+    ap.add_argument("--landing", type=Path, default=None, help="a run whose landing replaces COMPOSE_RUN's")
     args = ap.parse_args()
     schedule = tuple(int(x) for x in args.schedule.split(",")) if args.schedule else None
     if schedule is not None and (len(schedule) != 2 or min(schedule) < 1):
@@ -156,14 +170,21 @@ def main() -> None:
             raise SystemExit("goal_oracle_probe.py: --restore-steps must be >= 0")
         cfg = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, restore_steps=args.restore_steps))
     skills = {s: genomes[s] for s in ("takeoff", "landing")}
+    for stage, other in (("takeoff", args.takeoff), ("landing", args.landing)):
+        if other is not None:
+            skills[stage] = evaluate.load_run(other)[1][stage]
     upper = upper_genome(args.run, cfg)
     for k in [int(d) for d in args.dt_divisors.split(",")]:
         c = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / k))
         if args.constant:
             print(f"dt/{k}: " + constant_line(c, skills, upper, [float(u) for u in args.constant.split(",")]))
             continue
-        print(f"## timestep / {k}: command {args.max_command:g} x clip(bearing / {args.gain:g} degrees, -1, 1)")
-        print("\n".join(report(c, skills, upper, args.gain, args.max_command, schedule)))
+        if args.deadband is None:
+            print(f"## timestep / {k}: command {args.max_command:g} x clip(bearing / {args.gain:g} degrees, -1, 1)")
+        else:
+            band = f"+-{args.max_command:g} beyond {args.deadband:g} degrees of bearing, else 0"
+            print(f"## timestep / {k}: command {band}")
+        print("\n".join(report(c, skills, upper, args.gain, args.max_command, schedule, args.deadband)))
         print()
 
 

@@ -213,6 +213,7 @@ def test_a_finished_episode_must_be_reset():
         ({"stage": "hop"}, "unknown stage 'hop'"),
         ({"overrides": "takeoff.steps=0"}, r"takeoff.steps must lie in \[1, "),
         ({"overrides": ["landing.fitness=robust", "landing.cycles=2"]}, r"one landing \(landing.cycles = 1\), got 2"),
+        ({"overrides": ["takeoff.fitness=robust", "takeoff.cycles=2"]}, r"one take-off \(takeoff.cycles = 1\), got 2"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, message):

@@ -672,9 +672,57 @@ def test_an_overturn_in_a_later_cycle_costs_that_landing_and_every_one_after():
     assert fitness.landing_cycles(tr, rest_window=3, posture_weight=1.0, ends=(9, 19, 29))[1] < -20.0
 
 
+# ----- take-offs of several cycles (takeoff.cycles) --------------------------------------
+
+
+def hop(tr, row, start, dist, heading=0.0):
+    """Row `row` hops `dist` m along +x from sample start: airborne start+2..start+7
+    (apex 0.1 m), down from start+8 on, facing `heading` rad from then on."""
+    x0 = tr.pos[row, start, 0]
+    tr.contacts[row, start + 2 : start + 8] = 0
+    tr.pos[row, start + 2 : start + 8, 2] = 0.1
+    tr.pos[row, start + 8 :, 0] = x0 + dist
+    tr.yaw[row, start + 8 :] = heading
+
+
+def test_a_take_off_of_several_cycles_is_the_mean_of_each_take_off_from_where_it_began():
+    """Two take-offs of 10 steps, the second from sample 15 (a 5-step stand-up between):
+    each is read as a trial of its own, from where it began (the second hops 0.1 m on
+    from 0.2 m), and the fitness is their mean; one cycle is the take-off's own."""
+    tr = grounded(1, 25)
+    hop(tr, 0, 0, 0.2)
+    hop(tr, 0, 15, 0.1)
+    one = fitness.takeoff_robust
+    got = fitness.takeoff_cycles(tr, one, starts=(0, 15), steps=10)
+    first, second = one(tr.window(0, 10))[0], one(tr.window(15, 25))[0]
+    assert first == pytest.approx(0.2 * 0.1, **EXACT) and second == pytest.approx(0.1 * 0.1, **EXACT)
+    assert got[0] == pytest.approx((first + second) / 2, **EXACT)
+    np.testing.assert_array_equal(fitness.takeoff_cycles(tr, one, starts=(0,), steps=25), one(tr))
+
+
+def test_a_take_off_after_an_overturn_earns_nothing_and_a_pivot_is_read_per_cycle():
+    tr = grounded(2, 25)
+    for row in (0, 1):
+        hop(tr, row, 0, 0.2)
+        hop(tr, row, 15, 0.2)
+    tr.up[1, 12] = -0.2  # over in the stand-up, upright again for the second take-off
+    got = fitness.takeoff_cycles(tr, fitness.takeoff_robust, starts=(0, 15), steps=10)
+    assert got[0] == pytest.approx(0.02, **EXACT) and got[1] == pytest.approx(0.01, **EXACT)
+    # pivots at command 1: each cycle's turn is held against the heading it began with
+    piv = grounded(1, 25)
+    piv.command[:] = 1.0
+    piv.yaw[0, 5:] = np.deg2rad(45.0)
+    piv.yaw[0, 20:] = np.deg2rad(67.5)  # the second turns half as far
+    turn = dict(turn_deg=45.0, tolerance_deg=45.0, turn_of="pivot", pivot_worth=0.004)
+    got = fitness.takeoff_cycles(piv, lambda t: fitness.takeoff_turn(t, **turn), starts=(0, 15), steps=10)
+    assert got[0] == pytest.approx(0.004 * (1.0 + 0.5) / 2, **EXACT)
+
+
 @pytest.mark.parametrize(
     "overrides, message",
     [
+        (["takeoff.fitness=robust", "takeoff.cycles=0"], "takeoff.cycles must be at least 1"),
+        (["takeoff.cycles=2"], "takeoff.cycles above 1 is the robust take-off's"),
         (["landing.fitness=robust", "landing.cycles=0"], "landing.cycles must be at least 1"),
         (["landing.cycles=3"], "landing.cycles above 1 is the robust landing's"),
     ],

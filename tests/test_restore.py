@@ -103,8 +103,10 @@ def test_a_sequence_of_cycles_stands_up_then_jumps_and_lands_again():
     assert got == [T, T, L, L] + [R, T, T, L, L] + [R, T, T, L, L][:5]
     assert [int(C.sequence_choice(k, 2, 4)) for k in range(9)] == [T, T, L, L, T, T, L, L, T]
     assert [int(C.sequence_choice(k, 2)) for k in range(6)] == [T, T, L, L, L, L]
-    with pytest.raises(ValueError, match="must exceed handover_step"):
-        C.Sequence(None, None, 5, np.ones(C.N_JOINTS), cycle_steps=5)
+    # cycle_steps at the hand-over: take-offs alone, each after its stand-up (takeoff.cycles)
+    assert [int(C.sequence_choice(k, 2, 2, 1)) for k in range(8)] == [T, T, R, T, T, R, T, T]
+    with pytest.raises(ValueError, match="must be at least handover_step"):
+        C.Sequence(None, None, 5, np.ones(C.N_JOINTS), cycle_steps=4)
     with pytest.raises(ValueError, match="needs cycle_steps"):
         C.Sequence(None, None, 5, np.ones(C.N_JOINTS), restore_steps=3)
 
@@ -143,3 +145,34 @@ def test_a_landing_of_three_cycles_is_the_plain_landing_then_two_more_jumps(ship
     assert (pooled.cycle_steps, pooled.restore_steps, len(pooled.nets)) == (n, 40, 3)
     warp = config.with_overrides(cfg, ['eval.backend="warp"', "controller.restore_steps=0"])
     assert config.engine_of(warp)[-1] == "host"
+
+
+def test_a_take_off_of_two_cycles_is_the_plain_take_off_then_a_stand_up_and_another(shipped):
+    """The shipped take-off, takeoff.cycles = 2 after a 40-step stand-up: the trial runs
+    takeoff.steps + 40 + takeoff.steps steps, bit for bit the plain take-off up to its
+    last step, then the stand-up and the take-off ANN again (never the landing's), in
+    which the locust leaves the ground again; its fitness is the mean of the two
+    take-offs', each read from where it began. It runs on the host loop."""
+    from locustjump import fitness
+
+    cfg, genomes = shipped
+    robust = dataclasses.replace(cfg.takeoff, fitness="robust")
+    plain_cfg = dataclasses.replace(with_restore(cfg, 40), takeoff=robust)
+    cfg = dataclasses.replace(plain_cfg, takeoff=dataclasses.replace(robust, cycles=2))
+    exp, plain = (experiments.make(c, "takeoff") for c in (cfg, plain_cfg))
+    n = cfg.takeoff.steps
+    assert exp.steps == 2 * n + 40 and experiments.takeoff_starts(cfg) == (0, n + 40)
+    assert plain.steps == n and plain.cycle_steps is None and exp.cycle_steps == n
+    creature = creature_mod.build(cfg.physics)
+    g = genomes["takeoff"][None]
+    (f,), traj = BatchBackend(creature, nthread=1).evaluate(exp, g)
+    (f_plain,), traj_plain = BatchBackend(creature, nthread=1).evaluate(plain, g)
+    assert np.array_equal(traj.pos[:, : n + 1], traj_plain.pos)
+    choice = traj.choice[0]
+    assert (choice[:n] == C.TAKEOFF).all() and (choice[n : n + 40] == C.RESTORE).all()
+    assert (choice[n + 40 :] == C.TAKEOFF).all()
+    assert (traj.contacts[0, n + 40 :] == 0).any()  # it jumps again
+    second = fitness.takeoff_robust(traj.window(n + 40, 2 * n + 40), upright_margin=cfg.takeoff.upright_margin)[0]
+    assert f == pytest.approx((f_plain + second) / 2, rel=1e-12) and second > 0.0
+    assert not warp_loop.supports(exp.policy(g), None)
+    assert config.engine_of(config.with_overrides(cfg, ['eval.backend="warp"']))[-1] == "host"

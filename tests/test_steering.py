@@ -361,6 +361,63 @@ def test_a_turn_read_at_the_trials_end_counts_the_spin_after_landing(landed_head
         fitness.takeoff_turn(tr, 30.0, 60.0, turn_of=turn_of, body_at="apex")
 
 
+@pytest.mark.parametrize(
+    "end_heading, command, credit",
+    [
+        (45.0, 1.0, 1.0),  # faces its aim at the end: the full worth
+        (0.0, 1.0, 0.0),  # no turn at all earns a turning command nothing
+        (22.5, 1.0, 0.5),
+        (-45.0, -1.0, 1.0),
+        (45.0, -1.0, 0.0),  # 90 degrees the wrong way
+        (22.5, 0.5, 1.0),  # half the command, half the aim
+    ],
+)
+def test_a_pivot_pays_for_the_heading_at_the_end_however_far_it_moved(end_heading, command, credit):
+    from locustjump import fitness
+
+    for direction in (0.0, 90.0):  # where it went does not count
+        tr = aimed_jump(direction, command)
+        tr.yaw[0, 25:] = np.deg2rad(end_heading)
+        e = fitness.takeoff_turn(tr, turn_deg=45.0, tolerance_deg=45.0, turn_of="pivot", pivot_worth=0.004)
+        assert e[0] == pytest.approx(0.004 * credit, rel=1e-9, abs=1e-15)
+    tr = aimed_jump(0.0, command)  # on the spot, never airborne: the same
+    tr.contacts[:] = 4
+    tr.pos[:, :, :] = tr.pos[:, :1, :]
+    tr.yaw[0, 25:] = np.deg2rad(end_heading)
+    e = fitness.takeoff_turn(tr, turn_deg=45.0, tolerance_deg=45.0, turn_of="pivot", pivot_worth=0.004)
+    assert e[0] == pytest.approx(0.004 * credit, rel=1e-9, abs=1e-15)
+
+
+def test_a_pivot_held_to_its_reach_pays_less_the_further_it_moves():
+    from locustjump import fitness
+
+    for dist, share in [(0.0, 1.0), (0.1, 0.5), (0.2, 0.0), (0.3, 0.0)]:
+        tr = aimed_jump(0.0, 1.0, dist=dist)
+        tr.yaw[0, 25:] = np.deg2rad(45.0)
+        e = fitness.takeoff_turn(tr, 45.0, 45.0, turn_of="pivot", pivot_worth=0.004, pivot_reach_m=0.2)
+        assert e[0] == pytest.approx(0.004 * share, rel=1e-9, abs=1e-15)
+    # command 0 is not held to it: the straight jump still pays for its distance
+    straight = aimed_jump(0.0, 0.0, dist=0.3)
+    far = fitness.takeoff_turn(straight, 45.0, 45.0, turn_of="pivot", pivot_reach_m=0.2)[0]
+    assert far == pytest.approx(0.3 * 0.1, rel=1e-9)
+
+
+def test_a_pivot_that_tips_earns_nothing_and_command_0_still_jumps():
+    from locustjump import fitness
+
+    tr = aimed_jump(0.0, 1.0)
+    tr.yaw[0, 25:] = np.deg2rad(45.0)
+    tr.up[0, 12:16] = -0.5  # over and back, facing the aim at the end
+    assert fitness.takeoff_turn(tr, 45.0, 45.0, turn_of="pivot")[0] == 0.0
+    tr.up[0, 12:16] = 0.4  # below the take-off's upright floor, never over
+    assert fitness.takeoff_turn(tr, 45.0, 45.0, turn_of="pivot")[0] == 0.0
+    # at command 0 the straight jump is scored as with "both", whatever pivot_worth is
+    straight = aimed_jump(0.0, 0.0)
+    both = fitness.takeoff_turn(straight, 45.0, 45.0, turn_of="both")[0]
+    assert both == pytest.approx(0.2 * 0.1, rel=1e-9)
+    assert fitness.takeoff_turn(straight, 45.0, 45.0, turn_of="pivot", pivot_worth=0.5)[0] == both
+
+
 def test_a_turn_held_against_the_body_without_a_flight_reads_the_last_heading():
     from locustjump import fitness
 
@@ -385,7 +442,9 @@ def test_turn_commands_are_validated():
         ([*base, "takeoff.turn_commands=[1.0]", "takeoff.turn_deg=0.0"], "takeoff.turn_deg must lie in"),
         (["compose.turn_commands=[-1.0, 1.0]"], "compose.turn_commands needs the steerable locust"),
         ([base[0], "landing.turn_commands=[0.0, 2.0]"], "landing.turn_commands must be distinct values in"),
-        ([base[0], 'takeoff.turn_of="yaw"'], "takeoff.turn_of must be one of flight, body, both"),
+        ([base[0], 'takeoff.turn_of="yaw"'], "takeoff.turn_of must be one of flight, body, both, pivot"),
+        ([base[0], "takeoff.pivot_worth=0"], "takeoff.pivot_worth must be > 0, got 0"),
+        ([base[0], "takeoff.pivot_reach_m=-0.1"], "takeoff.pivot_reach_m must be a number of metres >= 0"),
         ([base[0], 'takeoff.body_heading_at="apex"'], "takeoff.body_heading_at must be one of touchdown, end"),
     ]:
         with pytest.raises(ConfigError, match=msg):

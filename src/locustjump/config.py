@@ -38,7 +38,7 @@ MODEL_TIMECONST = 0.0  # physics.contact_timeconst: keep the model file's own so
 STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reproduce runs
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
 TURNING_STAGES = STAGES  # the stages that may train on turn commands (Config.stage_commands)
-TURN_OF = ("flight", "body", "both")  # what a turning take-off's aim is held against (takeoff.turn_of)
+TURN_OF = ("flight", "body", "both", "pivot")  # what a turning take-off's aim is held against (takeoff.turn_of)
 BODY_HEADING_AT = ("touchdown", "end")  # where a turning take-off's body heading is read (takeoff.body_heading_at)
 ALL_STAGES = STAGES + TASK_STAGES  # appended: a stage's index seeds its generator, so old runs keep theirs
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
@@ -187,6 +187,13 @@ class TakeoffConfig:
     """Robust fitness: the first jump pays D * H**height_exponent. At one launch speed,
     1 (the paper's product) is best at a 60-degree launch, 0.5 at 55 and 0 (distance
     alone) at 45, which goes 15% further than 60 (fitness.takeoff_robust)."""
+    cycles: int = 1
+    """Robust fitness: take-offs per trial. After each take-off of `steps`, the
+    stand-up (controller.restore_steps) and this take-off ANN run again, as in a
+    composed gait's string of jumps, so that a skill is fitted to the posture it
+    leaves as well as to the crouch; the fitness is the mean of each take-off's own,
+    and nothing from the first overturn on (fitness.takeoff_cycles). 1: the paper's
+    one jump."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -207,7 +214,17 @@ class TakeoffConfig:
     turn_of: str = "flight"
     """What the aim is held against (TURN_OF). flight: the direction the first flight
     went; body: the torso's heading when it lands, so that the next jump sets off the
-    new way; both: the two credits multiplied."""
+    new way; both: the two credits multiplied; pivot: a turning command (u != 0) turns
+    the torso on the spot, held against its heading at the trial's last step alone and
+    worth takeoff.pivot_worth, however far it moves, while command 0 jumps as with both."""
+    pivot_worth: float = 0.005
+    """turn_of pivot: what a turning command's trial earns for a turn dead on its aim,
+    upright throughout, in the robust take-off's units (turning-c4's straight 0.95 BL
+    jump earns 0.0067), so that the straight jump and the pivot both count."""
+    pivot_reach_m: float = 0.0
+    """turn_of pivot: above 0, the pivot's credit falls linearly with the torso's net
+    horizontal displacement at the last step, to 0 this far from the start, so that
+    a gentle turn on the spot beats a long turning jump; 0: however far it moves."""
     body_heading_at: str = "touchdown"
     """turn_of body or both: where the torso's heading is read (BODY_HEADING_AT).
     touchdown: the first flight's first sample back on the ground; end: the trial's
@@ -432,7 +449,7 @@ def engine_of(cfg: Config) -> tuple[str, ...]:
     whatever the backend and threads (bit-identical), or ("warp", eval.device, where
     the controller runs) for MuJoCo Warp in float32, whose results are its own. The
     steerable locust's controller, a composed stand-up (controller.restore_steps),
-    landings of several cycles (landing.cycles), and any run whose worlds raise the
+    take-offs and landings of several cycles (takeoff.cycles, landing.cycles), and any run whose worlds raise the
     femur (randomize.start_femur_deg), run on the host whatever eval.control says;
     elsewhere the two loops' controllers differ in their last bits (np.tanh against the
     C library's)."""
@@ -443,6 +460,7 @@ def engine_of(cfg: Config) -> tuple[str, ...]:
         cfg.controller.steering != "none"
         or cfg.controller.restore_steps > 0
         or cfg.landing.cycles > 1
+        or cfg.takeoff.cycles > 1
         or bool(cfg.randomize.draws and cfg.randomize.start_femur_deg)
     )
     return ("warp", ev.device, "host" if on_host else ev.control)
@@ -740,6 +758,10 @@ def validate_turns(cfg: Config) -> None:
     t = cfg.takeoff
     if t.turn_of not in TURN_OF:
         raise ConfigError(f"takeoff.turn_of must be one of {', '.join(TURN_OF)}, got '{t.turn_of}'")
+    if not t.pivot_worth > 0:
+        raise ConfigError(f"takeoff.pivot_worth must be > 0, got {t.pivot_worth}")
+    if not (math.isfinite(t.pivot_reach_m) and t.pivot_reach_m >= 0):
+        raise ConfigError(f"takeoff.pivot_reach_m must be a number of metres >= 0, got {t.pivot_reach_m}")
     if t.body_heading_at not in BODY_HEADING_AT:
         raise ConfigError(
             f"takeoff.body_heading_at must be one of {', '.join(BODY_HEADING_AT)}, got '{t.body_heading_at}'"
@@ -958,6 +980,10 @@ def validate(cfg: Config) -> None:
         )
     if not 0.0 <= cfg.landing.posture_weight < float("inf"):
         raise ConfigError(f"landing.posture_weight must be a finite number >= 0, got {cfg.landing.posture_weight}")
+    if cfg.takeoff.cycles < 1:
+        raise ConfigError(f"takeoff.cycles must be at least 1, got {cfg.takeoff.cycles}")
+    if cfg.takeoff.cycles > 1 and cfg.takeoff.fitness != "robust":
+        raise ConfigError('takeoff.cycles above 1 is the robust take-off\'s: set takeoff.fitness = "robust"')
     if cfg.landing.cycles < 1:
         raise ConfigError(f"landing.cycles must be at least 1, got {cfg.landing.cycles}")
     if cfg.landing.cycles > 1 and cfg.landing.fitness != "robust":

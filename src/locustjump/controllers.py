@@ -314,7 +314,8 @@ class Single:
 class Sequence:
     """Take-off ANN before handover_step, landing ANN from it on. With cycle_steps, the
     landing's cycle repeats after each cycle_steps: restore_steps of stand-up (Restore),
-    then take-off and landing as before (landing.cycles)."""
+    then take-off and landing as before (landing.cycles). cycle_steps equal to
+    handover_step: take-offs alone, each after a stand-up (takeoff.cycles)."""
 
     targets = None
     mirror = "none"
@@ -329,8 +330,8 @@ class Sequence:
         cycle_steps: int | None = None,
         restore_steps: int = 0,
     ):
-        if cycle_steps is not None and cycle_steps <= handover_step:
-            raise ValueError(f"cycle_steps ({cycle_steps}) must exceed handover_step ({handover_step})")
+        if cycle_steps is not None and cycle_steps < handover_step:
+            raise ValueError(f"cycle_steps ({cycle_steps}) must be at least handover_step ({handover_step})")
         if restore_steps < 0 or (restore_steps and cycle_steps is None):
             raise ValueError(f"restore_steps ({restore_steps}) must be >= 0, and needs cycle_steps")
         self.nets = (takeoff, landing) + ((Restore(max_delta),) if restore_steps else ())

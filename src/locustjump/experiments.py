@@ -55,28 +55,16 @@ REGISTRY: dict[str, Stage] = {
     "takeoff": Stage(
         needs=(),
         layout=ctl.lower_layout,
-        policy=lambda exp, net, frozen: ctl.Single(net, exp.max_delta),
+        policy=lambda exp, net, frozen: (
+            ctl.Single(net, exp.max_delta)
+            if exp.cycle_steps is None
+            else ctl.Sequence(net, net, exp.handover_step, exp.max_delta, None, exp.cycle_steps, exp.restore_steps)
+        ),
         fitness={
             "paper": lambda cfg: fit.takeoff_paper,
-            "robust": lambda cfg: (
-                functools.partial(
-                    fit.takeoff_turn,
-                    turn_deg=cfg.takeoff.turn_deg,
-                    tolerance_deg=cfg.takeoff.turn_tolerance_deg,
-                    upright_margin=cfg.takeoff.upright_margin,
-                    height_exponent=cfg.takeoff.height_exponent,
-                    turn_of=cfg.takeoff.turn_of,
-                    body_at=cfg.takeoff.body_heading_at,
-                )
-                if cfg.takeoff.turn_commands
-                else functools.partial(
-                    fit.takeoff_robust,
-                    upright_margin=cfg.takeoff.upright_margin,
-                    height_exponent=cfg.takeoff.height_exponent,
-                )
-            ),
+            "robust": lambda cfg: takeoff_cycles(cfg, takeoff_robust_one(cfg)),
         },
-        steps=lambda cfg: cfg.takeoff.steps,
+        steps=lambda cfg: takeoff_starts(cfg)[-1] + cfg.takeoff.steps,
         settled={"robust": fit.takeoff_robust_settled},
     ),
     "landing": Stage(
@@ -127,6 +115,49 @@ REGISTRY: dict[str, Stage] = {
         settled={"robust": fit.compose_robust_settled, "jumps": fit.compose_robust_settled},
     ),
 }
+
+
+def takeoff_robust_one(cfg: Config) -> FitnessFn:
+    """The robust fitness of one take-off: a steering take-off's (takeoff_turn) where
+    it has turn commands, else takeoff_robust."""
+    t = cfg.takeoff
+    if not t.turn_commands:
+        return functools.partial(fit.takeoff_robust, upright_margin=t.upright_margin, height_exponent=t.height_exponent)
+    return functools.partial(
+        fit.takeoff_turn,
+        turn_deg=t.turn_deg,
+        tolerance_deg=t.turn_tolerance_deg,
+        upright_margin=t.upright_margin,
+        height_exponent=t.height_exponent,
+        turn_of=t.turn_of,
+        body_at=t.body_heading_at,
+        pivot_worth=t.pivot_worth,
+        pivot_reach_m=t.pivot_reach_m,
+    )
+
+
+def cycle_steps(cfg: Config, stage: str) -> int | None:
+    """The steps after which a trial of several cycles (takeoff.cycles, landing.cycles)
+    repeats its first cycle's schedule, after a stand-up; None for one cycle."""
+    if stage == "takeoff" and cfg.takeoff.cycles > 1:
+        return cfg.takeoff.steps
+    if stage == "landing" and cfg.landing.cycles > 1:
+        return cfg.landing.steps
+    return None
+
+
+def takeoff_starts(cfg: Config) -> tuple[int, ...]:
+    """The first sample of each take-off of a take-off trial (takeoff.cycles of them:
+    each later one a stand-up after the one before)."""
+    period = cfg.takeoff.steps + cfg.controller.restore_steps
+    return tuple(c * period for c in range(cfg.takeoff.cycles))
+
+
+def takeoff_cycles(cfg: Config, one: FitnessFn) -> FitnessFn:
+    """The take-off fitness `one`, over each take-off of a trial of several (takeoff.cycles)."""
+    if cfg.takeoff.cycles == 1:
+        return one
+    return functools.partial(fit.takeoff_cycles, fitness=one, starts=takeoff_starts(cfg), steps=cfg.takeoff.steps)
 
 
 def landing_ends(cfg: Config) -> tuple[int, ...]:
@@ -298,7 +329,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         commands=cfg.stage_commands(stage),
         mirror=cfg.controller.mirror_turns,
         restore_steps=cfg.controller.restore_steps,
-        cycle_steps=cfg.landing.steps if stage == "landing" and cfg.landing.cycles > 1 else None,
+        cycle_steps=cycle_steps(cfg, stage),
         # replays seek the fixed evaluation targets; training draws its own (for_generation)
         targets=tasks.eval_targets(getattr(cfg, stage), ALL_STAGES.index(stage)) if stage in TASK_STAGES else None,
     )

@@ -115,6 +115,8 @@ def takeoff_turn(
     turn_of: str = "flight",
     body_at: str = "touchdown",
     height_exponent: float = 1.0,
+    pivot_worth: float = 0.005,
+    pivot_reach_m: float = 0.0,
 ) -> np.ndarray:
     """The robust take-off of a steering skill: each trial's command u (traj.command
     at its first step) aims it u * turn_deg to the left of its start heading.
@@ -129,7 +131,14 @@ def takeoff_turn(
     set off earns little too, since the next jump would not go the new way. body_at
     "end" reads the torso's heading at the last step instead of at touchdown, so that
     a spin on the ground after landing counts, for the turn or against it. H is
-    weighed by height_term, as in takeoff_robust."""
+    weighed by height_term, as in takeoff_robust.
+
+    turn_of "pivot": a trial at a turning command (u != 0) earns pivot_worth times
+    heading_credit of the torso's heading at the last step against the aim, however
+    far it moved (a turn on the spot), times S_y at the end and the upright credit as
+    every trial; with pivot_reach_m > 0, also times 1 - the torso's net horizontal
+    displacement / pivot_reach_m (at least 0). A trial at command 0 is scored as with
+    "both"."""
     if turn_of not in TURN_OF:
         raise ValueError(f"turn_of must be one of {', '.join(TURN_OF)}, got {turn_of!r}")
     if body_at not in BODY_HEADING_AT:
@@ -141,9 +150,15 @@ def takeoff_turn(
     spans = first_flights(traj)
     e = np.zeros(len(h))
     for i in range(len(h)):
+        if turn_of == "pivot" and traj.command[i, 0] != 0.0:
+            e[i] = pivot_worth * heading_credit(wrap_angle(traj.yaw[i, -1] - aim[i]), tolerance)
+            if pivot_reach_m > 0.0:
+                moved = float(np.linalg.norm(traj.pos[i, -1, :2] - traj.pos[i, 0, :2]))
+                e[i] *= max(1.0 - moved / pivot_reach_m, 0.0)
+            continue
         along = float(step[i] @ unit[i])
         credit = 1.0
-        if turn_of != "body":
+        if turn_of != "body":  # flight, both, and pivot's command 0
             credit *= heading_credit(wrap_angle(np.arctan2(step[i, 1], step[i, 0]) - aim[i]), tolerance)
         if turn_of != "flight":
             landed = spans[i][1] if spans[i] and body_at == "touchdown" else -1
@@ -151,6 +166,16 @@ def takeoff_turn(
         e[i] = share[i] * max(along, 0.0) * height_term(h[i], height_exponent) * credit
     upright = upright_credit(traj.up.min(axis=1), upright_margin)
     return _finish(e * np.maximum(traj.up[:, -1], 0.0) * upright, traj)
+
+
+def takeoff_cycles(traj: Trajectory, fitness, starts: tuple[int, ...], steps: int) -> np.ndarray:
+    """A trial of several take-offs (takeoff.cycles): the mean of `fitness` over each
+    take-off's own window (`steps` from each of `starts`, read as a trial of its own:
+    its aim and distance from where that take-off began). A take-off that begins after
+    the first overturn (overturned_since) earns nothing, upright again or not."""
+    over = overturned_since(traj.up)
+    e = [np.where(over[:, s], 0.0, fitness(traj.window(s, s + steps))) for s in starts]
+    return _finish(np.mean(e, axis=0), traj)
 
 
 def takeoff_robust_settled(traj: Trajectory) -> np.ndarray:

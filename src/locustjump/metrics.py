@@ -71,6 +71,13 @@ class Trajectory:
         """The trajectories of the individuals `rows` (a slice or index array)."""
         return dataclasses.replace(self, **{a: getattr(self, a)[rows] for a in ARRAYS})
 
+    def window(self, start: int, end: int) -> Trajectory:
+        """Samples start..end (and the steps between) of every individual, as a trial
+        of its own that begins at sample start."""
+        out = {a: getattr(self, a)[:, start : end + 1] for a in (*STATE, "target")}
+        out["choice"], out["command"] = self.choice[:, start:end], self.command[:, start:end]
+        return dataclasses.replace(self, **out)
+
     def held(self, k, rows=None) -> Trajectory:
         """The whole trial of the individuals rows (None: all) as if individual i had
         frozen at sample k[i]: every later sample repeats that one, at rest (zero

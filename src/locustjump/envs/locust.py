@@ -34,6 +34,8 @@ def resolve_config(config, overrides=()) -> Config:
         raise ValueError(
             f"the environments drive the paper's locust (controller.steering = 'none'), got '{cfg.controller.steering}'"
         )
+    if cfg.takeoff.cycles != 1:  # an episode is one take-off's
+        raise ValueError(f"the environments run one take-off (takeoff.cycles = 1), got {cfg.takeoff.cycles}")
     if cfg.landing.cycles != 1:  # a landing episode is the agent's from the hand-over to the end
         raise ValueError(f"the environments run the paper's one landing (landing.cycles = 1), got {cfg.landing.cycles}")
     return cfg
