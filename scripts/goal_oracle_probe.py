@@ -14,7 +14,8 @@ stops there. It prints evaluate.task_lines on the goal's 20 evaluation targets a
 the run's timestep divided by each divisor. With --constant, the compose instead
 runs one trial per command U held throughout (the goal's trial length), and prints
 whether it overturned, after how many take-offs, and how far the torso's heading
-turned. --restore-steps sets controller.restore_steps, the scripted stand-up between
+turned; with --schedule too, on that cycle, each cycle's lowest S_y and turn of the
+torso's heading. --restore-steps sets controller.restore_steps, the scripted stand-up between
 a landing and the next take-off. --schedule T,L replaces the upper ANN's choice too: a
 fixed cycle of T control steps of take-off, L of landing, then the stand-up (if any)
 and the next take-off, its command set by the rule at each hand-over (a settled
@@ -127,6 +128,36 @@ class HeldCommand(controllers.Seeking):
         return choice
 
 
+class HeldSchedule(ScheduledRule):
+    """The fixed cycle with its turn command held at `held` (n,), never stopping."""
+
+    held = None
+
+    def aim(self) -> None:
+        self.command = self.held.copy()
+
+
+def schedule_lines(cfg, skills: dict, upper: np.ndarray, commands, schedule) -> list[str]:
+    """The fixed cycle at each command held throughout: per cycle, its lowest S_y and
+    the torso heading's turn."""
+    u = np.asarray(commands, dtype=float)
+    exp, held = rule_policy(HeldSchedule, cfg, skills, upper, len(u))
+    held.held, (held.takeoff_steps, held.landing_steps) = u, schedule
+    held.stop_proximity = np.inf
+    creature = creature_mod.build(cfg.physics)
+    traj = BatchBackend(creature, nthread=1).rollout(held, len(u), exp.steps)
+    period = sum(schedule) + cfg.controller.restore_steps
+    starts = range(0, exp.steps - period + 1, period)
+    lines = []
+    for i in range(len(u)):
+        yaw = np.degrees(np.unwrap(traj.yaw[i]))
+        moved = np.linalg.norm(traj.pos[i, -1, :2] - traj.pos[i, 0, :2]) / creature.body_length
+        lowest = " ".join(f"{traj.up[i, s : s + period + 1].min():.2f}" for s in starts)
+        turns = " ".join(f"{yaw[s + period] - yaw[s]:+.0f}" for s in starts)
+        lines.append(f"u={u[i]:+g}: moved {moved:.1f} BL; lowest S_y per cycle {lowest}; turn per cycle (deg) {turns}")
+    return lines
+
+
 def constant_line(cfg, skills: dict, upper: np.ndarray, commands) -> str:
     """The compose at each command held throughout: overturned after how many
     take-offs (or upright, with how many), and the heading's turn to then."""
@@ -176,6 +207,10 @@ def main() -> None:
     upper = upper_genome(args.run, cfg)
     for k in [int(d) for d in args.dt_divisors.split(",")]:
         c = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / k))
+        if args.constant and schedule is not None:
+            commands = [float(u) for u in args.constant.split(",")]
+            print("\n".join(f"dt/{k} {line}" for line in schedule_lines(c, skills, upper, commands, schedule)))
+            continue
         if args.constant:
             print(f"dt/{k}: " + constant_line(c, skills, upper, [float(u) for u in args.constant.split(",")]))
             continue
