@@ -176,3 +176,50 @@ def test_a_take_off_of_two_cycles_is_the_plain_take_off_then_a_stand_up_and_anot
     assert f == pytest.approx((f_plain + second) / 2, rel=1e-12) and second > 0.0
     assert not warp_loop.supports(exp.policy(g), None)
     assert config.engine_of(config.with_overrides(cfg, ['eval.backend="warp"']))[-1] == "host"
+
+
+def test_cycle_of_counts_each_stand_up_with_the_cycle_it_begins():
+    got = [C.cycle_of(k, 2, 1) for k in range(9)]
+    assert got == [0, 0, 1, 1, 1, 2, 2, 2, 3]
+    assert [C.cycle_of(k, None) for k in range(3)] == [0, 0, 0]
+
+
+def test_alternating_cycles_run_the_command_then_0_then_the_command_again(shipped):
+    """A steerable take-off of three cycles with takeoff.cycle_commands = "alternate":
+    the trial's command (+1) drives the first and third take-offs and 0 the second, as
+    the trajectory records; each window's fitness is its own command's (its aim from
+    where it began), and held cycles run +1 throughout. The first cycle is the held
+    trial's bit for bit."""
+    from locustjump import fitness
+
+    cfg, genomes = shipped
+    g = C.mirrored_split(genomes["takeoff"], cfg.controller.hidden)[None]
+    g = g + 0.05 * np.random.default_rng(0).standard_normal(g.shape)  # so that the command input counts
+    base = [
+        'controller.steering="split"',
+        'controller.mirror_turns="average"',
+        'takeoff.fitness="robust"',
+        "takeoff.turn_commands=[1.0]",
+        'takeoff.turn_of="pivot"',
+        "takeoff.cycles=3",
+        "controller.restore_steps=20",
+        "takeoff.select_worlds=0",
+    ]
+    held_cfg = config.with_overrides(cfg, base)
+    alt_cfg = config.with_overrides(cfg, [*base, 'takeoff.cycle_commands="alternate"'])
+    creature = creature_mod.build(cfg.physics)
+    (f_alt,), alt = BatchBackend(creature, nthread=1).evaluate(experiments.make(alt_cfg, "takeoff"), g)
+    (f_held,), held = BatchBackend(creature, nthread=1).evaluate(experiments.make(held_cfg, "takeoff"), g)
+    n, starts = cfg.takeoff.steps, experiments.takeoff_starts(alt_cfg)
+    assert starts == (0, n + 20, 2 * n + 40)
+    assert [alt.command[0, s] for s in starts] == [1.0, 0.0, 1.0]
+    assert (held.command[0, [s for s in starts]] == 1.0).all()
+    assert np.array_equal(alt.pos[:, : n + 1], held.pos[:, : n + 1])
+    assert not np.array_equal(alt.pos[:, -1], held.pos[:, -1])
+    one = experiments.takeoff_robust_one(alt_cfg)
+    windows = [one(alt.window(s, s + n))[0] for s in starts]
+    assert f_alt == pytest.approx(np.mean(windows), rel=1e-12)
+    straight = fitness.takeoff_turn(alt.window(starts[1], starts[1] + n), 30.0, 60.0, turn_of="both")[0]
+    assert windows[1] == pytest.approx(straight, rel=1e-12)  # the second is scored as the straight jump
+    with pytest.raises(ConfigError, match="takeoff.cycle_commands must be one of held, alternate"):
+        config.with_overrides(cfg, [*base, 'takeoff.cycle_commands="random"'])

@@ -39,6 +39,7 @@ STAGES = ("takeoff", "landing", "compose")  # the paper's pipeline, which reprod
 TASK_STAGES = ("goal", "light", "follow")  # goal-directed stages on the steerable skills (issue 16)
 TURNING_STAGES = STAGES  # the stages that may train on turn commands (Config.stage_commands)
 TURN_OF = ("flight", "body", "both", "pivot")  # what a turning take-off's aim is held against (takeoff.turn_of)
+CYCLE_COMMANDS = ("held", "alternate")  # takeoff.cycle_commands
 BODY_HEADING_AT = ("touchdown", "end")  # where a turning take-off's body heading is read (takeoff.body_heading_at)
 ALL_STAGES = STAGES + TASK_STAGES  # appended: a stage's index seeds its generator, so old runs keep theirs
 CONTROL_DT = 1.0 / 120.0  # the paper's control step, s
@@ -194,6 +195,11 @@ class TakeoffConfig:
     leaves as well as to the crouch; the fitness is the mean of each take-off's own,
     and nothing from the first overturn on (fitness.takeoff_cycles). 1: the paper's
     one jump."""
+    cycle_commands: str = "held"
+    """takeoff.cycles above 1, a steering take-off (CYCLE_COMMANDS): held, every cycle
+    at the trial's command; alternate, the trial's command in the first, third, ...
+    cycles and command 0 in the others, so that a pivot starts from where a straight
+    jump left the locust and the other way round."""
     generations: int | None = None
     optimizer: str = ""
     """This stage's optimiser (rcga or cmaes); empty: optimizer.kind."""
@@ -982,6 +988,10 @@ def validate(cfg: Config) -> None:
         raise ConfigError(f"landing.posture_weight must be a finite number >= 0, got {cfg.landing.posture_weight}")
     if cfg.takeoff.cycles < 1:
         raise ConfigError(f"takeoff.cycles must be at least 1, got {cfg.takeoff.cycles}")
+    if cfg.takeoff.cycle_commands not in CYCLE_COMMANDS:
+        raise ConfigError(
+            f"takeoff.cycle_commands must be one of {', '.join(CYCLE_COMMANDS)}, got '{cfg.takeoff.cycle_commands}'"
+        )
     if cfg.takeoff.cycles > 1 and cfg.takeoff.fitness != "robust":
         raise ConfigError('takeoff.cycles above 1 is the robust take-off\'s: set takeoff.fitness = "robust"')
     if cfg.landing.cycles < 1:

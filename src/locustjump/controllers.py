@@ -315,7 +315,9 @@ class Sequence:
     """Take-off ANN before handover_step, landing ANN from it on. With cycle_steps, the
     landing's cycle repeats after each cycle_steps: restore_steps of stand-up (Restore),
     then take-off and landing as before (landing.cycles). cycle_steps equal to
-    handover_step: take-offs alone, each after a stand-up (takeoff.cycles)."""
+    handover_step: take-offs alone, each after a stand-up (takeoff.cycles).
+    alternate: the turn command set on the policy runs in even cycles and 0 in odd
+    ones (takeoff.cycle_commands), so that each skill starts from where the other left it."""
 
     targets = None
     mirror = "none"
@@ -329,6 +331,7 @@ class Sequence:
         command: np.ndarray | None = None,
         cycle_steps: int | None = None,
         restore_steps: int = 0,
+        alternate: bool = False,
     ):
         if cycle_steps is not None and cycle_steps < handover_step:
             raise ValueError(f"cycle_steps ({cycle_steps}) must be at least handover_step ({handover_step})")
@@ -340,15 +343,33 @@ class Sequence:
         self.command = command
         self.cycle_steps = cycle_steps
         self.restore_steps = restore_steps
+        self.alternate = alternate
+        self._held = None
 
     def choose(self, step, obs, prev):
+        if self.alternate and self.command is not None:
+            if step == 0:
+                self._held = np.asarray(self.command, dtype=float).copy()
+            odd = cycle_of(step, self.cycle_steps, self.restore_steps) % 2
+            self.command = self._held * (1 - odd)
         return np.full(obs.shape[0], sequence_choice(step, self.handover_step, self.cycle_steps, self.restore_steps))
 
     def take(self, idx):
         nets = [net.take(idx) for net in self.nets[:2]]
         command = _taken(self.command, idx)
-        taken = Sequence(*nets, self.handover_step, self.max_delta, command, self.cycle_steps, self.restore_steps)
+        held = command if self._held is None else _taken(self._held, idx)
+        taken = Sequence(
+            *nets, self.handover_step, self.max_delta, held, self.cycle_steps, self.restore_steps, self.alternate
+        )
         return _mirrored(taken, self)
+
+
+def cycle_of(step: int, cycle_steps: int | None, restore_steps: int = 0) -> int:
+    """Which cycle of a Sequence's trial a control step is in (0 without cycles); a
+    stand-up belongs to the cycle it begins."""
+    if cycle_steps is None or step < cycle_steps:
+        return 0
+    return 1 + (step - cycle_steps) // (restore_steps + cycle_steps)
 
 
 def sequence_choice(step: int, handover_step: int, cycle_steps: int | None = None, restore_steps: int = 0):
@@ -433,7 +454,7 @@ def concat(policies: list):
     if len(policies) == 1:
         return first
     kind = type(first)
-    same = ("switch_every", "handover_step", "mirror", "restore_steps", "cycle_steps")
+    same = ("switch_every", "handover_step", "mirror", "restore_steps", "cycle_steps", "alternate")
     for p in policies[1:]:
         if type(p) is not kind or not np.array_equal(p.max_delta, first.max_delta):
             raise ValueError("policies of different kinds or output scalings cannot share a batch")

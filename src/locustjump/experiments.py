@@ -58,7 +58,9 @@ REGISTRY: dict[str, Stage] = {
         policy=lambda exp, net, frozen: (
             ctl.Single(net, exp.max_delta)
             if exp.cycle_steps is None
-            else ctl.Sequence(net, net, exp.handover_step, exp.max_delta, None, exp.cycle_steps, exp.restore_steps)
+            else ctl.Sequence(
+                net, net, exp.handover_step, exp.max_delta, None, exp.cycle_steps, exp.restore_steps, exp.alternate
+            )
         ),
         fitness={
             "paper": lambda cfg: fit.takeoff_paper,
@@ -239,6 +241,7 @@ class Experiment:
     mirror: str = "none"  # controller.mirror_turns
     restore_steps: int = 0  # controller.restore_steps: the stand-up before a composed take-off
     cycle_steps: int | None = None  # landing.cycles > 1: a landing trial's cycle repeats after this many steps
+    alternate: bool = False  # takeoff.cycle_commands = "alternate": the command in even cycles, 0 in odd
 
     @property
     def worlds(self) -> int:
@@ -330,6 +333,7 @@ def make(cfg: Config, stage: str, frozen: dict | None = None) -> Experiment:
         mirror=cfg.controller.mirror_turns,
         restore_steps=cfg.controller.restore_steps,
         cycle_steps=cycle_steps(cfg, stage),
+        alternate=stage == "takeoff" and cfg.takeoff.cycles > 1 and cfg.takeoff.cycle_commands == "alternate",
         # replays seek the fixed evaluation targets; training draws its own (for_generation)
         targets=tasks.eval_targets(getattr(cfg, stage), ALL_STAGES.index(stage)) if stage in TASK_STAGES else None,
     )
