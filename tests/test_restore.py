@@ -221,5 +221,9 @@ def test_alternating_cycles_run_the_command_then_0_then_the_command_again(shippe
     assert f_alt == pytest.approx(np.mean(windows), rel=1e-12)
     straight = fitness.takeoff_turn(alt.window(starts[1], starts[1] + n), 30.0, 60.0, turn_of="both")[0]
     assert windows[1] == pytest.approx(straight, rel=1e-12)  # the second is scored as the straight jump
+    policy = experiments.make(alt_cfg, "takeoff").policy(g, np.array([0]))
+    for step, u in [(0, 1.0), (n + 20, 0.0), (2 * n + 40, 1.0), (0, 1.0)]:  # a second trial starts at +1 again
+        policy.choose(step, np.zeros((1, 1)), None)
+        assert policy.command[0] == u
     with pytest.raises(ConfigError, match="takeoff.cycle_commands must be one of held, alternate"):
         config.with_overrides(cfg, [*base, 'takeoff.cycle_commands="random"'])

@@ -344,22 +344,28 @@ class Sequence:
         self.cycle_steps = cycle_steps
         self.restore_steps = restore_steps
         self.alternate = alternate
-        self._held = None
+        self._cycle = 0
+
+    @property
+    def command(self):
+        """The turn command the skills read now: the one set, or 0 in an odd cycle (alternate)."""
+        if self.alternate and self._command is not None and self._cycle % 2:
+            return np.zeros_like(np.asarray(self._command, dtype=float))
+        return self._command
+
+    @command.setter
+    def command(self, value):
+        self._command = value
 
     def choose(self, step, obs, prev):
-        if self.alternate and self.command is not None:
-            if step == 0:
-                self._held = np.asarray(self.command, dtype=float).copy()
-            odd = cycle_of(step, self.cycle_steps, self.restore_steps) % 2
-            self.command = self._held * (1 - odd)
+        self._cycle = cycle_of(step, self.cycle_steps, self.restore_steps)
         return np.full(obs.shape[0], sequence_choice(step, self.handover_step, self.cycle_steps, self.restore_steps))
 
     def take(self, idx):
         nets = [net.take(idx) for net in self.nets[:2]]
-        command = _taken(self.command, idx)
-        held = command if self._held is None else _taken(self._held, idx)
+        command = _taken(self._command, idx)
         taken = Sequence(
-            *nets, self.handover_step, self.max_delta, held, self.cycle_steps, self.restore_steps, self.alternate
+            *nets, self.handover_step, self.max_delta, command, self.cycle_steps, self.restore_steps, self.alternate
         )
         return _mirrored(taken, self)
 

@@ -240,7 +240,7 @@ class Experiment:
     targets: tasks.Targets | None = None  # a goal-directed stage's: every genome seeks each, scored by the mean
     mirror: str = "none"  # controller.mirror_turns
     restore_steps: int = 0  # controller.restore_steps: the stand-up before a composed take-off
-    cycle_steps: int | None = None  # landing.cycles > 1: a landing trial's cycle repeats after this many steps
+    cycle_steps: int | None = None  # takeoff.cycles or landing.cycles > 1: a trial's cycle repeats after this many
     alternate: bool = False  # takeoff.cycle_commands = "alternate": the command in even cycles, 0 in odd
 
     @property
