@@ -111,6 +111,16 @@ def test_a_sequence_of_cycles_stands_up_then_jumps_and_lands_again():
         C.Sequence(None, None, 5, np.ones(C.N_JOINTS), restore_steps=3)
 
 
+def cycles_and_plain(cfg, exp, plain, g, n):
+    """(fitness, trajectory) of genome g in the trial of cycles `exp`, and its fitness in
+    the `plain` one, whose n steps the first cycle repeats bit for bit."""
+    creature = creature_mod.build(cfg.physics)
+    (f,), traj = BatchBackend(creature, nthread=1).evaluate(exp, g)
+    (f_plain,), traj_plain = BatchBackend(creature, nthread=1).evaluate(plain, g)
+    assert np.array_equal(traj.pos[:, : n + 1], traj_plain.pos)
+    return f, traj, f_plain
+
+
 def test_a_landing_of_three_cycles_is_the_plain_landing_then_two_more_jumps(shipped):
     """The shipped skills, landing.cycles = 3 after 40-step stand-ups: the trial runs
     landing.steps + 2 x (40 + landing.steps) steps, bit for bit the plain landing up to
@@ -127,11 +137,8 @@ def test_a_landing_of_three_cycles_is_the_plain_landing_then_two_more_jumps(ship
     n = cfg.landing.steps
     assert exp.steps == n + 2 * (40 + n) and experiments.landing_ends(cfg) == (n, 2 * n + 40, 3 * n + 80)
     assert plain.steps == n and plain.cycle_steps is None and exp.cycle_steps == n
-    creature = creature_mod.build(cfg.physics)
     g = genomes["landing"][None]
-    (f,), traj = BatchBackend(creature, nthread=1).evaluate(exp, g)
-    (f_plain,), traj_plain = BatchBackend(creature, nthread=1).evaluate(plain, g)
-    assert np.array_equal(traj.pos[:, : n + 1], traj_plain.pos)
+    f, traj, f_plain = cycles_and_plain(cfg, exp, plain, g, n)
     choice = traj.choice[0]
     second = n + 40  # the second take-off's first step
     assert (choice[n:second] == C.RESTORE).all() and (choice[second : second + cfg.takeoff.steps] == C.TAKEOFF).all()
@@ -163,11 +170,8 @@ def test_a_take_off_of_two_cycles_is_the_plain_take_off_then_a_stand_up_and_anot
     n = cfg.takeoff.steps
     assert exp.steps == 2 * n + 40 and experiments.takeoff_starts(cfg) == (0, n + 40)
     assert plain.steps == n and plain.cycle_steps is None and exp.cycle_steps == n
-    creature = creature_mod.build(cfg.physics)
     g = genomes["takeoff"][None]
-    (f,), traj = BatchBackend(creature, nthread=1).evaluate(exp, g)
-    (f_plain,), traj_plain = BatchBackend(creature, nthread=1).evaluate(plain, g)
-    assert np.array_equal(traj.pos[:, : n + 1], traj_plain.pos)
+    f, traj, f_plain = cycles_and_plain(cfg, exp, plain, g, n)
     choice = traj.choice[0]
     assert (choice[:n] == C.TAKEOFF).all() and (choice[n : n + 40] == C.RESTORE).all()
     assert (choice[n + 40 :] == C.TAKEOFF).all()
