@@ -203,7 +203,10 @@ def main() -> None:
     skills = {s: genomes[s] for s in ("takeoff", "landing")}
     for stage, other in (("takeoff", args.takeoff), ("landing", args.landing)):
         if other is not None:
-            skills[stage] = evaluate.load_run(other)[1][stage]
+            theirs = evaluate.load_run(other)[1]
+            if stage not in theirs:
+                raise SystemExit(f"goal_oracle_probe.py: {other} has no finished {stage} stage")
+            skills[stage] = theirs[stage]
     upper = upper_genome(args.run, cfg)
     for k in [int(d) for d in args.dt_divisors.split(",")]:
         c = dataclasses.replace(cfg, physics=dataclasses.replace(cfg.physics, timestep=cfg.physics.timestep / k))
