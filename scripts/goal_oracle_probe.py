@@ -85,9 +85,7 @@ class ScheduledRule(SteeringRule):
 
 
 def upper_genome(run: Path, cfg) -> np.ndarray:
-    if runs.stage_done(run, "compose"):
-        return runs.stage_genome(run, "compose", experiments.genome_size(cfg, "compose"))
-    return runs.load_latest_checkpoint(run / "compose" / "checkpoint.ckpt").best_genome
+    return runs.best_genome_so_far(run, "compose", experiments.genome_size(cfg, "compose"))
 
 
 def rule_policy(kind, cfg, skills: dict, upper: np.ndarray, n: int):

@@ -27,11 +27,7 @@ def main() -> None:
     try:
         cfg = runs.read_config(args.run)
         cfg = config.with_overrides(cfg, args.set) if args.set else cfg
-        size = experiments.genome_size(cfg, "takeoff")
-        if runs.stage_done(args.run, "takeoff"):
-            genome = runs.stage_genome(args.run, "takeoff", size)
-        else:
-            genome = runs.load_latest_checkpoint(args.run / "takeoff" / "checkpoint.ckpt").best_genome
+        genome = runs.best_genome_so_far(args.run, "takeoff", experiments.genome_size(cfg, "takeoff"))
     except (runs.RunError, config.ConfigError, OSError) as e:
         raise SystemExit(f"takeoff_cycles_probe.py: {e}") from None
     body_length = creature_mod.build(cfg.physics).body_length

@@ -350,12 +350,13 @@ class Sequence:
     def command(self):
         """The turn command the skills read now: the one set, or 0 in an odd cycle (alternate)."""
         if self.alternate and self._command is not None and self._cycle % 2:
-            return np.zeros_like(np.asarray(self._command, dtype=float))
+            return self._zero
         return self._command
 
     @command.setter
     def command(self, value):
         self._command = value
+        self._zero = None if value is None else np.zeros(np.shape(value))  # odd cycles' command, made once
 
     def choose(self, step, obs, prev):
         self._cycle = cycle_of(step, self.cycle_steps, self.restore_steps)

@@ -461,3 +461,14 @@ def stage_genome(run: Path, stage: str, size: int) -> np.ndarray:
     if copy.exists():
         return load_genome(copy, size)
     raise RunError(f"{run}: has no finished {stage} stage")
+
+
+def best_genome_so_far(run: Path, stage: str, size: int) -> np.ndarray:
+    """A stage's best genome: its finished one, or its checkpoint's best so far."""
+    run = Path(run)
+    if stage_done(run, stage):
+        return stage_genome(run, stage, size)
+    ckpt = run / stage / "checkpoint.ckpt"
+    if not ckpt.exists():
+        raise RunError(f"{run}: has neither a finished {stage} stage nor its checkpoint")
+    return load_latest_checkpoint(ckpt).best_genome
